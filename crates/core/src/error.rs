@@ -1,0 +1,109 @@
+//! The error type of `rfx-core`.
+
+/// Everything that can go wrong in `rfx-core`, with the data needed to say what was expected.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A slice or batch had the wrong number of values.
+    #[error("{what}: expected {expected} values, got {got}")]
+    Dimension {
+        /// What was being checked (for example `"action"`).
+        what: &'static str,
+        /// The number of values required.
+        expected: usize,
+        /// The number of values received.
+        got: usize,
+    },
+    /// A value was NaN or infinite where a finite number is required.
+    #[error("{what}: value {value} at index {index} is not finite")]
+    NonFinite {
+        /// What was being checked.
+        what: &'static str,
+        /// Position of the offending value.
+        index: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// An option or parameter outside its valid range.
+    #[error("invalid {name} = {value}: expected {expected}")]
+    InvalidOption {
+        /// The option's name, as the user wrote it.
+        name: String,
+        /// The value received, formatted.
+        value: String,
+        /// A description of the valid values.
+        expected: String,
+    },
+    /// A name (environment, policy, strategy, ...) that is not one of the known choices.
+    #[error("unknown {kind} '{name}'; valid choices: {}", .valid.join(", "))]
+    UnknownName {
+        /// The kind of thing named (for example `"policy"`).
+        kind: &'static str,
+        /// The name received.
+        name: String,
+        /// Every valid name.
+        valid: Vec<String>,
+    },
+    /// `step` was called after the episode ended.
+    #[error("the episode of '{system}' has terminated; call reset before stepping again")]
+    EpisodeTerminated {
+        /// The system's name.
+        system: String,
+    },
+    /// A system implementation failed for a reason of its own (a physics engine, a Python
+    /// environment); the original error is kept as the source.
+    #[error("system '{system}' failed: {source}")]
+    System {
+        /// The system's name.
+        system: String,
+        /// The implementation's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+}
+
+/// `Result` with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// Builds an [`Error::InvalidOption`].
+    pub fn invalid(
+        name: impl Into<String>,
+        value: impl std::fmt::Display,
+        expected: impl Into<String>,
+    ) -> Self {
+        Error::InvalidOption {
+            name: name.into(),
+            value: value.to_string(),
+            expected: expected.into(),
+        }
+    }
+
+    /// Builds an [`Error::UnknownName`] from the valid choices.
+    pub fn unknown(kind: &'static str, name: &str, valid: &[&str]) -> Self {
+        Error::UnknownName {
+            kind,
+            name: name.to_string(),
+            valid: valid.iter().map(|s| s.to_string()).collect(),
+        }
+    }
+}
+
+/// Checks that `values` has `expected` entries, all finite.
+pub fn check_finite(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() != expected {
+        return Err(Error::Dimension {
+            what,
+            expected,
+            got: values.len(),
+        });
+    }
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(Error::NonFinite {
+            what,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}

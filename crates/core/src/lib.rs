@@ -1,0 +1,47 @@
+//! `rfx-core`: the engine of rfx, reward-free exploration of dynamical systems.
+//!
+//! This crate holds what does not depend on a physics engine or on Python: the [`System`]
+//! trait (the world being explored), [`Task`] (a downstream reward), batched stepping of many
+//! worlds ([`Batch`]), seed derivation and the crate's [`Error`].
+//!
+//! # Example
+//! A system is anything that can be reset and stepped; here a one-dimensional integrator:
+//! ```
+//! use rfx_core::{Bounds, Result, Step, System};
+//!
+//! struct Integrator { x: f64, bounds: Bounds }
+//!
+//! impl System for Integrator {
+//!     fn name(&self) -> &str { "integrator" }
+//!     fn observation_dim(&self) -> usize { 1 }
+//!     fn action_dim(&self) -> usize { 1 }
+//!     fn action_bounds(&self) -> Bounds { self.bounds.clone() }
+//!     fn observation_bounds(&self) -> Bounds { Bounds::unbounded(1) }
+//!     fn dt(&self) -> f64 { 0.1 }
+//!     fn reset(&mut self, _seed: u64) -> Result<Vec<f64>> { self.x = 0.0; Ok(vec![0.0]) }
+//!     fn step(&mut self, action: &[f64]) -> Result<Step> {
+//!         let mut a = [0.0];
+//!         self.bounds.clip_into("action", action, &mut a)?;
+//!         self.x += self.dt() * a[0];
+//!         Ok(Step { observation: vec![self.x], terminated: false })
+//!     }
+//! }
+//!
+//! let mut sys = Integrator { x: 0.0, bounds: Bounds::symmetric_unit(1) };
+//! sys.reset(0)?;
+//! let step = sys.step(&[5.0])?; // clipped to 1.0
+//! assert!((step.observation[0] - 0.1).abs() < 1e-12);
+//! assert!(sys.step(&[f64::NAN]).is_err());
+//! # Ok::<(), rfx_core::Error>(())
+//! ```
+
+pub mod batch;
+pub mod error;
+pub mod seed;
+pub mod system;
+pub mod task;
+
+pub use batch::{Batch, BatchStep};
+pub use error::{Error, Result};
+pub use system::{Bounds, Disturbable, Step, System};
+pub use task::Task;

@@ -1,0 +1,181 @@
+//! The thing being explored: [`System`], its [`Bounds`], and the optional [`Disturbable`] input.
+
+use crate::error::{Error, Result, check_finite};
+
+/// A box `[low, high]` per dimension; infinite ends mean "unbounded".
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Bounds {
+    low: Vec<f64>,
+    high: Vec<f64>,
+}
+
+impl Bounds {
+    /// A box from its lower and upper ends; both must have the same length, no NaN, and
+    /// `low ≤ high` everywhere.
+    pub fn new(low: Vec<f64>, high: Vec<f64>) -> Result<Self> {
+        if low.len() != high.len() {
+            return Err(Error::Dimension {
+                what: "bounds (high)",
+                expected: low.len(),
+                got: high.len(),
+            });
+        }
+        for (i, (l, h)) in low.iter().zip(&high).enumerate() {
+            if l.is_nan() || h.is_nan() || l > h {
+                return Err(Error::invalid(
+                    format!("bounds[{i}]"),
+                    format!("[{l}, {h}]"),
+                    "low <= high, neither NaN",
+                ));
+            }
+        }
+        Ok(Bounds { low, high })
+    }
+
+    /// The box `[-1, 1]^dim`, the action space of every built-in system.
+    pub fn symmetric_unit(dim: usize) -> Self {
+        Bounds {
+            low: vec![-1.0; dim],
+            high: vec![1.0; dim],
+        }
+    }
+
+    /// An unbounded box of `dim` dimensions.
+    pub fn unbounded(dim: usize) -> Self {
+        Bounds {
+            low: vec![f64::NEG_INFINITY; dim],
+            high: vec![f64::INFINITY; dim],
+        }
+    }
+
+    /// Number of dimensions.
+    pub fn dim(&self) -> usize {
+        self.low.len()
+    }
+
+    /// Lower ends.
+    pub fn low(&self) -> &[f64] {
+        &self.low
+    }
+
+    /// Upper ends.
+    pub fn high(&self) -> &[f64] {
+        &self.high
+    }
+
+    /// Checks `values` (right length, all finite) and writes them clipped to the box into `out`.
+    pub fn clip_into(&self, what: &'static str, values: &[f64], out: &mut [f64]) -> Result<()> {
+        check_finite(what, values, self.dim())?;
+        if out.len() != self.dim() {
+            return Err(Error::Dimension {
+                what: "clip output",
+                expected: self.dim(),
+                got: out.len(),
+            });
+        }
+        for (((o, v), l), h) in out.iter_mut().zip(values).zip(&self.low).zip(&self.high) {
+            *o = v.clamp(*l, *h);
+        }
+        Ok(())
+    }
+}
+
+/// What one call to [`System::step`] returns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The observation after the step (with observation noise, if the system has any).
+    pub observation: Vec<f64>,
+    /// `true` when the episode ended on its own (a cart-pole leaving its track, say);
+    /// the system must be reset before the next step.
+    pub terminated: bool,
+}
+
+/// A dynamical system rfx can explore: the only view of the world the explorer has.
+///
+/// Actions outside [`System::action_bounds`] are clipped; actions of the wrong length or with
+/// NaN/inf entries are rejected with a typed [`Error`].
+pub trait System: Send {
+    /// A short name, such as `"pendulum"`.
+    fn name(&self) -> &str;
+    /// Length of an observation.
+    fn observation_dim(&self) -> usize;
+    /// Length of an action.
+    fn action_dim(&self) -> usize;
+    /// The box actions are clipped to.
+    fn action_bounds(&self) -> Bounds;
+    /// Where observations can lie (infinite where unbounded).
+    fn observation_bounds(&self) -> Bounds;
+    /// Time between two observations, in seconds.
+    fn dt(&self) -> f64;
+    /// Starts a new episode; every random draw of the episode (start state, noise, parameters)
+    /// is a function of `seed`.
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>>;
+    /// Applies `action` for one time step.
+    fn step(&mut self, action: &[f64]) -> Result<Step>;
+}
+
+impl<S: System + ?Sized> System for Box<S> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn observation_dim(&self) -> usize {
+        (**self).observation_dim()
+    }
+    fn action_dim(&self) -> usize {
+        (**self).action_dim()
+    }
+    fn action_bounds(&self) -> Bounds {
+        (**self).action_bounds()
+    }
+    fn observation_bounds(&self) -> Bounds {
+        (**self).observation_bounds()
+    }
+    fn dt(&self) -> f64 {
+        (**self).dt()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<Step> {
+        (**self).step(action)
+    }
+}
+
+/// A system with a bounded external disturbance an adversary can apply each step
+/// (robust control: RH-UCRL, worst-case evaluation).
+///
+/// Disturbances are given in `[-1, 1]^disturbance_dim` and scaled by the system's bound;
+/// values outside are clipped, NaN/inf rejected.
+pub trait Disturbable: System {
+    /// Length of a disturbance.
+    fn disturbance_dim(&self) -> usize;
+    /// Applies `action` and `disturbance` together for one time step.
+    fn step_disturbed(&mut self, action: &[f64], disturbance: &[f64]) -> Result<Step>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_checks_length_and_finiteness() {
+        let b = Bounds::symmetric_unit(2);
+        let mut out = [0.0; 2];
+        b.clip_into("action", &[3.0, -0.5], &mut out).unwrap();
+        assert_eq!(out, [1.0, -0.5]);
+        assert!(matches!(
+            b.clip_into("action", &[0.0], &mut out),
+            Err(Error::Dimension { expected: 2, got: 1, .. })
+        ));
+        assert!(matches!(
+            b.clip_into("action", &[0.0, f64::NAN], &mut out),
+            Err(Error::NonFinite { index: 1, .. })
+        ));
+    }
+
+    #[test]
+    fn bounds_reject_inverted_box() {
+        assert!(Bounds::new(vec![1.0], vec![0.0]).is_err());
+        assert!(Bounds::new(vec![0.0], vec![1.0, 2.0]).is_err());
+    }
+}
