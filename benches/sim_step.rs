@@ -2,6 +2,8 @@
 //!
 //! `cargo bench --bench sim_step`
 
+#![allow(clippy::expect_used, missing_docs)]
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rfx::core::{Batch, System};
 use rfx::sim::{CartPole, CartPoleConfig, Pendulum, PendulumConfig};
@@ -15,7 +17,11 @@ fn single(c: &mut Criterion) {
     group.bench_function("pendulum", |b| {
         b.iter(|| {
             t += 1;
-            let a = if (t / 20) % 2 == 0 { 0.7 } else { -0.7 };
+            let a = if (t / 20).is_multiple_of(2) {
+                0.7
+            } else {
+                -0.7
+            };
             pendulum.step(&[a]).map(|s| s.observation[2])
         })
     });
@@ -24,7 +30,11 @@ fn single(c: &mut Criterion) {
     group.bench_function("cartpole", |b| {
         b.iter(|| {
             t += 1;
-            let a = if (t / 20) % 2 == 0 { 0.7 } else { -0.7 };
+            let a = if (t / 20).is_multiple_of(2) {
+                0.7
+            } else {
+                -0.7
+            };
             cartpole.step(&[a]).map(|s| s.observation[0])
         })
     });
@@ -47,7 +57,9 @@ fn batched(c: &mut Criterion) {
         let mut batch = Batch::new(systems).expect("batch");
         let seeds: Vec<u64> = (0..WORLDS as u64).collect();
         let _ = batch.reset(&seeds);
-        let actions: Vec<f64> = (0..WORLDS).map(|i| (i as f64 / WORLDS as f64) * 2.0 - 1.0).collect();
+        let actions: Vec<f64> = (0..WORLDS)
+            .map(|i| (i as f64 / WORLDS as f64) * 2.0 - 1.0)
+            .collect();
         group.bench_function(format!("pendulum/threads={threads}"), |b| {
             b.iter(|| pool.install(|| batch.step(&actions).map(|s| s.observations[0])))
         });

@@ -59,7 +59,11 @@ fn run(cli: Cli) -> rfx::Result<()> {
             let mut out = stdout.lock();
             if print_every > 0 {
                 let names: Vec<&str> = tasks.iter().map(|t| t.name()).collect();
-                writeln!(out, "step\tepisode\tobservation\taction\t{}", names.join("\t"))?;
+                writeln!(
+                    out,
+                    "step\tepisode\tobservation\taction\t{}",
+                    names.join("\t")
+                )?;
             }
             let mut write_error = None;
             let summary = rollout(
@@ -70,7 +74,10 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 episode_length,
                 seed,
                 |r: &StepRecord<'_>| {
-                    if print_every > 0 && r.step % print_every == 0 && write_error.is_none() {
+                    if print_every > 0
+                        && r.step.is_multiple_of(print_every)
+                        && write_error.is_none()
+                    {
                         let join = |v: &[f64]| {
                             v.iter()
                                 .map(|x| format!("{x:+.4}"))

@@ -44,10 +44,13 @@ impl FromStr for Policy {
 
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
         let key = s.trim().to_ascii_lowercase();
-        Policy::ALL.into_iter().find(|p| p.name() == key).ok_or_else(|| {
-            let names: Vec<&str> = Policy::ALL.iter().map(|p| p.name()).collect();
-            CoreError::unknown("policy", s, &names)
-        })
+        Policy::ALL
+            .into_iter()
+            .find(|p| p.name() == key)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Policy::ALL.iter().map(|p| p.name()).collect();
+                CoreError::unknown("policy", s, &names)
+            })
     }
 }
 
@@ -132,7 +135,10 @@ pub fn rollout(
             episodes += 1;
             in_episode = 0;
         }
-        for (a, (lo, hi)) in action.iter_mut().zip(bounds.low().iter().zip(bounds.high())) {
+        for (a, (lo, hi)) in action
+            .iter_mut()
+            .zip(bounds.low().iter().zip(bounds.high()))
+        {
             *a = match policy {
                 Policy::Zero => 0.0_f64.clamp(*lo, *hi),
                 Policy::Random => rng.random_range(*lo..=*hi),

@@ -32,7 +32,10 @@ mod tests {
     #[test]
     fn streams_differ_and_repeat() {
         assert_eq!(derive(7, stream::START), derive(7, stream::START));
-        assert_ne!(derive(7, stream::START), derive(7, stream::OBSERVATION_NOISE));
+        assert_ne!(
+            derive(7, stream::START),
+            derive(7, stream::OBSERVATION_NOISE)
+        );
         assert_ne!(derive(7, stream::START), derive(8, stream::START));
     }
 }

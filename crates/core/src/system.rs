@@ -165,7 +165,11 @@ mod tests {
         assert_eq!(out, [1.0, -0.5]);
         assert!(matches!(
             b.clip_into("action", &[0.0], &mut out),
-            Err(Error::Dimension { expected: 2, got: 1, .. })
+            Err(Error::Dimension {
+                expected: 2,
+                got: 1,
+                ..
+            })
         ));
         assert!(matches!(
             b.clip_into("action", &[0.0, f64::NAN], &mut out),

@@ -105,7 +105,8 @@ pub struct CartPoleConfig {
     pub randomization: Randomization,
     /// Force (N) on the cart of the disturbance 1.0 applied through [`Disturbable`], default 0.
     pub disturbance_bound: f64,
-    /// Integration sub-steps of rapier per time step, default 2.
+    /// Integration sub-steps of rapier per time step, default 1; more sub-steps converge to the
+    /// continuous dynamics at first order.
     pub substeps: usize,
 }
 
@@ -127,7 +128,7 @@ impl CartPoleConfig {
             noise: None,
             randomization: Randomization::default(),
             disturbance_bound: 0.0,
-            substeps: 2,
+            substeps: 1,
         }
     }
 
@@ -342,8 +343,11 @@ impl System for CartPole {
     fn observation_bounds(&self) -> Bounds {
         let x = self.params.track_limit;
         let inf = f64::INFINITY;
-        Bounds::new(vec![-x, -inf, -1.0, -1.0, -inf], vec![x, inf, 1.0, 1.0, inf])
-            .unwrap_or_else(|_| Bounds::unbounded(5))
+        Bounds::new(
+            vec![-x, -inf, -1.0, -1.0, -inf],
+            vec![x, inf, 1.0, 1.0, inf],
+        )
+        .unwrap_or_else(|_| Bounds::unbounded(5))
     }
     fn dt(&self) -> f64 {
         self.params.dt

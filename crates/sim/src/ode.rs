@@ -51,7 +51,10 @@ impl PendulumOde {
         let p = &self.params;
         let inertia = p.mass * p.length * p.length / 3.0;
         let gravity = p.mass * p.gravity * p.length / 2.0 * state[0].sin();
-        [state[1], (gravity + torque - p.damping * state[1]) / inertia]
+        [
+            state[1],
+            (gravity + torque - p.damping * state[1]) / inertia,
+        ]
     }
 
     /// Integrates one step of `dt` under constant `torque`, then clips the speed to

@@ -81,7 +81,8 @@ pub struct PendulumConfig {
     pub randomization: Randomization,
     /// Torque (N·m) of the disturbance 1.0 applied through [`Disturbable`], default 0.
     pub disturbance_bound: f64,
-    /// Integration sub-steps of rapier per time step, default 4.
+    /// Integration sub-steps of rapier per time step, default 1 (Gymnasium's own update, see
+    /// the crate docs); more sub-steps converge to the continuous dynamics at first order.
     pub substeps: usize,
 }
 
@@ -93,7 +94,7 @@ impl Default for PendulumConfig {
             noise: None,
             randomization: Randomization::default(),
             disturbance_bound: 0.0,
-            substeps: 4,
+            substeps: 1,
         }
     }
 }
@@ -283,7 +284,10 @@ mod tests {
         for a in [-10.0, -PI, -1.0, 0.0, PI, 4.0, 100.0] {
             let w = wrap(a);
             assert!(w > -PI && w <= PI, "{a} -> {w}");
-            assert!(((w - a) / (2.0 * PI)).fract().abs() < 1e-9 || ((w - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
+            assert!(
+                ((w - a) / (2.0 * PI)).fract().abs() < 1e-9
+                    || ((w - a) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9
+            );
         }
     }
 }

@@ -54,7 +54,11 @@ fn pendulum_batch(
     out: &mut [f64],
 ) -> Result<()> {
     check_batch(task, observations, actions, out)?;
-    for ((r, o), a) in out.iter_mut().zip(observations.chunks_exact(3)).zip(actions) {
+    for ((r, o), a) in out
+        .iter_mut()
+        .zip(observations.chunks_exact(3))
+        .zip(actions)
+    {
         *r = pendulum_cost(o, *a, max_torque, target);
     }
     Ok(())
@@ -159,7 +163,11 @@ impl Task for CartPoleSwingUp {
     fn reward_batch(&self, observations: &[f64], actions: &[f64], out: &mut [f64]) -> Result<()> {
         check_batch(self, observations, actions, out)?;
         let len = 2.0 * self.half_length;
-        for ((r, o), a) in out.iter_mut().zip(observations.chunks_exact(5)).zip(actions) {
+        for ((r, o), a) in out
+            .iter_mut()
+            .zip(observations.chunks_exact(5))
+            .zip(actions)
+        {
             let (dx, dy) = (o[0] + len * o[3], len * o[2] - len);
             let a = a.clamp(-1.0, 1.0);
             *r = (-(dx * dx + dy * dy) / (len * len)).exp() - 0.01 * a * a;
@@ -191,7 +199,11 @@ mod tests {
         assert_eq!(bal.reward(&[0.0, 0.0, 1.0, 0.0, 0.0], &[0.0]).unwrap(), 1.0);
         assert_eq!(bal.reward(&[2.5, 0.0, 1.0, 0.0, 0.0], &[0.0]).unwrap(), 0.0);
         let tilt = 0.3f64;
-        assert_eq!(bal.reward(&[0.0, 0.0, tilt.cos(), tilt.sin(), 0.0], &[0.0]).unwrap(), 0.0);
+        assert_eq!(
+            bal.reward(&[0.0, 0.0, tilt.cos(), tilt.sin(), 0.0], &[0.0])
+                .unwrap(),
+            0.0
+        );
         let swing = CartPoleSwingUp::default();
         assert!((swing.reward(&[0.0, 0.0, 1.0, 0.0, 0.0], &[0.0]).unwrap() - 1.0).abs() < 1e-12);
         let hanging = swing.reward(&[0.0, 0.0, -1.0, 0.0, 0.0], &[0.0]).unwrap();
@@ -202,8 +214,14 @@ mod tests {
     fn batch_shapes_are_checked() {
         let up = PendulumSwingUp::default();
         let mut out = [0.0; 2];
-        assert!(up.reward_batch(&[1.0, 0.0, 0.0], &[0.0, 0.0], &mut out).is_err());
-        assert!(up.reward_batch(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], &[0.0], &mut out).is_err());
+        assert!(
+            up.reward_batch(&[1.0, 0.0, 0.0], &[0.0, 0.0], &mut out)
+                .is_err()
+        );
+        assert!(
+            up.reward_batch(&[1.0, 0.0, 0.0, 1.0, 0.0, 0.0], &[0.0], &mut out)
+                .is_err()
+        );
         up.reward_batch(&[1.0, 0.0, 0.0, -1.0, 0.0, 0.0], &[0.0, 0.0], &mut out)
             .unwrap();
         assert!(out[0] > out[1]);

@@ -100,7 +100,10 @@ impl Chain {
         Ok(chain)
     }
 
-    fn with_multibody<R>(&mut self, f: impl FnOnce(&mut Multibody, &mut RigidBodySet) -> R) -> Result<R> {
+    fn with_multibody<R>(
+        &mut self,
+        f: impl FnOnce(&mut Multibody, &mut RigidBodySet) -> R,
+    ) -> Result<R> {
         let handle = *self
             .joints
             .first()
@@ -117,11 +120,10 @@ impl Chain {
         self.joints
             .iter()
             .map(|h| {
-                let (mb, link) = self
-                    .world
-                    .multibody_joints
-                    .get(*h)
-                    .ok_or_else(|| Error::Physics("multibody vanished from the world".into()))?;
+                let (mb, link) =
+                    self.world.multibody_joints.get(*h).ok_or_else(|| {
+                        Error::Physics("multibody vanished from the world".into())
+                    })?;
                 mb.link(link)
                     .map(|l| l.assembly_id())
                     .ok_or_else(|| Error::Physics("multibody link vanished".into()))
@@ -173,7 +175,7 @@ impl Chain {
         let ids = self.assembly_ids()?;
         let ndofs = self.ndofs;
         self.with_multibody(|mb, bodies| {
-            let mut disp = vec![0.0 as Real; ndofs];
+            let mut disp: Vec<Real> = vec![0.0; ndofs];
             for (((id, target), now), speed) in ids.iter().zip(q).zip(&q_now).zip(v) {
                 if let Some(d) = disp.get_mut(*id) {
                     *d = (*target - *now) as Real;

@@ -1,0 +1,199 @@
+//! The rapier worlds against the analytic ODE oracles (RK4, 20 sub-steps per step).
+//!
+//! rapier integrates the multibody equations with a first-order symplectic scheme; with `k`
+//! sub-steps its one-step error against the exact flow is `O((dt/k)·dt)`, so it must fall ~2×
+//! each time `k` doubles, and trajectories must agree to a tolerance that is a small multiple
+//! of the measured first-order error.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rfx::core::System;
+use rfx::sim::ode::{CartPoleOde, PendulumOde};
+use rfx::sim::pendulum::wrap;
+use rfx::sim::{
+    CartPole, CartPoleConfig, CartPoleParams, Pendulum, PendulumConfig, PendulumParams,
+};
+
+fn pendulum(substeps: usize) -> Pendulum {
+    Pendulum::new(PendulumConfig {
+        substeps,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+fn cartpole(substeps: usize) -> CartPole {
+    CartPole::new(CartPoleConfig {
+        substeps,
+        ..CartPoleConfig::swing_up()
+    })
+    .unwrap()
+}
+
+fn pendulum_err(a: [f64; 2], b: [f64; 2]) -> f64 {
+    wrap(a[0] - b[0]).abs().max((a[1] - b[1]).abs())
+}
+
+fn cartpole_err(a: [f64; 4], b: [f64; 4]) -> f64 {
+    (a[0] - b[0])
+        .abs()
+        .max((a[1] - b[1]).abs())
+        .max(wrap(a[2] - b[2]).abs())
+        .max((a[3] - b[3]).abs())
+}
+
+/// Largest one-step error of the pendulum over random states and actions.
+fn pendulum_one_step_error(substeps: usize) -> f64 {
+    let mut sim = pendulum(substeps);
+    let ode = PendulumOde::new(PendulumParams::default());
+    let mut rng = StdRng::seed_from_u64(11);
+    let mut worst: f64 = 0.0;
+    for _ in 0..200 {
+        let s = [rng.random_range(-3.1..3.1), rng.random_range(-4.0..4.0)];
+        let a: f64 = rng.random_range(-1.0..1.0);
+        sim.set_state(s[0], s[1]).unwrap();
+        sim.step(&[a]).unwrap();
+        worst = worst.max(pendulum_err(sim.state().unwrap(), ode.step(s, 2.0 * a)));
+    }
+    worst
+}
+
+fn cartpole_one_step_error(substeps: usize) -> f64 {
+    let mut sim = cartpole(substeps);
+    let ode = CartPoleOde::new(CartPoleParams::default());
+    let mut rng = StdRng::seed_from_u64(12);
+    let mut worst: f64 = 0.0;
+    for _ in 0..200 {
+        let s = [
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-3.1..3.1),
+            rng.random_range(-4.0..4.0),
+        ];
+        let a: f64 = rng.random_range(-1.0..1.0);
+        sim.set_state(s).unwrap();
+        sim.step(&[a]).unwrap();
+        worst = worst.max(cartpole_err(sim.state().unwrap(), ode.step(s, 10.0 * a)));
+    }
+    worst
+}
+
+#[test]
+fn pendulum_converges_to_the_ode_at_first_order() {
+    let errors: Vec<f64> = [1, 2, 4, 8, 16].map(pendulum_one_step_error).to_vec();
+    println!("pendulum one-step error for 1,2,4,8,16 sub-steps: {errors:.3?}");
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            ratio > 1.6 && ratio < 2.6,
+            "error ratio {ratio} for doubled sub-steps: {errors:?}"
+        );
+    }
+    // At dt = 0.05 the first-order bound is ≈ dt²/(2k)·max|d(θ̈)/dt| ≈ 0.15/k rad/s.
+    assert!(errors[0] < 0.3, "{errors:?}");
+}
+
+#[test]
+fn cartpole_converges_to_the_ode_at_first_order() {
+    let errors: Vec<f64> = [1, 2, 4, 8, 16].map(cartpole_one_step_error).to_vec();
+    println!("cart-pole one-step error for 1,2,4,8,16 sub-steps: {errors:.3?}");
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            ratio > 1.6 && ratio < 2.6,
+            "error ratio {ratio} for doubled sub-steps: {errors:?}"
+        );
+    }
+    assert!(errors[0] < 0.1, "{errors:?}");
+}
+
+#[test]
+fn pendulum_trajectories_follow_the_ode() {
+    // Swinging below the upright position under random torques smaller than gravity's, the
+    // motion is not chaotic and the error is a phase drift growing linearly with time, with
+    // the scheme's first-order constant: the tolerance is 0.5/k rad (or rad/s), measured
+    // 0.31 at k = 1 and 0.017 at k = 16 over 200 steps.
+    for substeps in [1, 16] {
+        let tolerance = 0.5 / substeps as f64;
+        let mut sim = pendulum(substeps);
+        let ode = PendulumOde::new(PendulumParams::default());
+        let mut worst: f64 = 0.0;
+        for seed in 0..5 {
+            let mut rng = StdRng::seed_from_u64(seed);
+            let mut s = [
+                std::f64::consts::PI + rng.random_range(-1.5..1.5),
+                rng.random_range(-1.0..1.0),
+            ];
+            sim.set_state(s[0], s[1]).unwrap();
+            for _ in 0..200 {
+                let a: f64 = rng.random_range(-0.3..0.3);
+                sim.step(&[a]).unwrap();
+                s = ode.step(s, 2.0 * a);
+                worst = worst.max(pendulum_err(sim.state().unwrap(), s));
+            }
+        }
+        println!("pendulum, {substeps} sub-steps: worst error over 5×200 steps {worst:.3e}");
+        assert!(worst < tolerance, "worst {worst} >= {tolerance}");
+    }
+}
+
+#[test]
+fn cartpole_trajectories_follow_the_ode() {
+    // Hanging pole, random forces, cart kept off the track ends: a stable, non-chaotic regime;
+    // tolerance 0.15/k (measured 0.038 at k = 1 and 0.0025 at k = 16 over 150 steps).
+    for substeps in [1, 16] {
+        let tolerance = 0.15 / substeps as f64;
+        let mut sim = cartpole(substeps);
+        let ode = CartPoleOde::new(CartPoleParams::default());
+        let mut worst: f64 = 0.0;
+        for seed in 0..5 {
+            let mut rng = StdRng::seed_from_u64(100 + seed);
+            let mut s = [
+                0.0,
+                0.0,
+                std::f64::consts::PI + rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ];
+            sim.set_state(s).unwrap();
+            for _ in 0..150 {
+                // A centring term keeps the cart well inside the track.
+                let a: f64 =
+                    (rng.random_range(-0.3..0.3) - 0.2 * s[0] - 0.1 * s[1]).clamp(-1.0, 1.0);
+                sim.step(&[a]).unwrap();
+                s = ode.step(s, 10.0 * a);
+                assert!(s[0].abs() < 2.0, "the test's cart reached the track end");
+                worst = worst.max(cartpole_err(sim.state().unwrap(), s));
+            }
+        }
+        println!("cart-pole, {substeps} sub-steps: worst error over 5×150 steps {worst:.3e}");
+        assert!(worst < tolerance, "worst {worst} >= {tolerance}");
+    }
+}
+
+#[test]
+fn one_substep_pendulum_is_gymnasiums_update() {
+    // Gymnasium's Pendulum-v1 step, written out: semi-implicit Euler at dt = 0.05.
+    let gym = |s: [f64; 2], u: f64| {
+        let thd = s[1] + (15.0 * s[0].sin() + 3.0 * u) * 0.05;
+        [s[0] + thd * 0.05, thd]
+    };
+    let mut sim = pendulum(1);
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut worst: f64 = 0.0;
+    for _ in 0..500 {
+        let s = [rng.random_range(-3.1..3.1), rng.random_range(-6.0..6.0)];
+        let a: f64 = rng.random_range(-1.0..1.0);
+        let expected = gym(s, 2.0 * a);
+        if expected[1].abs() >= 8.0 {
+            continue; // Gymnasium clips before its position update, rfx after it.
+        }
+        sim.set_state(s[0], s[1]).unwrap();
+        sim.step(&[a]).unwrap();
+        worst = worst.max(pendulum_err(sim.state().unwrap(), expected));
+    }
+    println!("one-step distance to Gymnasium's update: {worst:.2e}");
+    // rapier works in f32: 8 rad/s carries an absolute rounding of ≈1e-6.
+    assert!(worst < 2e-5, "{worst}");
+}
