@@ -1,0 +1,4 @@
+__version__: str
+
+def environments() -> list[str]:
+    """Names of the built-in environments."""
