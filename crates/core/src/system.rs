@@ -80,6 +80,16 @@ impl Bounds {
     }
 }
 
+/// Checks `values` (length `out.len()`, all finite) and writes them clipped to `[-1, 1]` into
+/// `out`: the action space of every built-in system, without allocating a [`Bounds`].
+pub fn clip_unit_into(what: &'static str, values: &[f64], out: &mut [f64]) -> Result<()> {
+    check_finite(what, values, out.len())?;
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = v.clamp(-1.0, 1.0);
+    }
+    Ok(())
+}
+
 /// What one call to [`System::step`] returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {

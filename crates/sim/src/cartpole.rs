@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rfx_core::system::clip_unit_into;
 use rfx_core::{Bounds, Disturbable, Error as CoreError, Step, System};
 
 use crate::error::{Error, Result, into_core, non_negative, positive};
@@ -203,7 +204,7 @@ impl CartPole {
 
     /// The noise-free state `(x, ẋ, θ, θ̇)` in Gymnasium's conventions, θ wrapped to `(−π, π]`.
     pub fn state(&self) -> Result<[f64; 4]> {
-        let (q, v) = self.chain.state()?;
+        let (q, v) = self.chain.state::<2>()?;
         // rapier's hinge angle is counter-clockwise, Gymnasium's θ clockwise.
         Ok([q[0], v[0], wrap(-q[1]), -v[1]])
     }
@@ -231,9 +232,9 @@ impl CartPole {
             .into());
         }
         let mut a = [0.0];
-        Bounds::symmetric_unit(1).clip_into("cart-pole action", action, &mut a)?;
+        clip_unit_into("cart-pole action", action, &mut a)?;
         let mut d = [0.0];
-        Bounds::symmetric_unit(1).clip_into("cart-pole disturbance", disturbance, &mut d)?;
+        clip_unit_into("cart-pole disturbance", disturbance, &mut d)?;
         let force = self.params.max_force * a[0] + self.config.disturbance_bound * d[0];
         self.chain.set_load(0, [force, 0.0], 0.0)?;
         self.chain.step();
@@ -249,7 +250,7 @@ impl CartPole {
                 self.chain.set_state(&[x, -th], &[xd, -thd])?;
             }
             TrackMode::Clamp => {
-                let (q, _) = self.chain.state()?;
+                let (q, _) = self.chain.state::<2>()?;
                 if q[1].abs() > PI {
                     let [x, xd, th, thd] = state;
                     self.chain.set_state(&[x, -th], &[xd, -thd])?;

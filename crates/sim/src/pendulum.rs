@@ -4,6 +4,7 @@ use std::f64::consts::PI;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rfx_core::system::clip_unit_into;
 use rfx_core::{Bounds, Disturbable, Step, System};
 
 use crate::error::{Error, Result, into_core, non_negative, positive};
@@ -148,7 +149,7 @@ impl Pendulum {
 
     /// The noise-free state `(θ, θ̇)`, θ wrapped to `(−π, π]`.
     pub fn state(&self) -> Result<[f64; 2]> {
-        let (q, v) = self.chain.state()?;
+        let (q, v) = self.chain.state::<1>()?;
         Ok([wrap(q[0]), v[0]])
     }
 
@@ -168,7 +169,7 @@ impl Pendulum {
     fn advance(&mut self, torque: f64) -> Result<Vec<f64>> {
         self.chain.set_load(0, [0.0, 0.0], torque)?;
         self.chain.step();
-        let (q, v) = self.chain.state()?;
+        let (q, v) = self.chain.state::<1>()?;
         let speed = v[0].clamp(-self.params.max_speed, self.params.max_speed);
         // Re-wrapping keeps θ small so that f32 coordinates stay precise on spinning episodes.
         if speed != v[0] || q[0].abs() > PI {
@@ -179,9 +180,9 @@ impl Pendulum {
 
     fn try_step(&mut self, action: &[f64], disturbance: &[f64]) -> Result<Step> {
         let mut a = [0.0];
-        Bounds::symmetric_unit(1).clip_into("pendulum action", action, &mut a)?;
+        clip_unit_into("pendulum action", action, &mut a)?;
         let mut d = [0.0];
-        Bounds::symmetric_unit(1).clip_into("pendulum disturbance", disturbance, &mut d)?;
+        clip_unit_into("pendulum disturbance", disturbance, &mut d)?;
         let torque = self.params.max_torque * a[0] + self.config.disturbance_bound * d[0];
         Ok(Step {
             observation: self.advance(torque)?,

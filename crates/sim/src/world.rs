@@ -145,11 +145,14 @@ impl Chain {
         })
     }
 
-    /// Joint coordinates and speeds, in chain order.
-    pub fn state(&self) -> Result<(Vec<f64>, Vec<f64>)> {
-        let mut q = Vec::with_capacity(self.ndofs);
-        let mut v = Vec::with_capacity(self.ndofs);
-        for (h, dof) in self.joints.iter().zip(&self.dofs) {
+    /// Joint coordinates and speeds of the first `N` links, in chain order.
+    pub fn state<const N: usize>(&self) -> Result<([f64; N], [f64; N])> {
+        let mut q = [0.0; N];
+        let mut v = [0.0; N];
+        if N > self.ndofs {
+            return Err(Error::Physics(format!("chain has {} links, not {N}", self.ndofs)));
+        }
+        for (((h, dof), qi), vi) in self.joints.iter().zip(&self.dofs).zip(&mut q).zip(&mut v) {
             let (mb, link_id) = self
                 .world
                 .multibody_joints
@@ -158,20 +161,37 @@ impl Chain {
             let link = mb
                 .link(link_id)
                 .ok_or_else(|| Error::Physics("multibody link vanished".into()))?;
-            q.push(link.joint().coords()[dof.coord_index()] as f64);
+            *qi = link.joint().coords()[dof.coord_index()] as f64;
             let speed = mb
                 .generalized_velocity()
                 .get(link.assembly_id())
                 .copied()
                 .ok_or_else(|| Error::Physics("multibody velocity index out of range".into()))?;
-            v.push(speed as f64);
+            *vi = speed as f64;
         }
         Ok((q, v))
     }
 
+    fn coordinates(&self) -> Result<Vec<f64>> {
+        self.joints
+            .iter()
+            .zip(&self.dofs)
+            .map(|(h, dof)| {
+                let (mb, link_id) = self
+                    .world
+                    .multibody_joints
+                    .get(*h)
+                    .ok_or_else(|| Error::Physics("multibody vanished from the world".into()))?;
+                mb.link(link_id)
+                    .map(|l| l.joint().coords()[dof.coord_index()] as f64)
+                    .ok_or_else(|| Error::Physics("multibody link vanished".into()))
+            })
+            .collect()
+    }
+
     /// Moves the chain to joint coordinates `q` with joint speeds `v`.
     pub fn set_state(&mut self, q: &[f64], v: &[f64]) -> Result<()> {
-        let (q_now, _) = self.state()?;
+        let q_now = self.coordinates()?;
         let ids = self.assembly_ids()?;
         let ndofs = self.ndofs;
         self.with_multibody(|mb, bodies| {
