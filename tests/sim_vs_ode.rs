@@ -80,32 +80,30 @@ fn cartpole_one_step_error(substeps: usize) -> f64 {
     worst
 }
 
-#[test]
-fn pendulum_converges_to_the_ode_at_first_order() {
-    let errors: Vec<f64> = [1, 2, 4, 8, 16].map(pendulum_one_step_error).to_vec();
-    println!("pendulum one-step error for 1,2,4,8,16 sub-steps: {errors:.3?}");
+/// One-step errors at 1, 2, 4, 8, 16 sub-steps, checked to halve at each doubling.
+fn assert_first_order(name: &str, one_step_error: fn(usize) -> f64) -> Vec<f64> {
+    let errors: Vec<f64> = [1, 2, 4, 8, 16].map(one_step_error).to_vec();
+    println!("{name} one-step error for 1,2,4,8,16 sub-steps: {errors:.3?}");
     for w in errors.windows(2) {
         let ratio = w[0] / w[1];
         assert!(
             ratio > 1.6 && ratio < 2.6,
-            "error ratio {ratio} for doubled sub-steps: {errors:?}"
+            "{name}: error ratio {ratio} for doubled sub-steps: {errors:?}"
         );
     }
+    errors
+}
+
+#[test]
+fn pendulum_converges_to_the_ode_at_first_order() {
+    let errors = assert_first_order("pendulum", pendulum_one_step_error);
     // At dt = 0.05 the first-order bound is ≈ dt²/(2k)·max|d(θ̈)/dt| ≈ 0.15/k rad/s.
     assert!(errors[0] < 0.3, "{errors:?}");
 }
 
 #[test]
 fn cartpole_converges_to_the_ode_at_first_order() {
-    let errors: Vec<f64> = [1, 2, 4, 8, 16].map(cartpole_one_step_error).to_vec();
-    println!("cart-pole one-step error for 1,2,4,8,16 sub-steps: {errors:.3?}");
-    for w in errors.windows(2) {
-        let ratio = w[0] / w[1];
-        assert!(
-            ratio > 1.6 && ratio < 2.6,
-            "error ratio {ratio} for doubled sub-steps: {errors:?}"
-        );
-    }
+    let errors = assert_first_order("cart-pole", cartpole_one_step_error);
     assert!(errors[0] < 0.1, "{errors:?}");
 }
 

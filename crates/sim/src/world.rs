@@ -150,7 +150,10 @@ impl Chain {
         let mut q = [0.0; N];
         let mut v = [0.0; N];
         if N > self.ndofs {
-            return Err(Error::Physics(format!("chain has {} links, not {N}", self.ndofs)));
+            return Err(Error::Physics(format!(
+                "chain has {} links, not {N}",
+                self.ndofs
+            )));
         }
         for (((h, dof), qi), vi) in self.joints.iter().zip(&self.dofs).zip(&mut q).zip(&mut v) {
             let (mb, link_id) = self
@@ -177,11 +180,10 @@ impl Chain {
             .iter()
             .zip(&self.dofs)
             .map(|(h, dof)| {
-                let (mb, link_id) = self
-                    .world
-                    .multibody_joints
-                    .get(*h)
-                    .ok_or_else(|| Error::Physics("multibody vanished from the world".into()))?;
+                let (mb, link_id) =
+                    self.world.multibody_joints.get(*h).ok_or_else(|| {
+                        Error::Physics("multibody vanished from the world".into())
+                    })?;
                 mb.link(link_id)
                     .map(|l| l.joint().coords()[dof.coord_index()] as f64)
                     .ok_or_else(|| Error::Physics("multibody link vanished".into()))
