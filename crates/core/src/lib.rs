@@ -2,7 +2,8 @@
 //!
 //! This crate holds what does not depend on a physics engine or on Python: the [`System`]
 //! trait (the world being explored), [`Task`] (a downstream reward), batched stepping of many
-//! worlds ([`Batch`]), seed derivation and the crate's [`Error`].
+//! worlds ([`Batch`]), the [`Dataset`] of transitions models learn from and its
+//! [`Standardizer`], seed derivation and the crate's [`Error`].
 //!
 //! # Example
 //! A system is anything that can be reset and stepped; here a one-dimensional integrator:
@@ -36,12 +37,14 @@
 //! ```
 
 pub mod batch;
+pub mod data;
 pub mod error;
 pub mod seed;
 pub mod system;
 pub mod task;
 
 pub use batch::{Batch, BatchStep};
+pub use data::{Dataset, Standardizer};
 pub use error::{Error, Result};
 pub use system::{Bounds, Disturbable, Step, System};
 pub use task::Task;
