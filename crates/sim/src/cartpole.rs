@@ -205,8 +205,7 @@ impl CartPole {
     /// The noise-free state `(x, ẋ, θ, θ̇)` in Gymnasium's conventions, θ wrapped to `(−π, π]`.
     pub fn state(&self) -> Result<[f64; 4]> {
         let (q, v) = self.chain.state::<2>()?;
-        // rapier's hinge angle is counter-clockwise, Gymnasium's θ clockwise.
-        Ok([q[0], v[0], wrap(-q[1]), -v[1]])
+        Ok(from_joints(q, v))
     }
 
     /// Puts the cart-pole at `(x, ẋ, θ, θ̇)` (Gymnasium's conventions).
@@ -238,7 +237,8 @@ impl CartPole {
         let force = self.params.max_force * a[0] + self.config.disturbance_bound * d[0];
         self.chain.set_load(0, [force, 0.0], 0.0)?;
         self.chain.step();
-        let mut state = self.state()?;
+        let (q, v) = self.chain.state::<2>()?;
+        let mut state = from_joints(q, v);
         let limit = self.params.track_limit;
         let off_track = state[0].abs() > limit;
         match self.config.track {
@@ -249,13 +249,12 @@ impl CartPole {
                 let [x, xd, th, thd] = state;
                 self.chain.set_state(&[x, -th], &[xd, -thd])?;
             }
-            TrackMode::Clamp => {
-                let (q, _) = self.chain.state::<2>()?;
-                if q[1].abs() > PI {
-                    let [x, xd, th, thd] = state;
-                    self.chain.set_state(&[x, -th], &[xd, -thd])?;
-                }
+            // Re-wrapping keeps the hinge angle small so that f32 coordinates stay precise.
+            TrackMode::Clamp if q[1].abs() > PI => {
+                let [x, xd, th, thd] = state;
+                self.chain.set_state(&[x, -th], &[xd, -thd])?;
             }
+            TrackMode::Clamp => {}
         }
         if let Some(max_angle) = self.config.angle_limit {
             self.terminated |= state[2].abs() > max_angle;
@@ -295,6 +294,12 @@ impl CartPole {
         self.noise.reseed(seed);
         Ok(self.observe(state))
     }
+}
+
+/// Gymnasium's `(x, ẋ, θ, θ̇)` from rapier's joint coordinates and speeds: rapier's hinge
+/// angle is counter-clockwise, Gymnasium's θ clockwise.
+fn from_joints(q: [f64; 2], v: [f64; 2]) -> [f64; 4] {
+    [q[0], v[0], wrap(-q[1]), -v[1]]
 }
 
 /// The state just after the cart hits an end stop: the cart is put at the stop with its

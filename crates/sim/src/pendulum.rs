@@ -159,11 +159,10 @@ impl Pendulum {
         self.chain.set_state(&[wrap(theta)], &[theta_dot])
     }
 
-    fn observe(&mut self) -> Result<Vec<f64>> {
-        let [th, thd] = self.state()?;
+    fn observe(&mut self, [th, thd]: [f64; 2]) -> Vec<f64> {
         let mut obs = vec![th.cos(), th.sin(), thd];
         self.noise.apply(&mut obs);
-        Ok(obs)
+        obs
     }
 
     fn advance(&mut self, torque: f64) -> Result<Vec<f64>> {
@@ -172,10 +171,11 @@ impl Pendulum {
         let (q, v) = self.chain.state::<1>()?;
         let speed = v[0].clamp(-self.params.max_speed, self.params.max_speed);
         // Re-wrapping keeps θ small so that f32 coordinates stay precise on spinning episodes.
-        if speed != v[0] || q[0].abs() > PI {
-            self.chain.set_state(&[wrap(q[0])], &[speed])?;
+        let theta = if q[0].abs() > PI { wrap(q[0]) } else { q[0] };
+        if speed != v[0] || theta != q[0] {
+            self.chain.set_state(&[theta], &[speed])?;
         }
-        self.observe()
+        Ok(self.observe([theta, speed]))
     }
 
     fn try_step(&mut self, action: &[f64], disturbance: &[f64]) -> Result<Step> {
@@ -215,7 +215,8 @@ impl Pendulum {
         };
         self.set_state(theta, theta_dot)?;
         self.noise.reseed(seed);
-        self.observe()
+        let state = self.state()?;
+        Ok(self.observe(state))
     }
 }
 

@@ -116,18 +116,26 @@ impl Chain {
         Ok(f(mb, &mut self.world.bodies))
     }
 
+    /// The multibody holding link `i` and that link.
+    fn link(&self, i: usize) -> Result<(&Multibody, &MultibodyLink)> {
+        let handle = self
+            .joints
+            .get(i)
+            .ok_or_else(|| Error::Physics(format!("chain has no link {i}")))?;
+        let (mb, link_id) = self
+            .world
+            .multibody_joints
+            .get(*handle)
+            .ok_or_else(|| Error::Physics("multibody vanished from the world".into()))?;
+        let link = mb
+            .link(link_id)
+            .ok_or_else(|| Error::Physics("multibody link vanished".into()))?;
+        Ok((mb, link))
+    }
+
     fn assembly_ids(&self) -> Result<Vec<usize>> {
-        self.joints
-            .iter()
-            .map(|h| {
-                let (mb, link) =
-                    self.world.multibody_joints.get(*h).ok_or_else(|| {
-                        Error::Physics("multibody vanished from the world".into())
-                    })?;
-                mb.link(link)
-                    .map(|l| l.assembly_id())
-                    .ok_or_else(|| Error::Physics("multibody link vanished".into()))
-            })
+        (0..self.ndofs)
+            .map(|i| self.link(i).map(|(_, l)| l.assembly_id()))
             .collect()
     }
 
@@ -155,16 +163,9 @@ impl Chain {
                 self.ndofs
             )));
         }
-        for (((h, dof), qi), vi) in self.joints.iter().zip(&self.dofs).zip(&mut q).zip(&mut v) {
-            let (mb, link_id) = self
-                .world
-                .multibody_joints
-                .get(*h)
-                .ok_or_else(|| Error::Physics("multibody vanished from the world".into()))?;
-            let link = mb
-                .link(link_id)
-                .ok_or_else(|| Error::Physics("multibody link vanished".into()))?;
-            *qi = link.joint().coords()[dof.coord_index()] as f64;
+        for (i, (qi, vi)) in q.iter_mut().zip(&mut v).enumerate() {
+            let (mb, link) = self.link(i)?;
+            *qi = link.joint().coords()[self.dofs[i].coord_index()] as f64;
             let speed = mb
                 .generalized_velocity()
                 .get(link.assembly_id())
@@ -176,17 +177,10 @@ impl Chain {
     }
 
     fn coordinates(&self) -> Result<Vec<f64>> {
-        self.joints
-            .iter()
-            .zip(&self.dofs)
-            .map(|(h, dof)| {
-                let (mb, link_id) =
-                    self.world.multibody_joints.get(*h).ok_or_else(|| {
-                        Error::Physics("multibody vanished from the world".into())
-                    })?;
-                mb.link(link_id)
-                    .map(|l| l.joint().coords()[dof.coord_index()] as f64)
-                    .ok_or_else(|| Error::Physics("multibody link vanished".into()))
+        (0..self.ndofs)
+            .map(|i| {
+                self.link(i)
+                    .map(|(_, l)| l.joint().coords()[self.dofs[i].coord_index()] as f64)
             })
             .collect()
     }
