@@ -50,6 +50,37 @@ pub enum Error {
         /// The system's name.
         system: String,
     },
+    /// A model or estimator was given no data.
+    #[error("{what}: no data; at least one row is required")]
+    EmptyData {
+        /// What was empty.
+        what: &'static str,
+    },
+    /// A model was queried before it was fitted.
+    #[error("model '{model}' has not been fitted; call fit first")]
+    NotFitted {
+        /// The model's name.
+        model: &'static str,
+    },
+    /// A kernel matrix stayed non-positive-definite after the largest allowed jitter.
+    #[error(
+        "{what}: the kernel matrix is not positive definite even with jitter {jitter:e}; \
+         check for duplicated inputs with conflicting targets or a lengthscale near zero"
+    )]
+    NotPositiveDefinite {
+        /// Which matrix.
+        what: &'static str,
+        /// The largest jitter tried.
+        jitter: f64,
+    },
+    /// A numerical computation produced a non-finite or otherwise unusable result.
+    #[error("{what}: {reason}")]
+    Numerical {
+        /// Which computation.
+        what: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
     /// A system implementation failed for a reason of its own (a physics engine, a Python
     /// environment); the original error is kept as the source.
     #[error("system '{system}' failed: {source}")]

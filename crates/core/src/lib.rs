@@ -39,6 +39,7 @@
 pub mod batch;
 pub mod data;
 pub mod error;
+pub mod model;
 pub mod seed;
 pub mod system;
 pub mod task;
@@ -46,5 +47,6 @@ pub mod task;
 pub use batch::{Batch, BatchStep};
 pub use data::{Dataset, Standardizer};
 pub use error::{Error, Result};
+pub use model::{FitReport, MemberPredictions, Model, Prediction, Samples};
 pub use system::{Bounds, Disturbable, Step, System};
 pub use task::Task;
