@@ -203,6 +203,18 @@ impl Standardizer {
         Ok(())
     }
 
+    /// Converts standard deviations of normalised values back to the original units in place
+    /// (multiplies by the column scales; the means do not shift a spread).
+    pub fn scale_stds(&self, rows: &mut [f64]) -> Result<()> {
+        self.check(rows)?;
+        for row in rows.chunks_exact_mut(self.dim()) {
+            for (x, s) in row.iter_mut().zip(&self.scale) {
+                *x *= s;
+            }
+        }
+        Ok(())
+    }
+
     fn check(&self, rows: &[f64]) -> Result<()> {
         if self.dim() == 0 || !rows.len().is_multiple_of(self.dim()) {
             return Err(Error::invalid(

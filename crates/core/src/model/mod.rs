@@ -7,6 +7,13 @@
 //! Calibration ([`calibrate`]) turns the epistemic std into confidence intervals that hold on
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
+pub mod gp;
+pub mod kernel;
+pub(crate) mod linalg;
+pub mod optim;
+
+pub use gp::{GaussianProcess, GpConfig, Hyperparameters};
+pub use kernel::{Kernel, KernelKind};
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -37,7 +44,9 @@ impl<'a> Samples<'a> {
             ));
         }
         if inputs.is_empty() {
-            return Err(Error::EmptyData { what: "training inputs" });
+            return Err(Error::EmptyData {
+                what: "training inputs",
+            });
         }
         if !inputs.len().is_multiple_of(input_dim) {
             return Err(Error::invalid(

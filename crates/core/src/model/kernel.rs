@@ -1,0 +1,231 @@
+//! Stationary ARD kernels: squared exponential (RBF) and Matérn-5/2.
+//!
+//! Both are functions of the scaled distance `r² = Σ_d (x_d − x'_d)² / ℓ_d²`, and both have
+//! lengthscale derivatives of the form `∂k/∂log ℓ_d = g(r) · (x_d − x'_d)² / ℓ_d²`, which lets
+//! the marginal-likelihood gradient be accumulated in one pass over the kernel matrix.
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::error::{Error, Result};
+
+/// The kernel family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelKind {
+    /// Squared exponential: `σ_f² exp(−r²/2)`. Infinitely smooth.
+    #[default]
+    Rbf,
+    /// Matérn ν = 5/2: `σ_f² (1 + √5 r + 5r²/3) exp(−√5 r)`. Twice differentiable, less
+    /// prone to over-smoothing sharp dynamics such as speed limits.
+    Matern52,
+}
+
+impl KernelKind {
+    /// Every accepted name.
+    pub const NAMES: [&'static str; 2] = ["rbf", "matern52"];
+}
+
+impl fmt::Display for KernelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            KernelKind::Rbf => "rbf",
+            KernelKind::Matern52 => "matern52",
+        })
+    }
+}
+
+impl FromStr for KernelKind {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "rbf" | "se" | "squared-exponential" => Ok(KernelKind::Rbf),
+            "matern52" | "matern-5/2" | "matern" => Ok(KernelKind::Matern52),
+            _ => Err(Error::unknown("kernel", s, &KernelKind::NAMES)),
+        }
+    }
+}
+
+const SQRT5: f64 = 2.236_067_977_499_79;
+
+/// A kernel with its hyperparameters: one lengthscale per input dimension and a signal
+/// variance. Inputs are expected in the model's normalised units.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Kernel {
+    /// The family.
+    pub kind: KernelKind,
+    /// ARD lengthscales `ℓ_d`, all positive.
+    pub lengthscales: Vec<f64>,
+    /// Signal variance `σ_f²`, positive.
+    pub variance: f64,
+}
+
+impl Kernel {
+    /// A kernel with the given hyperparameters, validated.
+    pub fn new(kind: KernelKind, lengthscales: Vec<f64>, variance: f64) -> Result<Self> {
+        if lengthscales.is_empty() {
+            return Err(Error::invalid(
+                "kernel lengthscales",
+                "[]",
+                "one per input dimension",
+            ));
+        }
+        if let Some(l) = lengthscales.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+            return Err(Error::invalid(
+                "kernel lengthscale",
+                l,
+                "a finite number > 0",
+            ));
+        }
+        if !(variance.is_finite() && variance > 0.0) {
+            return Err(Error::invalid(
+                "kernel variance",
+                variance,
+                "a finite number > 0",
+            ));
+        }
+        Ok(Kernel {
+            kind,
+            lengthscales,
+            variance,
+        })
+    }
+
+    /// Input dimension.
+    pub fn dim(&self) -> usize {
+        self.lengthscales.len()
+    }
+
+    /// `k(x, x)`, the prior variance of every point.
+    pub fn diag(&self) -> f64 {
+        self.variance
+    }
+
+    /// The kernel as a function of the squared scaled distance.
+    #[inline]
+    pub fn of_r2(&self, r2: f64) -> f64 {
+        match self.kind {
+            KernelKind::Rbf => self.variance * (-0.5 * r2).exp(),
+            KernelKind::Matern52 => {
+                let r = r2.sqrt();
+                self.variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * (-SQRT5 * r).exp()
+            }
+        }
+    }
+
+    /// `g(r)` with `∂k/∂log ℓ_d = g(r) · r_d²`, from `r²` and the kernel value `k`.
+    #[inline]
+    pub(crate) fn lengthscale_factor(&self, r2: f64, k: f64) -> f64 {
+        match self.kind {
+            KernelKind::Rbf => k,
+            KernelKind::Matern52 => {
+                let r = r2.sqrt();
+                self.variance * 5.0 / 3.0 * (1.0 + SQRT5 * r) * (-SQRT5 * r).exp()
+            }
+        }
+    }
+
+    /// Inputs divided by the lengthscales, row-major, so that distances need no division.
+    pub(crate) fn scale_inputs(&self, inputs: &[f64]) -> Vec<f64> {
+        let mut out = inputs.to_vec();
+        self.scale_inputs_into(&mut out);
+        out
+    }
+
+    /// In-place version of [`Kernel::scale_inputs`].
+    pub(crate) fn scale_inputs_into(&self, inputs: &mut [f64]) {
+        let d = self.dim();
+        for row in inputs.chunks_exact_mut(d) {
+            for (x, l) in row.iter_mut().zip(&self.lengthscales) {
+                *x /= l;
+            }
+        }
+    }
+
+    /// Writes `k(a_i, b_j)` for scaled rows `a` (`n_a × d`) and `b` into column `j` of a
+    /// column-major `n_a × n_b` buffer: `out[j * n_a + i]`.
+    pub(crate) fn cross_scaled(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
+        let d = self.dim();
+        let na = a.len() / d;
+        for (col, bj) in out.chunks_exact_mut(na).zip(b.chunks_exact(d)) {
+            for (o, ai) in col.iter_mut().zip(a.chunks_exact(d)) {
+                *o = self.of_r2(sq_dist(ai, bj));
+            }
+        }
+    }
+
+    /// Kernel matrix `k(x_i, x_j)` for unscaled rows, column-major (symmetric, so also
+    /// row-major).
+    pub fn matrix(&self, inputs: &[f64]) -> Vec<f64> {
+        let s = self.scale_inputs(inputs);
+        let n = s.len() / self.dim();
+        let mut out = vec![0.0; n * n];
+        self.cross_scaled(&s, &s, &mut out);
+        out
+    }
+}
+
+/// Squared Euclidean distance.
+#[inline]
+pub(crate) fn sq_dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_unknown_lists_choices() {
+        for name in KernelKind::NAMES {
+            let k: KernelKind = name.parse().unwrap();
+            assert_eq!(k.to_string(), name);
+        }
+        let err = "cosine".parse::<KernelKind>().unwrap_err().to_string();
+        assert!(err.contains("rbf") && err.contains("matern52"), "{err}");
+    }
+
+    #[test]
+    fn lengthscale_derivative_matches_finite_differences() {
+        let x = [0.3, -0.7];
+        let y = [-0.4, 0.5];
+        for kind in [KernelKind::Rbf, KernelKind::Matern52] {
+            let l = vec![0.8, 1.7];
+            let k = Kernel::new(kind, l.clone(), 1.3).unwrap();
+            let r = |k: &Kernel| {
+                let a = k.scale_inputs(&x);
+                let b = k.scale_inputs(&y);
+                k.of_r2(sq_dist(&a, &b))
+            };
+            let a = k.scale_inputs(&x);
+            let b = k.scale_inputs(&y);
+            let r2 = sq_dist(&a, &b);
+            let g = k.lengthscale_factor(r2, k.of_r2(r2));
+            for d in 0..2 {
+                let rd2 = (a[d] - b[d]).powi(2);
+                let h: f64 = 1e-6;
+                let mut lp = l.clone();
+                lp[d] *= h.exp();
+                let mut lm = l.clone();
+                lm[d] *= (-h).exp();
+                let fd = (r(&Kernel::new(kind, lp, 1.3).unwrap())
+                    - r(&Kernel::new(kind, lm, 1.3).unwrap()))
+                    / (2.0 * h);
+                assert!(
+                    (fd - g * rd2).abs() < 1e-8,
+                    "{kind} d{d}: {fd} vs {}",
+                    g * rd2
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_hyperparameters_are_errors() {
+        assert!(Kernel::new(KernelKind::Rbf, vec![], 1.0).is_err());
+        assert!(Kernel::new(KernelKind::Rbf, vec![0.0], 1.0).is_err());
+        assert!(Kernel::new(KernelKind::Rbf, vec![f64::NAN], 1.0).is_err());
+        assert!(Kernel::new(KernelKind::Rbf, vec![1.0], -1.0).is_err());
+    }
+}
