@@ -163,6 +163,20 @@ impl GpConfig {
     }
 }
 
+impl GpConfig {
+    /// The configured starting hyperparameters for `d` inputs.
+    pub fn initial_hyperparameters(&self, d: usize) -> Result<Hyperparameters> {
+        Ok(Hyperparameters {
+            kernel: Kernel::new(
+                self.kernel,
+                vec![self.initial_lengthscale; d],
+                self.initial_variance,
+            )?,
+            noise_variance: self.noise_variance,
+        })
+    }
+}
+
 /// The hyperparameters of one output's GP.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Hyperparameters {
@@ -428,17 +442,6 @@ impl GaussianProcess {
             && bit_equal(&data.targets()[..f.raw_targets.len()], &f.raw_targets)
     }
 
-    fn default_hyper(&self, d: usize) -> Result<Hyperparameters> {
-        Ok(Hyperparameters {
-            kernel: Kernel::new(
-                self.config.kernel,
-                vec![self.config.initial_lengthscale; d],
-                self.config.initial_variance,
-            )?,
-            noise_variance: self.config.noise_variance,
-        })
-    }
-
     fn full_fit(&mut self, data: Samples<'_>, optimize: bool) -> Result<usize> {
         let d = data.input_dim();
         let outputs = data.output_dim();
@@ -462,7 +465,7 @@ impl GaussianProcess {
                 .all(|h| h.kernel.dim() == d && h.kernel.kind == self.config.kernel);
         if !compatible {
             self.hyper = (0..outputs)
-                .map(|_| self.default_hyper(d))
+                .map(|_| self.config.initial_hyperparameters(d))
                 .collect::<Result<_>>()?;
         }
         let mut iterations = 0;
@@ -516,7 +519,7 @@ fn bit_equal(a: &[f64], b: &[f64]) -> bool {
 }
 
 /// A seeded subset of `k` of `n` rows, in increasing order (all rows when `n <= k`).
-fn subset_rows(n: usize, k: usize, seed: u64) -> Vec<usize> {
+pub(crate) fn subset_rows(n: usize, k: usize, seed: u64) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..n).collect();
     if n <= k {
         return idx;
@@ -729,7 +732,7 @@ pub(crate) fn nlml_and_gradient(
     Some(nlml)
 }
 
-fn optimize_hyper(
+pub(crate) fn optimize_hyper(
     config: &GpConfig,
     start: &Hyperparameters,
     x: &[f64],
@@ -763,14 +766,7 @@ fn optimize_hyper(
         Ok(m) => m,
         // The warm start may be unusable for new data; restart from the defaults.
         Err(_) => {
-            let fresh = Hyperparameters {
-                kernel: Kernel::new(
-                    kind,
-                    vec![config.initial_lengthscale; d],
-                    config.initial_variance,
-                )?,
-                noise_variance: config.noise_variance,
-            };
+            let fresh = config.initial_hyperparameters(d)?;
             minimize(
                 objective,
                 &pack(&fresh, learn_noise),

@@ -11,9 +11,11 @@ pub mod gp;
 pub mod kernel;
 pub(crate) mod linalg;
 pub mod optim;
+pub mod sparse;
 
 pub use gp::{GaussianProcess, GpConfig, Hyperparameters};
 pub use kernel::{Kernel, KernelKind};
+pub use sparse::{SparseGaussianProcess, SparseGpConfig};
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};

@@ -1,0 +1,481 @@
+//! Sparse GP for planning speed: Titsias' variational (VFE) approximation with inducing
+//! points chosen by greedy maximum variance.
+//!
+//! Per output, the `M` inducing points are picked from the training inputs by a pivoted
+//! Cholesky factorisation of `K_nn` (each step takes the point the current selection explains
+//! worst). The pivoted factor `G` (`n × M`) is exactly `K_nm L_m⁻ᵀ`, so the posterior needs no
+//! further kernel evaluations:
+//! `B = I + σ⁻² GᵀG`, mean weights `w = L_m⁻ᵀ B⁻¹ σ⁻² Gᵀ y`, and
+//! `var(x) = k(x,x) − k_mᵀ Q k_m` with `Q = L_m⁻ᵀ (I − B⁻¹) L_m⁻¹ = R Rᵀ`.
+//! A query costs `O(M)` for the mean and `O(M²)` for the variance, computed for a whole batch
+//! as matrix products.
+//!
+//! Calibration: VFE keeps the `k(x,x) − Q(x,x)` term, so far from the inducing points the
+//! variance returns to the prior (the subset-of-regressors approximation would shrink it to
+//! zero there). With the training data explained well by `M` points the predictions match the
+//! exact GP; with too few points the variance is mostly larger than the exact GP's (measured in
+//! `tests/model_sparse.rs`: 30 inducing points for 400 points give a median std ratio of 4.8, a
+//! minimum of 0.94, and 0.2 % of queries below the exact std), so calibration on held-out data matters for it as for any model. Hyperparameters are those of an exact GP fitted on a
+//! subset of at most `gp.max_optimization_points` points.
+//!
+//! # Example
+//! ```
+//! use rfx_core::model::{Model, Samples, SparseGaussianProcess, SparseGpConfig};
+//!
+//! let x: Vec<f64> = (0..400).map(|i| -2.0 + 4.0 * i as f64 / 399.0).collect();
+//! let y: Vec<f64> = x.iter().map(|x| x.sin()).collect();
+//! let mut gp = SparseGaussianProcess::new(SparseGpConfig { inducing_points: 30, ..Default::default() })?;
+//! gp.fit(Samples::new(&x, &y, 1, 1)?)?;
+//! let p = gp.predict(&[0.3])?;
+//! assert!((p.mean[0] - 0.3f64.sin()).abs() < 0.02);
+//! # Ok::<(), rfx_core::Error>(())
+//! ```
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::gp::{CHUNK, GpConfig, Hyperparameters, optimize_hyper, subset_rows};
+use super::kernel::Kernel;
+use super::linalg;
+use super::{FitReport, Model, Prediction, Samples, batch_rows};
+use crate::data::Standardizer;
+use crate::error::{Error, Result};
+use crate::seed;
+
+/// Settings of the sparse GP.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct SparseGpConfig {
+    /// Kernel, hyperparameter and optimiser settings, as for the exact GP.
+    pub gp: GpConfig,
+    /// Number of inducing points `M` per output (fewer when the data has fewer distinct
+    /// points).
+    pub inducing_points: usize,
+}
+
+impl Default for SparseGpConfig {
+    fn default() -> Self {
+        SparseGpConfig {
+            gp: GpConfig::default(),
+            inducing_points: 300,
+        }
+    }
+}
+
+impl SparseGpConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        self.gp.validate()?;
+        if self.inducing_points == 0 {
+            return Err(Error::invalid("sparse gp inducing_points", 0, "at least 1"));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct SparseOutput {
+    /// Inducing inputs divided by the lengthscales, row-major `M × d`.
+    inducing: Vec<f64>,
+    /// Indices of the inducing points in the training set.
+    indices: Vec<usize>,
+    /// Mean weights: `μ(x) = k_m(x)ᵀ w`.
+    weights: Vec<f64>,
+    /// Column-major `M × M` lower factor of `Q`.
+    r: Vec<f64>,
+    /// Negative VFE bound per point (the loss).
+    loss: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Fitted {
+    input_dim: usize,
+    output_dim: usize,
+    samples: usize,
+    input_norm: Standardizer,
+    target_norm: Standardizer,
+    outputs: Vec<SparseOutput>,
+}
+
+/// A sparse variational GP, one per output dimension. See the module docs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SparseGaussianProcess {
+    config: SparseGpConfig,
+    hyper: Vec<Hyperparameters>,
+    fitted: Option<Fitted>,
+    fits: usize,
+}
+
+impl SparseGaussianProcess {
+    /// An unfitted sparse GP; the configuration is validated here.
+    pub fn new(config: SparseGpConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(SparseGaussianProcess {
+            config,
+            hyper: Vec::new(),
+            fitted: None,
+            fits: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SparseGpConfig {
+        &self.config
+    }
+
+    /// Hyperparameters per output (empty before the first fit).
+    pub fn hyperparameters(&self) -> &[Hyperparameters] {
+        &self.hyper
+    }
+
+    /// Replaces the hyperparameters; they take effect at the next fit.
+    pub fn set_hyperparameters(&mut self, hyper: Vec<Hyperparameters>) -> Result<()> {
+        for h in &hyper {
+            Kernel::new(
+                h.kernel.kind,
+                h.kernel.lengthscales.clone(),
+                h.kernel.variance,
+            )?;
+            if !(h.noise_variance.is_finite() && h.noise_variance > 0.0) {
+                return Err(Error::invalid(
+                    "sparse gp noise_variance",
+                    h.noise_variance,
+                    "a finite number > 0",
+                ));
+            }
+        }
+        self.hyper = hyper;
+        Ok(())
+    }
+
+    /// Inducing points actually used per output.
+    pub fn inducing_counts(&self) -> Vec<usize> {
+        self.fitted
+            .as_ref()
+            .map(|f| f.outputs.iter().map(|o| o.indices.len()).collect())
+            .unwrap_or_default()
+    }
+}
+
+/// Greedy maximum-variance selection by pivoted Cholesky of `K_nn`: returns the chosen
+/// indices, the factor `G` (column-major `n × M`) and the residual diagonal
+/// `diag(K_nn − G Gᵀ)`.
+fn pivoted_cholesky(kernel: &Kernel, s: &[f64], m: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
+    let d = kernel.dim();
+    let n = s.len() / d;
+    let mut residual = vec![kernel.diag(); n];
+    let mut g: Vec<f64> = Vec::with_capacity(n * m.min(n));
+    let mut chosen = Vec::with_capacity(m.min(n));
+    let tolerance = 1e-10 * kernel.diag();
+    for k in 0..m.min(n) {
+        let (p, &best) = residual
+            .iter()
+            .enumerate()
+            .fold((0, &f64::NEG_INFINITY), |acc, item| {
+                if item.1 > acc.1 { item } else { acc }
+            });
+        if best <= tolerance {
+            break;
+        }
+        let sp = &s[p * d..(p + 1) * d];
+        let pivot = best.sqrt();
+        let start = g.len();
+        g.resize(start + n, 0.0);
+        let (prev, col) = g.split_at_mut(start);
+        for (i, c) in col.iter_mut().enumerate() {
+            *c = kernel.of_r2(super::kernel::sq_dist(&s[i * d..(i + 1) * d], sp));
+        }
+        for l in 0..k {
+            let gl = &prev[l * n..(l + 1) * n];
+            let glp = gl[p];
+            for (c, v) in col.iter_mut().zip(gl) {
+                *c -= v * glp;
+            }
+        }
+        for (i, c) in col.iter_mut().enumerate() {
+            *c /= pivot;
+            residual[i] = (residual[i] - *c * *c).max(0.0);
+        }
+        // Chosen points are explained exactly; keep rounding from re-selecting them.
+        residual[p] = 0.0;
+        for &q in &chosen {
+            residual[q] = 0.0;
+        }
+        chosen.push(p);
+    }
+    (chosen, g, residual)
+}
+
+fn fit_output(
+    h: &Hyperparameters,
+    x: &[f64],
+    y: &[f64],
+    m: usize,
+    max_jitter: f64,
+) -> Result<SparseOutput> {
+    let kernel = &h.kernel;
+    let d = kernel.dim();
+    let n = y.len();
+    let s = kernel.scale_inputs(x);
+    let (indices, g, residual) = pivoted_cholesky(kernel, &s, m);
+    let m = indices.len();
+    let sigma2 = h.noise_variance;
+    // L_m: rows of G at the pivots, lower triangular in pivot order.
+    let mut lm = vec![0.0; m * m];
+    for k in 0..m {
+        for (row, &p) in indices.iter().enumerate() {
+            lm[k * m + row] = g[k * n + p];
+        }
+    }
+    // B = I + σ⁻² Gᵀ G.
+    let mut b = vec![0.0; m * m];
+    linalg::matmul_tn(&g, &g, &mut b, n, m, m, 1.0 / sigma2, false);
+    for i in 0..m {
+        b[i * m + i] += 1.0;
+    }
+    if !linalg::cholesky_in_place(&mut b, m) {
+        return Err(Error::Numerical {
+            what: "sparse gp",
+            reason: "I + GᵀG/σ² is not positive definite; the noise variance is too small".into(),
+        });
+    }
+    let lb = b;
+    // c = L_B⁻¹ σ⁻² Gᵀ y; w = L_m⁻ᵀ L_B⁻ᵀ c.
+    let mut c = vec![0.0; m];
+    linalg::matmul_tn(&g, y, &mut c, n, m, 1, 1.0 / sigma2, false);
+    linalg::solve_lower(&lb, m, &mut c, 1);
+    let mut w = c.clone();
+    linalg::solve_lower_transpose(&lb, m, &mut w, 1);
+    linalg::solve_lower_transpose(&lm, m, &mut w, 1);
+    // Q = L_m⁻ᵀ (I − B⁻¹) L_m⁻¹, symmetric PSD.
+    let binv = linalg::inverse_from_cholesky(&lb, m);
+    let mut q = vec![0.0; m * m];
+    for j in 0..m {
+        for i in 0..m {
+            let v = if i >= j {
+                binv[j * m + i]
+            } else {
+                binv[i * m + j]
+            };
+            q[j * m + i] = if i == j { 1.0 - v } else { -v };
+        }
+    }
+    linalg::solve_lower_transpose(&lm, m, &mut q, m);
+    // Now q = L_m⁻ᵀ X; Q = q L_m⁻¹, i.e. Qᵀ = L_m⁻ᵀ qᵀ.
+    let mut qt = vec![0.0; m * m];
+    for j in 0..m {
+        for i in 0..m {
+            qt[j * m + i] = q[i * m + j];
+        }
+    }
+    linalg::solve_lower_transpose(&lm, m, &mut qt, m);
+    let mut r = vec![0.0; m * m];
+    let mut jitter = 0.0;
+    loop {
+        for j in 0..m {
+            for i in j..m {
+                r[j * m + i] = 0.5 * (qt[j * m + i] + qt[i * m + j]);
+            }
+            r[j * m + j] += jitter;
+        }
+        if linalg::cholesky_in_place(&mut r, m) {
+            break;
+        }
+        jitter = if jitter == 0.0 { 1e-12 } else { jitter * 10.0 };
+        if jitter > max_jitter.max(1e-12) {
+            return Err(Error::NotPositiveDefinite {
+                what: "sparse gp variance matrix",
+                jitter,
+            });
+        }
+    }
+    // Negative VFE bound: −log N(y | 0, GGᵀ + σ²I) + tr(K − GGᵀ)/(2σ²).
+    let yy: f64 = y.iter().map(|v| v * v).sum();
+    let cc: f64 = c.iter().map(|v| v * v).sum();
+    let quad = (yy - cc) / sigma2;
+    let log_det = n as f64 * sigma2.ln() + 2.0 * linalg::half_log_det(&lb, m);
+    let trace: f64 = residual.iter().sum::<f64>() / sigma2;
+    let loss = 0.5 * (quad + log_det + n as f64 * (2.0 * std::f64::consts::PI).ln() + trace);
+    let inducing = indices
+        .iter()
+        .flat_map(|&p| s[p * d..(p + 1) * d].iter().copied())
+        .collect();
+    Ok(SparseOutput {
+        inducing,
+        indices,
+        weights: w,
+        r,
+        loss: loss / n as f64,
+    })
+}
+
+impl Model for SparseGaussianProcess {
+    fn name(&self) -> &'static str {
+        "sparse-gp"
+    }
+
+    fn input_dim(&self) -> Option<usize> {
+        self.fitted.as_ref().map(|f| f.input_dim)
+    }
+
+    fn output_dim(&self) -> Option<usize> {
+        self.fitted.as_ref().map(|f| f.output_dim)
+    }
+
+    fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
+        let start = Instant::now();
+        let gp = &self.config.gp;
+        let d = data.input_dim();
+        let outputs = data.output_dim();
+        let n = data.len();
+        let input_norm = Standardizer::fit(data.inputs(), d)?;
+        let target_norm = Standardizer::fit(data.targets(), outputs)?;
+        let mut x = data.inputs().to_vec();
+        input_norm.transform(&mut x)?;
+        let mut t = data.targets().to_vec();
+        target_norm.transform(&mut t)?;
+        let y: Vec<Vec<f64>> = (0..outputs)
+            .map(|j| t.iter().skip(j).step_by(outputs).copied().collect())
+            .collect();
+        let compatible = self.hyper.len() == outputs
+            && self
+                .hyper
+                .iter()
+                .all(|h| h.kernel.dim() == d && h.kernel.kind == gp.kernel);
+        if !compatible {
+            self.hyper = (0..outputs)
+                .map(|_| gp.initial_hyperparameters(d))
+                .collect::<Result<_>>()?;
+        }
+        let due = gp.optimize_every > 0 && self.fits.is_multiple_of(gp.optimize_every);
+        let mut iterations = 0;
+        if due {
+            let subset = subset_rows(
+                n,
+                gp.max_optimization_points,
+                seed::derive(gp.seed, self.fits as u64),
+            );
+            let xs: Vec<f64> = subset
+                .iter()
+                .flat_map(|&i| x[i * d..(i + 1) * d].iter().copied())
+                .collect();
+            let results: Vec<(Hyperparameters, usize)> = self
+                .hyper
+                .par_iter()
+                .zip(&y)
+                .map(|(h, yj)| {
+                    let ys: Vec<f64> = subset.iter().map(|&i| yj[i]).collect();
+                    optimize_hyper(gp, h, &xs, d, &ys)
+                })
+                .collect::<Result<_>>()?;
+            iterations = results.iter().map(|r| r.1).max().unwrap_or(0);
+            self.hyper = results.into_iter().map(|r| r.0).collect();
+        }
+        let m = self.config.inducing_points;
+        let max_jitter = gp.max_jitter;
+        let fitted_outputs: Vec<SparseOutput> = self
+            .hyper
+            .par_iter()
+            .zip(&y)
+            .map(|(h, yj)| fit_output(h, &x, yj, m, max_jitter))
+            .collect::<Result<_>>()?;
+        let loss = fitted_outputs.iter().map(|o| o.loss).sum();
+        self.fitted = Some(Fitted {
+            input_dim: d,
+            output_dim: outputs,
+            samples: n,
+            input_norm,
+            target_norm,
+            outputs: fitted_outputs,
+        });
+        self.fits += 1;
+        Ok(FitReport {
+            samples: n,
+            loss,
+            validation_loss: None,
+            iterations,
+            incremental: false,
+            jitter: 0.0,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let (rows, d) = batch_rows("sparse-gp", self.input_dim(), inputs)?;
+        let f = self
+            .fitted
+            .as_ref()
+            .ok_or(Error::NotFitted { model: "sparse-gp" })?;
+        let outputs = f.output_dim;
+        out.resize(rows, outputs);
+        let hyper = &self.hyper;
+        inputs
+            .par_chunks(CHUNK * d)
+            .zip(out.mean.par_chunks_mut(CHUNK * outputs))
+            .zip(out.epistemic_std.par_chunks_mut(CHUNK * outputs))
+            .zip(out.aleatoric_std.par_chunks_mut(CHUNK * outputs))
+            .try_for_each(|(((xin, mean), ep), al)| {
+                let c = xin.len() / d;
+                let mut xs = xin.to_vec();
+                f.input_norm.transform(&mut xs)?;
+                let mut s = vec![0.0; xs.len()];
+                let mut km = Vec::new();
+                let mut rk = Vec::new();
+                for (j, (h, o)) in hyper.iter().zip(&f.outputs).enumerate() {
+                    let m = o.indices.len();
+                    s.copy_from_slice(&xs);
+                    h.kernel.scale_inputs_into(&mut s);
+                    km.resize(m * c, 0.0);
+                    h.kernel.cross_scaled(&o.inducing, &s, &mut km);
+                    rk.resize(m * c, 0.0);
+                    linalg::matmul_tn(&o.r, &km, &mut rk, m, m, c, 1.0, false);
+                    let prior = h.kernel.diag();
+                    let noise_std = h.noise_variance.sqrt();
+                    for i in 0..c {
+                        let col = &km[i * m..(i + 1) * m];
+                        mean[i * outputs + j] =
+                            col.iter().zip(&o.weights).map(|(k, w)| k * w).sum();
+                        let explained: f64 = rk[i * m..(i + 1) * m].iter().map(|v| v * v).sum();
+                        ep[i * outputs + j] = (prior - explained).max(0.0).sqrt();
+                        al[i * outputs + j] = noise_std;
+                    }
+                }
+                f.target_norm.inverse(mean)?;
+                f.target_norm.scale_stds(ep)?;
+                f.target_norm.scale_stds(al)
+            })?;
+        out.check_finite("sparse gp prediction")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::KernelKind;
+
+    #[test]
+    fn pivoted_cholesky_reproduces_the_kernel_matrix_when_complete() {
+        let kernel = Kernel::new(KernelKind::Rbf, vec![0.5, 1.0], 1.3).unwrap();
+        let x: Vec<f64> = (0..40)
+            .map(|i| ((i * 17 % 23) as f64 / 11.0) - 1.0)
+            .collect();
+        let s = kernel.scale_inputs(&x);
+        let (chosen, g, residual) = pivoted_cholesky(&kernel, &s, 20);
+        // It stops once every residual is below 1e-10 σ_f², possibly before 20 points.
+        let m = chosen.len();
+        assert!(m > 10);
+        let k = kernel.matrix(&x);
+        for i in 0..20 {
+            for j in 0..20 {
+                let approx: f64 = (0..m).map(|l| g[l * 20 + i] * g[l * 20 + j]).sum();
+                assert!((approx - k[j * 20 + i]).abs() < 1e-8, "{i},{j}");
+            }
+        }
+        assert!(residual.iter().all(|r| *r < 1e-9));
+        let mut sorted = chosen.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), chosen.len());
+    }
+}
