@@ -31,9 +31,9 @@ use rand::rngs::StdRng;
 use rayon::prelude::*;
 
 use super::kernel::{Kernel, KernelKind, sq_dist};
-use super::linalg;
 use super::optim::{LbfgsConfig, minimize};
 use super::{FitReport, Model, Prediction, Samples, batch_rows};
+use super::{linalg, simd};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
 use crate::seed;
@@ -189,8 +189,8 @@ pub struct Hyperparameters {
 /// The posterior of one output: factor of `K + (σ_n² + jitter) I` and `α = (K + …)⁻¹ y`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Posterior {
-    /// Training inputs divided by this output's lengthscales, row-major.
-    scaled: Vec<f64>,
+    /// Training inputs divided by this output's lengthscales, dimension-major.
+    scaled_t: Vec<f64>,
     /// Column-major lower-triangular factor, `n × n`.
     chol: Vec<f64>,
     alpha: Vec<f64>,
@@ -534,23 +534,56 @@ pub(crate) fn subset_rows(n: usize, k: usize, seed: u64) -> Vec<usize> {
     idx
 }
 
-/// Fills the `n × n` column-major `K + (σ_n² + jitter) I` for scaled rows `s`.
-fn fill_gram(kernel: &Kernel, s: &[f64], diag: f64, out: &mut Vec<f64>) {
+/// The lower triangle (with the diagonal) of the `n × n` column-major kernel matrix of scaled
+/// rows `s`; the strict upper triangle is zero.
+fn gram(kernel: &Kernel, s: &[f64]) -> Vec<f64> {
     let d = kernel.dim();
     let n = s.len() / d;
-    out.clear();
-    out.resize(n * n, 0.0);
-    for j in 0..n {
-        let sj = &s[j * d..(j + 1) * d];
-        for i in j..n {
-            out[j * n + i] = kernel.of_r2(sq_dist(&s[i * d..(i + 1) * d], sj));
+    let mut out = vec![0.0; n * n];
+    simd::gram_lower(
+        kernel.kind,
+        kernel.variance,
+        &simd::transpose(s, d),
+        s,
+        d,
+        &mut out,
+    );
+    out
+}
+
+/// Factorises `K + σ_n² I` from the lower triangle of `K`, adding jitter `10⁻¹⁰ σ_f²,
+/// 10⁻⁹ σ_f², …` up to `max_jitter σ_f²` until it succeeds. Returns the factor and the
+/// jitter used.
+fn factor_gram(
+    gram: &[f64],
+    n: usize,
+    noise: f64,
+    variance: f64,
+    max_jitter: f64,
+) -> Result<(Vec<f64>, f64)> {
+    let mut jitter = 0.0;
+    loop {
+        let mut buf = gram.to_vec();
+        for i in 0..n {
+            buf[i * n + i] += noise + jitter;
         }
-        out[j * n + j] += diag;
+        if linalg::cholesky_in_place(&mut buf, n) {
+            return Ok((buf, jitter));
+        }
+        jitter = if jitter == 0.0 {
+            1e-10 * variance
+        } else {
+            jitter * 10.0
+        };
+        if jitter > max_jitter * variance * (1.0 + 1e-12) {
+            return Err(Error::NotPositiveDefinite {
+                what: "gp kernel matrix",
+                jitter: jitter / 10.0,
+            });
+        }
     }
 }
 
-/// Factorises `K + σ_n² I`, adding jitter `10⁻¹⁰ σ_f², 10⁻⁹ σ_f², …` up to `max_jitter σ_f²`
-/// until it succeeds. Returns the factor and the jitter used.
 fn factor_with_jitter(
     kernel: &Kernel,
     s: &[f64],
@@ -558,25 +591,7 @@ fn factor_with_jitter(
     max_jitter: f64,
 ) -> Result<(Vec<f64>, f64)> {
     let n = s.len() / kernel.dim();
-    let mut buf = Vec::new();
-    let mut jitter = 0.0;
-    loop {
-        fill_gram(kernel, s, noise + jitter, &mut buf);
-        if linalg::cholesky_in_place(&mut buf, n) {
-            return Ok((buf, jitter));
-        }
-        jitter = if jitter == 0.0 {
-            1e-10 * kernel.variance
-        } else {
-            jitter * 10.0
-        };
-        if jitter > max_jitter * kernel.variance * (1.0 + 1e-12) {
-            return Err(Error::NotPositiveDefinite {
-                what: "gp kernel matrix",
-                jitter: jitter / 10.0,
-            });
-        }
-    }
+    factor_gram(&gram(kernel, s), n, noise, kernel.variance, max_jitter)
 }
 
 /// `α = L⁻ᵀ L⁻¹ y` and the negative log marginal likelihood.
@@ -603,7 +618,7 @@ fn posterior(
     let (chol, jitter) = factor_with_jitter(&h.kernel, &s, h.noise_variance, max_jitter)?;
     let (alpha, nlml) = solve_alpha(&chol, y.len(), y);
     Ok(Posterior {
-        scaled: s,
+        scaled_t: simd::transpose(&s, d),
         chol,
         alpha,
         jitter,
@@ -628,14 +643,15 @@ fn extend_posterior(
     let (s_old, s_new) = s.split_at(n * d);
     // V = L₁₁⁻¹ K₁₂ (n × m), column-major.
     let mut v = vec![0.0; n * m];
-    h.kernel.cross_scaled(s_old, s_new, &mut v);
+    h.kernel
+        .cross_scaled(&simd::transpose(s_old, d), s_new, &mut v);
     linalg::solve_lower(&old.chol, n, &mut v, m);
     // S = K₂₂ + (σ² + jitter) I − Vᵀ V.
-    let mut schur = Vec::new();
-    fill_gram(&h.kernel, s_new, h.noise_variance + old.jitter, &mut schur);
-    for j in 1..m {
-        for i in 0..j {
-            schur[j * m + i] = schur[i * m + j];
+    let mut schur = gram(&h.kernel, s_new);
+    for j in 0..m {
+        schur[j * m + j] += h.noise_variance + old.jitter;
+        for i in j + 1..m {
+            schur[i * m + j] = schur[j * m + i];
         }
     }
     linalg::matmul_tn(&v, &v, &mut schur, n, m, m, -1.0, true);
@@ -654,7 +670,7 @@ fn extend_posterior(
     }
     let (alpha, nlml) = solve_alpha(&chol, total, y);
     Ok(Posterior {
-        scaled: s,
+        scaled_t: simd::transpose(&s, d),
         chol,
         alpha,
         jitter: old.jitter,
@@ -699,7 +715,9 @@ pub(crate) fn nlml_and_gradient(
     let d = h.kernel.dim();
     let n = y.len();
     let s = h.kernel.scale_inputs(x);
-    let (chol, jitter) = factor_with_jitter(&h.kernel, &s, h.noise_variance, max_jitter).ok()?;
+    let k_lower = gram(&h.kernel, &s);
+    let (chol, _) =
+        factor_gram(&k_lower, n, h.noise_variance, h.kernel.variance, max_jitter).ok()?;
     let (alpha, nlml) = solve_alpha(&chol, n, y);
     let mut w = linalg::inverse_from_cholesky(&chol, n);
     grad.fill(0.0);
@@ -707,6 +725,7 @@ pub(crate) fn nlml_and_gradient(
     for j in 0..n {
         let sj = &s[j * d..(j + 1) * d];
         let col = &mut w[j * n..(j + 1) * n];
+        let kcol = &k_lower[j * n..(j + 1) * n];
         for i in j..n {
             let si = &s[i * d..(i + 1) * d];
             let wij = col[i] - alpha[i] * alpha[j];
@@ -715,8 +734,8 @@ pub(crate) fn nlml_and_gradient(
             if i == j {
                 trace_w += wij;
             }
+            let k = kcol[i];
             let r2 = sq_dist(si, sj);
-            let k = h.kernel.of_r2(r2);
             let g = weight * h.kernel.lengthscale_factor(r2, k);
             for dd in 0..d {
                 let diff = si[dd] - sj[dd];
@@ -728,7 +747,6 @@ pub(crate) fn nlml_and_gradient(
     if learn_noise {
         grad[d + 1] = 0.5 * h.noise_variance * trace_w;
     }
-    let _ = jitter;
     Some(nlml)
 }
 
@@ -829,15 +847,15 @@ impl Model for GaussianProcess {
                 for (j, (h, p)) in hyper.iter().zip(&f.posteriors).enumerate() {
                     s.copy_from_slice(&xs);
                     h.kernel.scale_inputs_into(&mut s);
-                    h.kernel.cross_scaled(&p.scaled, &s, &mut kc);
+                    h.kernel.cross_scaled(&p.scaled_t, &s, &mut kc);
                     for (i, col) in kc.chunks_exact(n).enumerate() {
-                        mean[i * m + j] = col.iter().zip(&p.alpha).map(|(k, a)| k * a).sum();
+                        mean[i * m + j] = simd::dot(col, &p.alpha);
                     }
                     linalg::solve_lower(&p.chol, n, &mut kc, c);
                     let prior = h.kernel.diag();
                     let noise_std = (h.noise_variance + p.jitter).sqrt();
                     for (i, col) in kc.chunks_exact(n).enumerate() {
-                        let explained: f64 = col.iter().map(|v| v * v).sum();
+                        let explained = simd::dot(col, col);
                         ep[i * m + j] = (prior - explained).max(0.0).sqrt();
                         al[i * m + j] = noise_std;
                     }

@@ -7,6 +7,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use super::simd;
 use crate::error::{Error, Result};
 
 /// The kernel family.
@@ -105,23 +106,19 @@ impl Kernel {
     /// The kernel as a function of the squared scaled distance.
     #[inline]
     pub fn of_r2(&self, r2: f64) -> f64 {
-        match self.kind {
-            KernelKind::Rbf => self.variance * (-0.5 * r2).exp(),
-            KernelKind::Matern52 => {
-                let r = r2.sqrt();
-                self.variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * (-SQRT5 * r).exp()
-            }
-        }
+        simd::kernel_of_r2(self.kind, self.variance, r2)
     }
 
-    /// `g(r)` with `∂k/∂log ℓ_d = g(r) · r_d²`, from `r²` and the kernel value `k`.
+    /// `g(r)` with `∂k/∂log ℓ_d = g(r) · r_d²`, from `r²` and the kernel value `k` (no second
+    /// exponential needed).
     #[inline]
     pub(crate) fn lengthscale_factor(&self, r2: f64, k: f64) -> f64 {
         match self.kind {
             KernelKind::Rbf => k,
             KernelKind::Matern52 => {
                 let r = r2.sqrt();
-                self.variance * 5.0 / 3.0 * (1.0 + SQRT5 * r) * (-SQRT5 * r).exp()
+                let a = SQRT5 * r;
+                k * (5.0 / 3.0) * (1.0 + a) / (1.0 + a + 5.0 / 3.0 * r2)
             }
         }
     }
@@ -143,16 +140,11 @@ impl Kernel {
         }
     }
 
-    /// Writes `k(a_i, b_j)` for scaled rows `a` (`n_a × d`) and `b` into column `j` of a
-    /// column-major `n_a × n_b` buffer: `out[j * n_a + i]`.
-    pub(crate) fn cross_scaled(&self, a: &[f64], b: &[f64], out: &mut [f64]) {
-        let d = self.dim();
-        let na = a.len() / d;
-        for (col, bj) in out.chunks_exact_mut(na).zip(b.chunks_exact(d)) {
-            for (o, ai) in col.iter_mut().zip(a.chunks_exact(d)) {
-                *o = self.of_r2(sq_dist(ai, bj));
-            }
-        }
+    /// Writes `k(a_i, b_j)` for scaled points `a`, given dimension-major (`d × n_a`, see
+    /// [`simd::transpose`]), and scaled rows `b` into column `j` of a column-major
+    /// `n_a × n_b` buffer: `out[j * n_a + i]`.
+    pub(crate) fn cross_scaled(&self, a_t: &[f64], b: &[f64], out: &mut [f64]) {
+        simd::cross_kernel(self.kind, self.variance, a_t, b, self.dim(), out);
     }
 
     /// Kernel matrix `k(x_i, x_j)` for unscaled rows, column-major (symmetric, so also
@@ -161,7 +153,7 @@ impl Kernel {
         let s = self.scale_inputs(inputs);
         let n = s.len() / self.dim();
         let mut out = vec![0.0; n * n];
-        self.cross_scaled(&s, &s, &mut out);
+        self.cross_scaled(&simd::transpose(&s, self.dim()), &s, &mut out);
         out
     }
 }

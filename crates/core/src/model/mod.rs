@@ -11,6 +11,7 @@ pub mod gp;
 pub mod kernel;
 pub(crate) mod linalg;
 pub mod optim;
+pub(crate) mod simd;
 pub mod sparse;
 
 pub use gp::{GaussianProcess, GpConfig, Hyperparameters};

@@ -38,8 +38,8 @@ use rayon::prelude::*;
 
 use super::gp::{CHUNK, GpConfig, Hyperparameters, optimize_hyper, subset_rows};
 use super::kernel::Kernel;
-use super::linalg;
 use super::{FitReport, Model, Prediction, Samples, batch_rows};
+use super::{linalg, simd};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
 use crate::seed;
@@ -77,7 +77,7 @@ impl SparseGpConfig {
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 struct SparseOutput {
-    /// Inducing inputs divided by the lengthscales, row-major `M × d`.
+    /// Inducing inputs divided by the lengthscales, dimension-major `d × M`.
     inducing: Vec<f64>,
     /// Indices of the inducing points in the training set.
     indices: Vec<usize>,
@@ -165,6 +165,7 @@ impl SparseGaussianProcess {
 fn pivoted_cholesky(kernel: &Kernel, s: &[f64], m: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     let d = kernel.dim();
     let n = s.len() / d;
+    let s_t = simd::transpose(s, d);
     let mut residual = vec![kernel.diag(); n];
     let mut g: Vec<f64> = Vec::with_capacity(n * m.min(n));
     let mut chosen = Vec::with_capacity(m.min(n));
@@ -184,9 +185,7 @@ fn pivoted_cholesky(kernel: &Kernel, s: &[f64], m: usize) -> (Vec<usize>, Vec<f6
         let start = g.len();
         g.resize(start + n, 0.0);
         let (prev, col) = g.split_at_mut(start);
-        for (i, c) in col.iter_mut().enumerate() {
-            *c = kernel.of_r2(super::kernel::sq_dist(&s[i * d..(i + 1) * d], sp));
-        }
+        kernel.cross_scaled(&s_t, sp, col);
         for l in 0..k {
             let gl = &prev[l * n..(l + 1) * n];
             let glp = gl[p];
@@ -298,10 +297,11 @@ fn fit_output(
     let log_det = n as f64 * sigma2.ln() + 2.0 * linalg::half_log_det(&lb, m);
     let trace: f64 = residual.iter().sum::<f64>() / sigma2;
     let loss = 0.5 * (quad + log_det + n as f64 * (2.0 * std::f64::consts::PI).ln() + trace);
-    let inducing = indices
+    let inducing_rows: Vec<f64> = indices
         .iter()
         .flat_map(|&p| s[p * d..(p + 1) * d].iter().copied())
         .collect();
+    let inducing = simd::transpose(&inducing_rows, d);
     Ok(SparseOutput {
         inducing,
         indices,
@@ -435,9 +435,9 @@ impl Model for SparseGaussianProcess {
                     let noise_std = h.noise_variance.sqrt();
                     for i in 0..c {
                         let col = &km[i * m..(i + 1) * m];
-                        mean[i * outputs + j] =
-                            col.iter().zip(&o.weights).map(|(k, w)| k * w).sum();
-                        let explained: f64 = rk[i * m..(i + 1) * m].iter().map(|v| v * v).sum();
+                        mean[i * outputs + j] = simd::dot(col, &o.weights);
+                        let rcol = &rk[i * m..(i + 1) * m];
+                        let explained = simd::dot(rcol, rcol);
                         ep[i * outputs + j] = (prior - explained).max(0.0).sqrt();
                         al[i * outputs + j] = noise_std;
                     }

@@ -1,0 +1,243 @@
+//! Vectorised kernel evaluation: squared distances from dimension-major training data and a
+//! branch-free `exp`, compiled for the best instruction set found at run time (through pulp's
+//! dispatch) so that kernel matrices are not bound by `libm`'s scalar `exp`.
+//!
+//! Every routine here is deterministic: the same inputs give the same bits on one machine,
+//! whatever thread calls it.
+
+use pulp::{Arch, Simd, WithSimd};
+
+use super::kernel::KernelKind;
+
+const SQRT5: f64 = 2.236_067_977_499_79;
+
+/// `eˣ` for `x ≤ 0` (larger values are not needed by stationary kernels and are clamped to
+/// 0), accurate to about 2 ulp; results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`.
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    // 1.5 · 2⁵²: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let x = x.clamp(-708.0, 0.0);
+    let t = x * LOG2E + MAGIC;
+    let k = t - MAGIC;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Taylor series of eʳ to degree 12 on |r| ≤ ln2/2: truncation below 2·10⁻¹⁶.
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2ᵏ from the integer in t's low bits: (k + 1023) in the exponent field.
+    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
+    p * scale
+}
+
+/// The kernel as a function of `r²`.
+#[inline(always)]
+pub(crate) fn kernel_of_r2(kind: KernelKind, variance: f64, r2: f64) -> f64 {
+    match kind {
+        KernelKind::Rbf => variance * exp_nonpositive(-0.5 * r2),
+        KernelKind::Matern52 => {
+            let r = r2.sqrt();
+            variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * exp_nonpositive(-SQRT5 * r)
+        }
+    }
+}
+
+/// Cross-kernel between dimension-major points `a_t` (`d × na`: all first coordinates, then
+/// all second ones, …) and row-major points `b` (`nb × d`), written column-major `na × nb`.
+/// With `lower`, `a` and `b` are the same set and only rows `i ≥ j` of column `j` are written.
+struct Cross<'a> {
+    kind: KernelKind,
+    variance: f64,
+    a_t: &'a [f64],
+    na: usize,
+    b: &'a [f64],
+    d: usize,
+    out: &'a mut [f64],
+    lower: bool,
+}
+
+impl WithSimd for Cross<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let Cross {
+            kind,
+            variance,
+            a_t,
+            na,
+            b,
+            d,
+            out,
+            lower,
+        } = self;
+        for (j, (col, bj)) in out.chunks_exact_mut(na).zip(b.chunks_exact(d)).enumerate() {
+            let start = if lower { j } else { 0 };
+            let col = &mut col[start..];
+            col.fill(0.0);
+            for (dd, &bv) in bj.iter().enumerate() {
+                let a = &a_t[dd * na + start..(dd + 1) * na];
+                for (o, &av) in col.iter_mut().zip(a) {
+                    let t = av - bv;
+                    *o += t * t;
+                }
+            }
+            for o in col.iter_mut() {
+                *o = kernel_of_r2(kind, variance, *o);
+            }
+        }
+    }
+}
+
+/// See [`Cross`]: the full cross-kernel matrix.
+pub(crate) fn cross_kernel(
+    kind: KernelKind,
+    variance: f64,
+    a_t: &[f64],
+    b: &[f64],
+    d: usize,
+    out: &mut [f64],
+) {
+    let na = a_t.len() / d;
+    Arch::new().dispatch(Cross {
+        kind,
+        variance,
+        a_t,
+        na,
+        b,
+        d,
+        out,
+        lower: false,
+    });
+}
+
+/// The lower triangle (with the diagonal) of the kernel matrix of one set of points, given
+/// both dimension-major (`a_t`) and row-major (`rows`).
+pub(crate) fn gram_lower(
+    kind: KernelKind,
+    variance: f64,
+    a_t: &[f64],
+    rows: &[f64],
+    d: usize,
+    out: &mut [f64],
+) {
+    let na = a_t.len() / d;
+    Arch::new().dispatch(Cross {
+        kind,
+        variance,
+        a_t,
+        na,
+        b: rows,
+        d,
+        out,
+        lower: true,
+    });
+}
+
+/// Row-major `n × d` to dimension-major `d × n`.
+pub(crate) fn transpose(rows: &[f64], d: usize) -> Vec<f64> {
+    let n = rows.len() / d;
+    let mut out = vec![0.0; rows.len()];
+    for (i, row) in rows.chunks_exact(d).enumerate() {
+        for (dd, v) in row.iter().enumerate() {
+            out[dd * n + i] = *v;
+        }
+    }
+    out
+}
+
+/// `Σ aᵢ bᵢ` with eight independent partial sums (a fixed order, so deterministic) that the
+/// compiler can keep in vector registers.
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let mut ca = a.chunks_exact(8);
+    let mut cb = b.chunks_exact(8);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_matches_the_standard_library_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            let x = -(i as f64) * 700.0 / 200_000.0 - 1e-9 * (i % 7) as f64;
+            let want = x.exp();
+            let got = exp_nonpositive(x);
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 5e-16, "worst relative error {worst}");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert!(exp_nonpositive(-1e6) >= 0.0 && exp_nonpositive(-1e6) < 1e-300);
+        assert_eq!(exp_nonpositive(3.0), 1.0);
+    }
+
+    #[test]
+    fn cross_and_gram_agree_with_direct_evaluation() {
+        let d = 3;
+        let rows: Vec<f64> = (0..21).map(|i| (i as f64 * 0.37).sin()).collect();
+        let n = 7;
+        let t = transpose(&rows, d);
+        for kind in [KernelKind::Rbf, KernelKind::Matern52] {
+            let mut full = vec![0.0; n * n];
+            cross_kernel(kind, 1.7, &t, &rows, d, &mut full);
+            let mut lower = vec![-1.0; n * n];
+            gram_lower(kind, 1.7, &t, &rows, d, &mut lower);
+            for j in 0..n {
+                for i in 0..n {
+                    let r2: f64 = (0..d)
+                        .map(|k| (rows[i * d + k] - rows[j * d + k]).powi(2))
+                        .sum();
+                    let want = match kind {
+                        KernelKind::Rbf => 1.7 * (-0.5 * r2).exp(),
+                        KernelKind::Matern52 => {
+                            let r = r2.sqrt();
+                            1.7 * (1.0 + SQRT5 * r + 5.0 * r2 / 3.0) * (-SQRT5 * r).exp()
+                        }
+                    };
+                    assert!((full[j * n + i] - want).abs() < 1e-14);
+                    if i >= j {
+                        assert_eq!(lower[j * n + i], full[j * n + i]);
+                    } else {
+                        assert_eq!(lower[j * n + i], -1.0);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dot_is_exact_on_integers() {
+        let a: Vec<f64> = (0..37).map(|i| i as f64).collect();
+        let b: Vec<f64> = (0..37).map(|i| (i % 5) as f64).collect();
+        let want: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert_eq!(dot(&a, &b), want);
+    }
+}
