@@ -7,9 +7,10 @@
 //! Calibration ([`calibrate`]) turns the epistemic std into confidence intervals that hold on
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
-
+pub mod calibrate;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+pub use calibrate::{Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap};
 
 /// A borrowed, validated training set: `len × input_dim` inputs and `len × output_dim`
 /// targets, row-major, all finite, at least one row.
@@ -37,7 +38,9 @@ impl<'a> Samples<'a> {
             ));
         }
         if inputs.is_empty() {
-            return Err(Error::EmptyData { what: "training inputs" });
+            return Err(Error::EmptyData {
+                what: "training inputs",
+            });
         }
         if !inputs.len().is_multiple_of(input_dim) {
             return Err(Error::invalid(
