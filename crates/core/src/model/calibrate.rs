@@ -178,7 +178,7 @@ pub fn normal_quantile(p: f64) -> f64 {
         -3.969683028665376e1,
         2.209460984245205e2,
         -2.759285104469687e2,
-        1.383577518672690e2,
+        1.38357751867269e2,
         -3.066479806614716e1,
         2.506628277459239e0,
     ];
@@ -774,19 +774,34 @@ impl Calibration {
     pub fn apply(&self, prediction: &mut Prediction) -> Result<()> {
         self.check_dim(prediction)?;
         let dim = self.dim();
-        let scaled: Vec<f64> = prediction
+        let len = prediction.rows() * dim;
+        if prediction.epistemic_std.len() != len {
+            return Err(Error::Dimension {
+                what: "prediction epistemic std",
+                expected: len,
+                got: prediction.epistemic_std.len(),
+            });
+        }
+        // Checked before writing, so a failure leaves the prediction as it was.
+        let scale = |k: usize, s: f64| s * self.alpha[k % dim];
+        let overflow = prediction
             .epistemic_std
             .iter()
             .enumerate()
-            .map(|(k, s)| s * self.alpha[k % dim])
-            .collect();
-        if let Some(index) = scaled.iter().position(|v| !v.is_finite()) {
+            .position(|(k, &s)| !scale(k, s).is_finite());
+        if let Some(index) = overflow {
             return Err(Error::Numerical {
                 what: "calibrated epistemic std",
-                reason: format!("value {} at index {index} is not finite", scaled[index]),
+                reason: format!(
+                    "{} × α = {} at index {index} is not finite",
+                    prediction.epistemic_std[index],
+                    self.alpha[index % dim]
+                ),
             });
         }
-        prediction.epistemic_std = scaled;
+        for (k, s) in prediction.epistemic_std.iter_mut().enumerate() {
+            *s = scale(k, *s);
+        }
         Ok(())
     }
 
