@@ -7,6 +7,7 @@
 //! Calibration ([`calibrate`]) turns the epistemic std into confidence intervals that hold on
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
+pub mod calibrate;
 pub mod gp;
 pub mod kernel;
 pub(crate) mod linalg;
@@ -14,6 +15,7 @@ pub mod optim;
 pub(crate) mod simd;
 pub mod sparse;
 
+pub use calibrate::{Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap};
 pub use gp::{GaussianProcess, GpConfig, Hyperparameters};
 pub use kernel::{Kernel, KernelKind};
 pub use sparse::{SparseGaussianProcess, SparseGpConfig};
