@@ -77,10 +77,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let repeats: usize = arg(&args, "--repeats", 3);
     let threads = rayon::current_num_threads();
 
-    let peak1 = gemm_gflops(1024, Par::Seq, repeats);
-    let peak = gemm_gflops(1024, Par::rayon(threads), repeats);
+    let peak1 = gemm_gflops(2048, Par::Seq, repeats);
+    let peak = gemm_gflops(2048, Par::rayon(threads), repeats);
     println!(
-        "{{\"kind\":\"gemm_f64\",\"n\":1024,\"threads\":{threads},\"gflops\":{peak:.2},\"gflops_1_thread\":{peak1:.2}}}"
+        "{{\"kind\":\"gemm_f64\",\"n\":2048,\"threads\":{threads},\"gflops\":{peak:.2},\"gflops_1_thread\":{peak1:.2}}}"
     );
 
     let (q, _) = problem(queries, 99);

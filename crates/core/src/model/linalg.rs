@@ -1,12 +1,20 @@
 //! Thin wrappers over faer for the dense kernels the GPs need, on column-major `Vec<f64>`
 //! buffers (which serialise simply and view as faer matrices without copying).
 //!
-//! Everything runs with `Par::Seq`: parallelism comes from the callers, over outputs and over
-//! query chunks of fixed size, so results never depend on the thread count.
+//! Products and solves run with `Par::Seq`: their parallelism comes from the callers, over
+//! outputs and over query chunks of fixed size. The factorisation and the inverse of large
+//! matrices use faer's own parallelism, whose results do not depend on the thread count (faer
+//! splits the output blocks, never a reduction; `faer_parallel_results_do_not_depend_on_threads`
+//! guards this).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt;
 use faer::{Accum, MatMut, MatRef, Par};
+
+/// Parallel above the size where splitting pays for itself.
+fn par_for(n: usize) -> Par {
+    if n >= 256 { Par::rayon(0) } else { Par::Seq }
+}
 
 /// Views a column-major buffer as an `rows × cols` matrix.
 pub(crate) fn view(buf: &[f64], rows: usize, cols: usize) -> MatRef<'_, f64> {
@@ -21,7 +29,7 @@ pub(crate) fn view_mut(buf: &mut [f64], rows: usize, cols: usize) -> MatMut<'_, 
 /// Cholesky factorisation in place of the lower triangle of the `n × n` column-major `a`.
 /// Returns `false` when a pivot is not positive (the buffer is then garbage).
 pub(crate) fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
-    let par = Par::Seq;
+    let par = par_for(n);
     let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
         n,
         par,
@@ -66,9 +74,10 @@ pub(crate) fn solve_lower_transpose(l: &[f64], n: usize, b: &mut [f64], k: usize
 /// `(L Lᵀ)⁻¹` from the factor, lower triangle filled (the strict upper triangle is zero).
 pub(crate) fn inverse_from_cholesky(l: &[f64], n: usize) -> Vec<f64> {
     let mut out = vec![0.0; n * n];
-    let mut mem = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, Par::Seq));
+    let par = par_for(n);
+    let mut mem = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, par));
     let stack = MemStack::new(&mut mem);
-    llt::inverse::inverse(view_mut(&mut out, n, n), view(l, n, n), Par::Seq, stack);
+    llt::inverse::inverse(view_mut(&mut out, n, n), view(l, n, n), par, stack);
     for j in 1..n {
         out[j * n..j * n + j].fill(0.0);
     }
@@ -101,13 +110,18 @@ pub(crate) fn matmul_tn(
     );
 }
 
-/// `C = A B` for column-major `a` (`m × k`), `b` (`k × n`), `c` (`m × n`).
-pub(crate) fn matmul_nn(a: &[f64], b: &[f64], c: &mut [f64], m: usize, k: usize, n: usize) {
-    faer::linalg::matmul::matmul(
+/// `C = Lᵀ B` for lower-triangular column-major `l` (`m × m`) and `b` (`m × n`): half the
+/// work of a dense product.
+pub(crate) fn matmul_lower_transpose(l: &[f64], b: &[f64], c: &mut [f64], m: usize, n: usize) {
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    matmul(
         view_mut(c, m, n),
+        BlockStructure::Rectangular,
         Accum::Replace,
-        view(a, m, k),
-        view(b, k, n),
+        view(l, m, m).transpose(),
+        BlockStructure::TriangularUpper,
+        view(b, m, n),
+        BlockStructure::Rectangular,
         1.0,
         Par::Seq,
     );
@@ -139,10 +153,68 @@ mod tests {
             (b[0] + 0.125).abs() < 1e-14 && (b[1] - 0.75).abs() < 1e-14,
             "{b:?}"
         );
+        let mut ltb = [0.0; 2];
+        matmul_lower_transpose(&l, &[1.0, 1.0], &mut ltb, 2, 1);
+        assert!((ltb[0] - 3.0).abs() < 1e-15 && (ltb[1] - 2f64.sqrt()).abs() < 1e-15);
         let inv = inverse_from_cholesky(&l, 2);
         assert!((inv[0] - 0.375).abs() < 1e-14 && (inv[1] + 0.25).abs() < 1e-14);
         assert!((inv[3] - 0.5).abs() < 1e-14);
         let mut bad = [1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky_in_place(&mut bad, 2));
+    }
+}
+
+#[cfg(test)]
+mod parallel {
+    use super::*;
+
+    #[test]
+    fn faer_parallel_results_do_not_depend_on_threads() {
+        let n = 1100;
+        let mut a = vec![0.0; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                a[j * n + i] = (-((i as f64 - j as f64) / 40.0).powi(2)).exp();
+            }
+            a[j * n + j] += 0.1;
+        }
+        let run = |par: Par| {
+            let mut l = a.clone();
+            let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+                n,
+                par,
+                Default::default(),
+            ));
+            llt::factor::cholesky_in_place(
+                view_mut(&mut l, n, n),
+                Default::default(),
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .unwrap();
+            let mut out = vec![0.0; n * n];
+            let mut mem = MemBuffer::new(llt::inverse::inverse_scratch::<f64>(n, par));
+            llt::inverse::inverse(
+                view_mut(&mut out, n, n),
+                view(&l, n, n),
+                par,
+                MemStack::new(&mut mem),
+            );
+            (
+                l.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            )
+        };
+        let seq = run(Par::Seq);
+        for t in [1, 2, 3, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap();
+            let r = pool.install(|| run(Par::rayon(t)));
+            assert!(r.0 == seq.0, "cholesky differs with {t} threads");
+            assert!(r.1 == seq.1, "inverse differs with {t} threads");
+        }
     }
 }

@@ -430,7 +430,7 @@ impl Model for SparseGaussianProcess {
                     km.resize(m * c, 0.0);
                     h.kernel.cross_scaled(&o.inducing, &s, &mut km);
                     rk.resize(m * c, 0.0);
-                    linalg::matmul_tn(&o.r, &km, &mut rk, m, m, c, 1.0, false);
+                    linalg::matmul_lower_transpose(&o.r, &km, &mut rk, m, c);
                     let prior = h.kernel.diag();
                     let noise_std = h.noise_variance.sqrt();
                     for i in 0..c {
