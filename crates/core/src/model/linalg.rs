@@ -86,6 +86,7 @@ pub(crate) fn inverse_from_cholesky(l: &[f64], n: usize) -> Vec<f64> {
 
 /// `C = Aᵀ B` (or `C += Aᵀ B` with `accumulate`) for column-major `a` (`k × m`), `b`
 /// (`k × n`) and `c` (`m × n`).
+#[allow(clippy::too_many_arguments)] // BLAS-style: shapes, scale and mode
 pub(crate) fn matmul_tn(
     a: &[f64],
     b: &[f64],

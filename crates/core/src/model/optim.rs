@@ -71,7 +71,13 @@ where
             got: lower.len().min(upper.len()),
         });
     }
-    if lower.iter().zip(upper).any(|(l, u)| !(l <= u)) {
+    // Also rejects NaN bounds.
+    if lower.iter().zip(upper).any(|(l, u)| {
+        !matches!(
+            l.partial_cmp(u),
+            Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+        )
+    }) {
         return Err(Error::invalid(
             "optimiser bounds",
             format!("{lower:?} .. {upper:?}"),
@@ -139,15 +145,15 @@ where
                 .zip(s)
                 .for_each(|(d, s)| *d += (alpha[k] - b) * s);
         }
-        for i in 0..n {
-            if blocked(&x, i, d[i]) {
-                d[i] = 0.0;
+        for (i, di) in d.iter_mut().enumerate() {
+            if blocked(&x, i, *di) {
+                *di = 0.0;
             }
         }
         if dot(&d, &g) >= 0.0 {
             memory.clear();
-            for i in 0..n {
-                d[i] = if blocked(&x, i, -g[i]) { 0.0 } else { -g[i] };
+            for (i, di) in d.iter_mut().enumerate() {
+                *di = if blocked(&x, i, -g[i]) { 0.0 } else { -g[i] };
             }
         }
         let mut t = if memory.is_empty() {
