@@ -47,6 +47,8 @@ pub mod task;
 pub use batch::{Batch, BatchStep};
 pub use data::{Dataset, Standardizer};
 pub use error::{Error, Result};
-pub use model::{FitReport, MemberPredictions, Model, Prediction, Samples};
+pub use model::{
+    Ensemble, EnsembleConfig, FitReport, MemberPredictions, Model, Prediction, Samples,
+};
 pub use system::{Bounds, Disturbable, Step, System};
 pub use task::Task;

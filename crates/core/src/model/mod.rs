@@ -7,6 +7,10 @@
 //! Calibration ([`calibrate`]) turns the epistemic std into confidence intervals that hold on
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
+pub mod ensemble;
+pub mod nn;
+
+pub use ensemble::{Bootstrap, Ensemble, EnsembleConfig};
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
