@@ -178,8 +178,7 @@ impl EnsembleConfig {
                 return Err(Error::invalid(name, value, "at least 1"));
             }
         }
-        if !(self.validation_fraction.is_finite()
-            && (0.0..1.0).contains(&self.validation_fraction))
+        if !(self.validation_fraction.is_finite() && (0.0..1.0).contains(&self.validation_fraction))
         {
             return Err(Error::invalid(
                 "validation_fraction",
@@ -365,7 +364,9 @@ impl Member {
             order = data.train.to_vec();
         }
         let (din, dout) = (data.input_dim, data.output_dim);
-        let batch = config.batch_size.min(order.len().max(data.validation.len()));
+        let batch = config
+            .batch_size
+            .min(order.len().max(data.validation.len()));
         let mut ws = Workspace::new(&self.net, batch);
         let mut xb = vec![0.0f32; batch * din];
         let mut yb = vec![0.0f32; batch * dout];
@@ -635,7 +636,9 @@ impl Model for Ensemble {
                         |scratch, ((x, mean), std)| {
                             scratch.normalise(&fitted.inputs, x);
                             let n = mean.len();
-                            member.net.forward(&scratch.x, n / dout, &mut scratch.ws, false);
+                            member
+                                .net
+                                .forward(&scratch.x, n / dout, &mut scratch.ws, false);
                             for i in 0..n {
                                 let j = i % dout;
                                 mean[i] = scratch.ws.mean[i] as f64 * scale[j] + shift[j];

@@ -41,7 +41,9 @@ impl<'a> Samples<'a> {
             ));
         }
         if inputs.is_empty() {
-            return Err(Error::EmptyData { what: "training inputs" });
+            return Err(Error::EmptyData {
+                what: "training inputs",
+            });
         }
         if !inputs.len().is_multiple_of(input_dim) {
             return Err(Error::invalid(
