@@ -51,7 +51,7 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
-use super::nn::{AdamW, Mlp, VarianceHead, Workspace};
+use super::nn::{AdamW, Mlp, VarianceHead, Workspace, fast_exp};
 use super::{FitReport, MemberPredictions, Model, Prediction, Samples, batch_rows};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
@@ -306,7 +306,8 @@ impl Ensemble {
                 *dst = *src as f64;
             }
             for (acc, lv) in scratch.var_sum[..n].iter_mut().zip(&scratch.ws.logvar[..n]) {
-                *acc += (*lv as f64).exp();
+                // The log-variance is bounded, so the f32 exponential cannot overflow.
+                *acc += fast_exp(*lv) as f64;
             }
         }
         let (shift, scale) = (fitted.targets.mean(), fitted.targets.scale());
@@ -642,7 +643,7 @@ impl Model for Ensemble {
                             for i in 0..n {
                                 let j = i % dout;
                                 mean[i] = scratch.ws.mean[i] as f64 * scale[j] + shift[j];
-                                std[i] = (0.5 * scratch.ws.logvar[i] as f64).exp() * scale[j];
+                                std[i] = fast_exp(0.5 * scratch.ws.logvar[i]) as f64 * scale[j];
                             }
                         },
                     );

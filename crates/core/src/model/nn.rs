@@ -257,7 +257,7 @@ impl Mlp {
         let mut total = 0.0f32;
         for ((m, lv), t) in ws.mean[..n].iter().zip(&ws.logvar[..n]).zip(&y[..n]) {
             let r = m - t;
-            total += 0.5 * (r * r * (-lv).exp() + lv) + HALF_LN_2PI;
+            total += 0.5 * (r * r * fast_exp(-lv) + lv) + HALF_LN_2PI;
         }
         total / rows.max(1) as f32
     }
@@ -304,7 +304,7 @@ impl Mlp {
                 let i = r * d + j;
                 let (m, lv) = (ws.mean[i], ws.logvar[i]);
                 let res = m - y[i];
-                let precision = (-lv).exp();
+                let precision = fast_exp(-lv);
                 g[j] = res * precision * inv_rows;
                 let dlv = 0.5 * (1.0 - res * res * precision) * inv_rows;
                 g[d + j] = match self.bounds {
@@ -501,26 +501,47 @@ impl AdamW {
     }
 }
 
-fn softplus(x: f32) -> f32 {
-    // ln(1 + eˣ) without overflow for large x.
-    x.max(0.0) + (-x.abs()).exp().ln_1p()
+/// `ln(1 + eˣ)` without overflow for large `x`, from branch-free pieces.
+#[inline(always)]
+pub(crate) fn softplus(x: f32) -> f32 {
+    x.max(0.0) + ln_1p_unit(fast_exp(-x.abs()))
 }
 
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+#[inline(always)]
+pub(crate) fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + fast_exp(-x))
+}
+
+/// `ln(1 + u)` for `u ∈ [0, 1]`: `2 atanh(s)` with `s = u / (2 + u) ≤ 1/3`, whose odd series
+/// converges fast enough that seven terms reach f32 precision, with no branch or libm call.
+#[inline(always)]
+fn ln_1p_unit(u: f32) -> f32 {
+    let s = u / (2.0 + u);
+    let s2 = s * s;
+    let p = 1.0 / 13.0f32;
+    let p = p * s2 + 1.0 / 11.0;
+    let p = p * s2 + 1.0 / 9.0;
+    let p = p * s2 + 1.0 / 7.0;
+    let p = p * s2 + 1.0 / 5.0;
+    let p = p * s2 + 1.0 / 3.0;
+    let p = p * s2 + 1.0;
+    2.0 * s * p
 }
 
 /// `eˣ` to about 2 ulp for `x` in `[−87, 88]` (clamped outside), written branch-free so that
 /// loops over it vectorise; libm's `expf` is a call per element and dominated the forward pass.
 #[inline(always)]
-fn fast_exp(x: f32) -> f32 {
+pub(crate) fn fast_exp(x: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
     let x = x.clamp(-87.0, 88.0);
-    // n = round(x / ln 2) via the 1.5·2²³ trick, which vectorises where `round` may not.
+    // n = round(x / ln 2) via the 1.5·2²³ trick: in [2²³, 2²⁴) the float's low bits are n
+    // itself, so the integer exponent needs no (saturating, scalar) float-to-int cast.
     let magic = 12_582_912.0f32;
-    let n = (x * LOG2E + magic) - magic;
+    let shifted = x * LOG2E + magic;
+    let n = shifted - magic;
+    let ni = shifted.to_bits().wrapping_sub(magic.to_bits());
     let r = x - n * LN2_HI - n * LN2_LO;
     // Minimax polynomial for eʳ on |r| ≤ ln2/2 (Cephes expf coefficients).
     let p = 1.987_569_1e-4f32;
@@ -530,7 +551,7 @@ fn fast_exp(x: f32) -> f32 {
     let p = p * r + 1.666_666_5e-1;
     let p = p * r + 5e-1;
     let er = p * r * r + r + 1.0;
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    let scale = f32::from_bits(ni.wrapping_add(127) << 23);
     er * scale
 }
 
@@ -704,6 +725,16 @@ mod tests {
         assert!(worst < 1e-6, "relative error {worst}");
         assert!(fast_exp(-1e4) >= 0.0 && fast_exp(1e4).is_finite());
         assert_eq!(fast_exp(0.0), 1.0);
+        let mut x = -30.0f32;
+        while x < 30.0 {
+            let exact = (x as f64).exp().ln_1p();
+            let rel = (softplus(x) as f64 - exact).abs() / exact;
+            assert!(rel < 1e-6, "softplus({x}): relative error {rel}");
+            let exact = 1.0 / (1.0 + (-x as f64).exp());
+            assert!((sigmoid(x) as f64 - exact).abs() < 1e-6 * exact + 1e-12);
+            x += 0.0173;
+        }
+        assert_eq!(softplus(1e4), 1e4);
     }
 
     #[test]
