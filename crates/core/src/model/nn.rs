@@ -216,10 +216,15 @@ impl Mlp {
             );
             if l < last {
                 let a = &mut rest[0][..rows * layer.outputs];
+                // The loops vectorise far wider with the CPU's SIMD features enabled; pulp
+                // picks them at run time. Lane-wise IEEE operations give the same bits at
+                // every width.
+                let arch = pulp::Arch::new();
                 if train {
-                    swish_keep(z, &mut ws.sig[l][..rows * layer.outputs], a);
+                    let s = &mut ws.sig[l][..rows * layer.outputs];
+                    arch.dispatch(|| swish_keep(z, s, a));
                 } else {
-                    swish(z, a);
+                    arch.dispatch(|| swish(z, a));
                 }
             }
         }
@@ -556,6 +561,7 @@ pub(crate) fn fast_exp(x: f32) -> f32 {
 }
 
 /// `a = z · σ(z)`.
+#[inline(always)]
 fn swish(z: &[f32], a: &mut [f32]) {
     for (a, z) in a.iter_mut().zip(z) {
         *a = z / (1.0 + fast_exp(-z));
@@ -563,6 +569,7 @@ fn swish(z: &[f32], a: &mut [f32]) {
 }
 
 /// `a = z · σ(z)`, keeping `σ(z)` for the backward pass.
+#[inline(always)]
 fn swish_keep(z: &[f32], s: &mut [f32], a: &mut [f32]) {
     for ((a, s), z) in a.iter_mut().zip(s.iter_mut()).zip(z) {
         let sig = 1.0 / (1.0 + fast_exp(-z));
