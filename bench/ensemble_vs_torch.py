@@ -14,7 +14,9 @@ PyTorch runs with ``torch.set_num_threads(THREADS)``; rfx with a rayon pool of t
 (``RAYON_NUM_THREADS``). Two PyTorch layouts are timed: the members batched into one
 ``baddbmm`` per layer (the fast way, as in PETS/MBPO code) and one ``nn.Sequential`` per
 member in a loop; ratios are against the faster of the two. rfx's numbers come from
-``cargo run --release --example ensemble_timings``.
+``cargo run --release --example ensemble_timings``. Rounds alternate between rfx and the two
+PyTorch layouts, so that load from other processes hits all of them alike; each number is the
+median over the rounds of the per-round medians.
 """
 
 import argparse
@@ -169,15 +171,26 @@ def rfx_timings(repeats: int, threads: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    rfx = rfx_timings(args.repeats, args.threads)
-    batched = time_batched(args.repeats)
-    looped = time_looped(args.repeats)
+    subprocess.run(["cargo", "build", "--release", "--quiet", "--example", "ensemble_timings"],
+                   cwd=ROOT, check=True)
+    runs = {"rfx": [], "batched": [], "looped": []}
+    for _ in range(args.rounds):
+        runs["rfx"].append(rfx_timings(args.repeats, args.threads))
+        runs["batched"].append(time_batched(args.repeats))
+        runs["looped"].append(time_looped(args.repeats))
+    rfx = {key: statistics.median(r[key] for r in runs["rfx"])
+           for key, value in runs["rfx"][0].items() if isinstance(value, float)}
+    rfx["threads"] = runs["rfx"][0]["threads"]
+    batched = tuple(statistics.median(r[i] for r in runs["batched"]) for i in range(2))
+    looped = tuple(statistics.median(r[i] for r in runs["looped"]) for i in range(2))
     flops = rfx["forward_gflops"] * rfx["forward_s"]
-    print(f"torch {torch.__version__}, {args.threads} threads, median of {args.repeats}")
+    print(f"torch {torch.__version__}, {args.threads} threads, "
+          f"median of {args.rounds} alternating rounds x {args.repeats} repeats")
     print(f"network {MEMBERS} x {INPUTS}->{HIDDEN}->{HIDDEN}->{HIDDEN}->{2 * OUTPUTS}; "
           f"forward {ROWS} rows ({flops:.2f} GFLOP), epoch {SAMPLES} samples batch {BATCH}")
     print(f"{'':26}{'forward (ms)':>14}{'GFLOP/s':>10}{'epoch (ms)':>12}")
