@@ -50,6 +50,8 @@ pub use error::{Error, Result};
 pub use model::calibrate::{
     Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap, calibrate, calibrate_with_alpha,
 };
-pub use model::{FitReport, MemberPredictions, Model, Prediction, Samples};
+pub use model::{
+    Ensemble, EnsembleConfig, FitReport, MemberPredictions, Model, Prediction, Samples,
+};
 pub use system::{Bounds, Disturbable, Step, System};
 pub use task::Task;

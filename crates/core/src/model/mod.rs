@@ -8,14 +8,17 @@
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
 pub mod calibrate;
+pub mod ensemble;
 pub mod gp;
 pub mod kernel;
 pub(crate) mod linalg;
+pub mod nn;
 pub mod optim;
 pub(crate) mod simd;
 pub mod sparse;
 
 pub use calibrate::{Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap};
+pub use ensemble::{Bootstrap, Ensemble, EnsembleConfig};
 pub use gp::{GaussianProcess, GpConfig, Hyperparameters};
 pub use kernel::{Kernel, KernelKind};
 pub use sparse::{SparseGaussianProcess, SparseGpConfig};
