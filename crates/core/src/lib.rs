@@ -3,7 +3,11 @@
 //! This crate holds what does not depend on a physics engine or on Python: the [`System`]
 //! trait (the world being explored), [`Task`] (a downstream reward), batched stepping of many
 //! worlds ([`Batch`]), the [`Dataset`] of transitions models learn from and its
-//! [`Standardizer`], seed derivation and the crate's [`Error`].
+//! [`Standardizer`], the calibrated dynamics models of [`model`] (exact and sparse GPs, the
+//! probabilistic [`Ensemble`], [`calibrate`]), seed derivation and the crate's [`Error`].
+//!
+//! Each model's module docs show how to fit and query it: [`model::gp`], [`model::sparse`],
+//! [`model::ensemble`], [`model::calibrate`].
 //!
 //! # Example
 //! A system is anything that can be reset and stepped; here a one-dimensional integrator:

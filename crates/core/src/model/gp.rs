@@ -92,7 +92,7 @@ impl Default for GpConfig {
             optimizer: LbfgsConfig {
                 max_iterations: 60,
                 gradient_tolerance: 1e-4,
-                relative_tolerance: 1e-7,
+                relative_tolerance: 1e-6,
                 ..Default::default()
             },
             lengthscale_bounds: (1e-2, 1e3),
