@@ -44,6 +44,7 @@ pub mod batch;
 pub mod data;
 pub mod error;
 pub mod model;
+pub mod plan;
 pub mod seed;
 pub mod system;
 pub mod task;

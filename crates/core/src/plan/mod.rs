@@ -1,0 +1,8 @@
+//! Planning: iCEM over box-bounded sequences and model-predictive control through a learned
+//! model for every exploration strategy.
+
+pub mod icem;
+pub mod mpc;
+
+pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
+pub use mpc::{Decision, Mpc, MpcConfig, Objective, Strategy};

@@ -1,0 +1,445 @@
+//! Model-predictive control through a learned model: one planner (iCEM), one batched rollout,
+//! and the exploration strategies as data.
+//!
+//! A candidate is a sequence of `H` actions, plus, for the optimistic strategies, `H` vectors
+//! η ∈ [−1, 1]^{d_s}. Rolling it out through the model uses the hallucinated step
+//! `ŝ' = ŝ + μ(ŝ, a) + β · α ∘ σ_ep(ŝ, a) ∘ η` (the model predicts `Δs`; `α` is the calibration
+//! scale per dimension). The whole population is advanced with one `predict` per time step.
+//!
+//! The exploration objective is `Σ_t Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`, the
+//! information-gain bound of REFERENCE §2 with its ½ (the reference code drops it, which only
+//! scales the objective); the floor keeps a near-noise-free model from turning the ratio
+//! infinite.
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+
+use super::icem::{Icem, IcemConfig};
+use crate::error::{Error, Result};
+use crate::model::{MemberPredictions, Model, Prediction};
+use crate::system::Bounds;
+use crate::task::Task;
+
+/// How actions (and hallucinated noise η) are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// Optimistic active exploration: actions and η optimised jointly for information gain.
+    Opax,
+    /// Optimistic random exploration: η drawn uniformly per candidate and step, never
+    /// optimised.
+    Orx,
+    /// Information gain on the mean model (η = 0).
+    Mean,
+    /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
+    /// information gain from the members' disagreement.
+    Pets,
+    /// Uniform random actions, no planning.
+    Random,
+    /// H-UCRL: a task's reward with optimistic η (needs a task).
+    Hucrl,
+}
+
+impl Strategy {
+    /// Every strategy, in the order tables list them.
+    pub const ALL: [Strategy; 6] = [
+        Strategy::Opax,
+        Strategy::Orx,
+        Strategy::Mean,
+        Strategy::Pets,
+        Strategy::Random,
+        Strategy::Hucrl,
+    ];
+
+    /// The name users type.
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Opax => "opax",
+            Strategy::Orx => "orx",
+            Strategy::Mean => "mean",
+            Strategy::Pets => "pets",
+            Strategy::Random => "random",
+            Strategy::Hucrl => "hucrl",
+        }
+    }
+
+    /// `true` when η is part of the optimised sequence.
+    pub fn optimises_eta(self) -> bool {
+        matches!(self, Strategy::Opax | Strategy::Hucrl)
+    }
+}
+
+impl fmt::Display for Strategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Strategy {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        let lower = s.trim().to_ascii_lowercase();
+        Strategy::ALL
+            .into_iter()
+            .find(|k| k.name() == lower)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Strategy::ALL.iter().map(|k| k.name()).collect();
+                Error::unknown("strategy", s, &names)
+            })
+    }
+}
+
+/// What a rollout accumulates.
+#[derive(Clone, Copy)]
+pub enum Objective<'a> {
+    /// The information-gain bound (exploration).
+    InformationGain,
+    /// A task's reward (H-UCRL and zero-shot control).
+    Task(&'a dyn Task),
+}
+
+/// MPC settings.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct MpcConfig {
+    /// The planner.
+    pub icem: IcemConfig,
+    /// Optimism scale β (multiplies the calibration scale α).
+    pub beta: f64,
+    /// Lower bound on σ_al in the information-gain ratio, in target units.
+    pub noise_floor: f64,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        MpcConfig {
+            icem: IcemConfig::default(),
+            beta: 1.0,
+            noise_floor: 1e-3,
+        }
+    }
+}
+
+impl MpcConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        self.icem.validate()?;
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return Err(Error::invalid(
+                "mpc beta",
+                self.beta,
+                "a finite number >= 0",
+            ));
+        }
+        if !(self.noise_floor.is_finite() && self.noise_floor > 0.0) {
+            return Err(Error::invalid(
+                "mpc noise_floor",
+                self.noise_floor,
+                "a finite number > 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One control decision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// The action to execute.
+    pub action: Vec<f64>,
+    /// The first step's η of the best sequence (optimised strategies), else empty.
+    pub eta: Vec<f64>,
+    /// The best sequence's objective (0 for `random`).
+    pub value: f64,
+    /// iCEM iterations.
+    pub iterations: usize,
+    /// Candidates evaluated.
+    pub evaluated: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+}
+
+/// A receding-horizon controller for one strategy.
+pub struct Mpc {
+    strategy: Strategy,
+    config: MpcConfig,
+    obs_dim: usize,
+    actions: Bounds,
+    icem: Icem,
+    rng: StdRng,
+}
+
+impl Mpc {
+    /// A controller for a system with `obs_dim` observations and these action bounds.
+    pub fn new(
+        strategy: Strategy,
+        config: MpcConfig,
+        obs_dim: usize,
+        actions: Bounds,
+        seed: u64,
+    ) -> Result<Self> {
+        config.validate()?;
+        if obs_dim == 0 || actions.dim() == 0 {
+            return Err(Error::invalid(
+                "mpc dimensions",
+                format!("obs {obs_dim}, actions {}", actions.dim()),
+                "both at least 1",
+            ));
+        }
+        let mut lower = actions.low().to_vec();
+        let mut upper = actions.high().to_vec();
+        if lower.iter().chain(&upper).any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "mpc action bounds",
+                format!("{lower:?} .. {upper:?}"),
+                "finite bounds",
+            ));
+        }
+        if strategy.optimises_eta() {
+            lower.extend(std::iter::repeat_n(-1.0, obs_dim));
+            upper.extend(std::iter::repeat_n(1.0, obs_dim));
+        }
+        let icem = Icem::new(
+            config.icem.clone(),
+            lower,
+            upper,
+            crate::seed::derive(seed, 11),
+        )?;
+        Ok(Mpc {
+            strategy,
+            config,
+            obs_dim,
+            actions,
+            icem,
+            rng: StdRng::seed_from_u64(crate::seed::derive(seed, 12)),
+        })
+    }
+
+    /// The strategy.
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
+    }
+
+    /// Forgets the warm start (at the start of an episode).
+    pub fn reset(&mut self) {
+        self.icem.reset();
+    }
+
+    /// Plans from `observation` and returns the first action; warm-starts the next call.
+    ///
+    /// `scale` is the calibration scale α per observation dimension. `objective` is the
+    /// information gain for exploration or a task's reward.
+    pub fn act(
+        &mut self,
+        model: &dyn Model,
+        scale: &[f64],
+        observation: &[f64],
+        objective: Objective<'_>,
+    ) -> Result<Decision> {
+        let start = Instant::now();
+        let da = self.actions.dim();
+        let ds = self.obs_dim;
+        crate::error::check_finite("mpc observation", observation, ds)?;
+        crate::error::check_finite("mpc calibration scale", scale, ds)?;
+        if self.strategy == Strategy::Random {
+            let action = (0..da)
+                .map(|j| {
+                    self.rng
+                        .random_range(self.actions.low()[j]..=self.actions.high()[j])
+                })
+                .collect();
+            return Ok(Decision {
+                action,
+                eta: Vec::new(),
+                value: 0.0,
+                iterations: 0,
+                evaluated: 0,
+                seconds: start.elapsed().as_secs_f64(),
+            });
+        }
+        if self.strategy == Strategy::Hucrl && matches!(objective, Objective::InformationGain) {
+            return Err(Error::invalid(
+                "strategy",
+                "hucrl",
+                "a task objective (H-UCRL optimises a task's reward)",
+            ));
+        }
+        if self.strategy == Strategy::Pets && model.members() < 2 {
+            return Err(Error::invalid(
+                "strategy",
+                "pets",
+                format!(
+                    "a model with members (an ensemble); '{}' has {}",
+                    model.name(),
+                    model.members()
+                ),
+            ));
+        }
+        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
+        let rng = &mut self.rng;
+        let plan = self.icem.optimize(|cands, n, scores| {
+            rollout.evaluate(model, observation, cands, n, objective, rng, scores)
+        })?;
+        let step = self.icem.dim();
+        let first = &plan.best[..step];
+        let action = first[..da].to_vec();
+        let eta = if self.strategy.optimises_eta() {
+            first[da..].to_vec()
+        } else {
+            Vec::new()
+        };
+        self.icem.shift();
+        Ok(Decision {
+            action,
+            eta,
+            value: plan.value,
+            iterations: plan.iterations,
+            evaluated: plan.evaluated,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Buffers for rolling out a population; reused across iterations.
+struct Rollout<'a> {
+    strategy: Strategy,
+    config: &'a MpcConfig,
+    ds: usize,
+    da: usize,
+    scale: &'a [f64],
+    states: Vec<f64>,
+    inputs: Vec<f64>,
+    actions: Vec<f64>,
+    rewards: Vec<f64>,
+    prediction: Prediction,
+    members: MemberPredictions,
+}
+
+impl<'a> Rollout<'a> {
+    fn new(
+        strategy: Strategy,
+        config: &'a MpcConfig,
+        ds: usize,
+        da: usize,
+        scale: &'a [f64],
+    ) -> Self {
+        Rollout {
+            strategy,
+            config,
+            ds,
+            da,
+            scale,
+            states: Vec::new(),
+            inputs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            prediction: Prediction::default(),
+            members: MemberPredictions::default(),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate(
+        &mut self,
+        model: &dyn Model,
+        start: &[f64],
+        candidates: &[f64],
+        n: usize,
+        objective: Objective<'_>,
+        rng: &mut StdRng,
+        scores: &mut [f64],
+    ) -> Result<()> {
+        let (ds, da) = (self.ds, self.da);
+        let step = if self.strategy.optimises_eta() {
+            da + ds
+        } else {
+            da
+        };
+        let horizon = candidates.len() / (n * step);
+        self.states.clear();
+        for _ in 0..n {
+            self.states.extend_from_slice(start);
+        }
+        scores[..n].fill(0.0);
+        self.inputs.resize(n * (ds + da), 0.0);
+        self.actions.resize(n * da, 0.0);
+        self.rewards.resize(n, 0.0);
+        let beta = self.config.beta;
+        let floor = self.config.noise_floor;
+        for t in 0..horizon {
+            for i in 0..n {
+                let c = &candidates[(i * horizon + t) * step..(i * horizon + t) * step + da];
+                self.inputs[i * (ds + da)..i * (ds + da) + ds]
+                    .copy_from_slice(&self.states[i * ds..(i + 1) * ds]);
+                self.inputs[i * (ds + da) + ds..(i + 1) * (ds + da)].copy_from_slice(c);
+                self.actions[i * da..(i + 1) * da].copy_from_slice(c);
+            }
+            model.predict_into(&self.inputs, &mut self.prediction)?;
+            let p = &self.prediction;
+            match objective {
+                Objective::InformationGain => {
+                    for i in 0..n {
+                        let mut r = 0.0;
+                        for j in 0..ds {
+                            let e = p.epistemic_std[i * ds + j];
+                            let a = p.aleatoric_std[i * ds + j].max(floor);
+                            r += 0.5 * (1.0 + (e * e) / (a * a)).ln();
+                        }
+                        scores[i] += r;
+                    }
+                }
+                Objective::Task(task) => {
+                    task.reward_batch(
+                        &self.states[..n * ds],
+                        &self.actions[..n * da],
+                        &mut self.rewards[..n],
+                    )?;
+                    for i in 0..n {
+                        scores[i] += self.rewards[i];
+                    }
+                }
+            }
+            if self.strategy == Strategy::Pets {
+                model.predict_members_into(&self.inputs, &mut self.members)?;
+                let k = self.members.members();
+                for i in 0..n {
+                    let m = rng.random_range(0..k);
+                    let mean = self.members.member_mean(m, i);
+                    for j in 0..ds {
+                        self.states[i * ds + j] += mean[j];
+                    }
+                }
+            } else {
+                for i in 0..n {
+                    for j in 0..ds {
+                        let eta = match self.strategy {
+                            Strategy::Opax | Strategy::Hucrl => {
+                                candidates[(i * horizon + t) * step + da + j]
+                            }
+                            Strategy::Orx => rng.random_range(-1.0..=1.0),
+                            _ => 0.0,
+                        };
+                        let k = i * ds + j;
+                        self.states[k] +=
+                            p.mean[k] + beta * self.scale[j] * p.epistemic_std[k] * eta;
+                    }
+                }
+            }
+            if let Some(k) = self.states.iter().position(|v| !v.is_finite()) {
+                return Err(Error::Numerical {
+                    what: "model rollout",
+                    reason: format!(
+                        "candidate {} reached a non-finite state at step {t}",
+                        k / ds
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
