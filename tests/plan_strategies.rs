@@ -1,0 +1,223 @@
+//! The strategies differ only in how η is chosen: optimised (opax), uniform (orx), zero (mean).
+//! Checked on hand-made models whose uncertainty is known.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::sync::Mutex;
+
+use rfx::core::model::{FitReport, Model, Prediction, Samples};
+use rfx::core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Strategy};
+use rfx::core::{Bounds, Error, Result};
+
+/// Mean change 0; epistemic std `0.1·exp(s₀)` in both dimensions, aleatoric 0.01: moving
+/// s₀ up is what raises future information gain, and only η can move it.
+struct Anisotropic;
+
+impl Model for Anisotropic {
+    fn name(&self) -> &'static str {
+        "anisotropic"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(3)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let n = inputs.len() / 3;
+        out.resize(n, 2);
+        for i in 0..n {
+            let s = 0.1 * inputs[3 * i].exp();
+            for j in 0..2 {
+                out.mean[2 * i + j] = 0.0;
+                out.epistemic_std[2 * i + j] = s;
+                out.aleatoric_std[2 * i + j] = 0.01;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Mean 0, epistemic std 1: a state moves by exactly β·η per step. Records every batch.
+struct Recorder(Mutex<Vec<Vec<f64>>>);
+
+impl Model for Recorder {
+    fn name(&self) -> &'static str {
+        "recorder"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.0.lock().unwrap().push(inputs.to_vec());
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        out.mean.fill(0.0);
+        out.epistemic_std.fill(1.0);
+        out.aleatoric_std.fill(0.1);
+        Ok(())
+    }
+}
+
+fn mpc(strategy: Strategy, obs: usize, seed: u64) -> Mpc {
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 8,
+            population: 200,
+            elites: 20,
+            iterations: 5,
+            ..Default::default()
+        },
+        beta: 1.0,
+        ..Default::default()
+    };
+    Mpc::new(strategy, config, obs, Bounds::symmetric_unit(1), seed).unwrap()
+}
+
+#[test]
+fn opax_optimises_eta_and_beats_orx_on_an_anisotropic_model() {
+    let start = [0.0, 0.0];
+    let mut opax_values = Vec::new();
+    let mut orx_values = Vec::new();
+    for seed in 0..3 {
+        let d = mpc(Strategy::Opax, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &start,
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert_eq!(d.eta.len(), 2);
+        // Raising s₀ is the only way to more information: η₀ is pushed to its bound.
+        assert!(d.eta[0] > 0.8, "seed {seed}: η = {:?}", d.eta);
+        opax_values.push(d.value);
+        let o = mpc(Strategy::Orx, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &start,
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert!(o.eta.is_empty());
+        orx_values.push(o.value);
+    }
+    for (a, b) in opax_values.iter().zip(&orx_values) {
+        assert!(a > b, "opax {opax_values:?} vs orx {orx_values:?}");
+    }
+}
+
+#[test]
+fn mean_uses_eta_zero() {
+    // With η = 0 and a zero mean the state never moves: the value is H times the reward at
+    // the start, whatever the seed or the actions.
+    let r0 = 2.0 * 0.5 * (1.0f64 + (0.1f64 / 0.01).powi(2)).ln();
+    for seed in 0..3 {
+        let d = mpc(Strategy::Mean, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert!(
+            (d.value - 8.0 * r0).abs() < 1e-9,
+            "{} vs {}",
+            d.value,
+            8.0 * r0
+        );
+    }
+}
+
+#[test]
+fn orx_draws_eta_uniformly_in_the_unit_box() {
+    let model = Recorder(Mutex::new(Vec::new()));
+    let mut m = mpc(Strategy::Orx, 1, 5);
+    m.act(&model, &[1.0], &[0.0], Objective::InformationGain)
+        .unwrap();
+    let calls = model.0.lock().unwrap();
+    // Horizon 8: the second call of each iteration sees the states after one step, s = η.
+    let etas: Vec<f64> = calls
+        .iter()
+        .skip(1)
+        .step_by(8)
+        .flat_map(|c| c.chunks(2).map(|r| r[0]).collect::<Vec<_>>())
+        .collect();
+    assert!(etas.len() > 500);
+    assert!(etas.iter().all(|e| (-1.0..=1.0).contains(e)));
+    let n = etas.len() as f64;
+    let mean = etas.iter().sum::<f64>() / n;
+    let var = etas.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n;
+    assert!(
+        mean.abs() < 0.06 && (var - 1.0 / 3.0).abs() < 0.04,
+        "mean {mean}, var {var}"
+    );
+    let below = etas.iter().filter(|e| **e < -0.5).count() as f64 / n;
+    assert!((below - 0.25).abs() < 0.05, "{below}");
+}
+
+#[test]
+fn strategy_names_and_bad_configurations_are_typed_errors() {
+    for s in Strategy::ALL {
+        assert_eq!(s.name().parse::<Strategy>().unwrap(), s);
+    }
+    let err = "greedy".parse::<Strategy>().unwrap_err().to_string();
+    assert!(err.contains("opax") && err.contains("random"), "{err}");
+    let bad = MpcConfig {
+        beta: -1.0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        Mpc::new(Strategy::Opax, bad, 2, Bounds::symmetric_unit(1), 0),
+        Err(Error::InvalidOption { .. })
+    ));
+    let bad = MpcConfig {
+        icem: IcemConfig {
+            horizon: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(Mpc::new(Strategy::Opax, bad, 2, Bounds::symmetric_unit(1), 0).is_err());
+    // PETS needs members; H-UCRL needs a task.
+    let e = mpc(Strategy::Pets, 2, 0)
+        .act(
+            &Anisotropic,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            Objective::InformationGain,
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("members"), "{e}");
+    assert!(
+        mpc(Strategy::Hucrl, 2, 0)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain
+            )
+            .is_err()
+    );
+    assert!(
+        mpc(Strategy::Opax, 2, 0)
+            .act(
+                &Anisotropic,
+                &[1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain
+            )
+            .is_err()
+    );
+}
