@@ -17,6 +17,7 @@
 //! ```
 
 pub mod error;
+pub mod explore;
 pub mod simulate;
 
 pub use error::{Error, Result};

@@ -4,6 +4,8 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use rfx::core::explore::ModelKind;
+use rfx::core::plan::Strategy;
 use rfx::sim::EnvKind;
 use rfx::simulate::{Policy, StepRecord, rollout};
 
@@ -41,10 +43,128 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         print_every: usize,
     },
+    /// Explore a built-in system with one strategy and report the per-episode metrics.
+    Explore {
+        /// The system: pendulum or cartpole.
+        #[arg(long, default_value = "pendulum")]
+        env: EnvKind,
+        /// opax, orx, mean, pets or random.
+        #[arg(long, default_value = "opax")]
+        strategy: Strategy,
+        /// gp, sparse-gp or ensemble.
+        #[arg(long, default_value = "ensemble")]
+        model: ModelKind,
+        /// Episodes, the first one random.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Steps per episode.
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Seed of the run.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never).
+        #[arg(long, default_value_t = 1)]
+        zero_shot_every: usize,
+        /// Write the per-episode metrics here (.json or .csv).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
+    /// Run several strategies over several seeds and write their metrics.
+    Compare {
+        /// The system: pendulum or cartpole.
+        #[arg(long, default_value = "pendulum")]
+        env: EnvKind,
+        /// Comma-separated strategies.
+        #[arg(
+            long,
+            default_value = "opax,orx,mean,pets,random",
+            value_delimiter = ','
+        )]
+        strategies: Vec<Strategy>,
+        /// gp, sparse-gp or ensemble.
+        #[arg(long, default_value = "ensemble")]
+        model: ModelKind,
+        /// Episodes per run.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Steps per episode.
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Seeds 0 … N−1.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never).
+        #[arg(long, default_value_t = 5)]
+        zero_shot_every: usize,
+        /// Where to write the metrics (.json or .csv).
+        #[arg(long, default_value = "compare.csv")]
+        out: std::path::PathBuf,
+    },
 }
 
 fn run(cli: Cli) -> rfx::Result<()> {
     match cli.command {
+        Command::Explore {
+            env,
+            strategy,
+            model,
+            episodes,
+            steps,
+            seed,
+            zero_shot_every,
+            out,
+        } => {
+            let mut config = rfx::explore::preset(env, strategy, model, episodes, seed);
+            config.steps = steps;
+            config.zero_shot_every = zero_shot_every;
+            eprintln!(
+                "exploring {env} with {strategy} on a {model} model, {episodes} episodes of {steps} steps, seed {seed}"
+            );
+            let result = rfx::explore::run(env, config, |m| {
+                println!("{}", rfx::explore::episode_line(m));
+            })?;
+            println!("explore: {:.1} s", result.seconds);
+            if let Some(path) = out {
+                rfx::explore::write(&path, &[result])?;
+                eprintln!("metrics written to {}", path.display());
+            }
+            Ok(())
+        }
+        Command::Compare {
+            env,
+            strategies,
+            model,
+            episodes,
+            steps,
+            seeds,
+            zero_shot_every,
+            out,
+        } => {
+            let mut results = Vec::new();
+            for strategy in &strategies {
+                for seed in 0..seeds {
+                    let mut config = rfx::explore::preset(env, *strategy, model, episodes, seed);
+                    config.steps = steps;
+                    config.zero_shot_every = zero_shot_every;
+                    let r = rfx::explore::run(env, config, |_| {})?;
+                    let last = r.episodes.last();
+                    eprintln!(
+                        "{strategy} seed {seed}: {} ({:.1} s)",
+                        last.map(rfx::explore::episode_line).unwrap_or_default(),
+                        r.seconds
+                    );
+                    results.push(r);
+                }
+            }
+            rfx::explore::write(&out, &results)?;
+            println!(
+                "compare: {} runs written to {}",
+                results.len(),
+                out.display()
+            );
+            Ok(())
+        }
         Command::Simulate {
             env,
             policy,

@@ -43,6 +43,7 @@
 pub mod batch;
 pub mod data;
 pub mod error;
+pub mod explore;
 pub mod model;
 pub mod plan;
 pub mod seed;

@@ -4,6 +4,9 @@
 use std::fmt;
 use std::str::FromStr;
 
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rfx_core::explore::{EvaluationSet, ZeroShot};
 use rfx_core::{Error as CoreError, System, Task};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
@@ -58,6 +61,96 @@ impl EnvKind {
                 Box::new(CartPoleSwingUp::default()),
             ],
         }
+    }
+}
+
+impl EnvKind {
+    /// The points where exploration's progress is measured, `n` uniform draws each (seeded):
+    ///
+    /// - pendulum `reference`: θ ∈ [−π, π], θ̇ ∈ [−1, 1], u ∈ [−1, 1] (REFERENCE §6), and
+    ///   `wide`: θ̇ ∈ [−8, 8] (the whole reachable speed range);
+    /// - cart-pole `reference`: x ∈ [−1, 1], ẋ ∈ [−1, 1], θ ∈ [−π, π], θ̇ ∈ [−1, 1],
+    ///   u ∈ [−1, 1], and `wide`: x ∈ [−2.4, 2.4], ẋ ∈ [−4, 4], θ̇ ∈ [−8, 8].
+    ///
+    /// Rows are model inputs: the observation (with θ as cos θ, sin θ) then the action.
+    pub fn evaluation_sets(self, n: usize, seed: u64) -> Vec<EvaluationSet> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let pi = std::f64::consts::PI;
+        let mut set = |name: &str, ranges: &[(f64, f64)]| {
+            let mut inputs = Vec::with_capacity(n * (ranges.len() + 1));
+            for _ in 0..n {
+                let v: Vec<f64> = ranges
+                    .iter()
+                    .map(|&(a, b)| rng.random_range(a..=b))
+                    .collect();
+                match self {
+                    EnvKind::Pendulum => inputs.extend([v[0].cos(), v[0].sin(), v[1], v[2]]),
+                    EnvKind::CartPole => {
+                        inputs.extend([v[0], v[1], v[2].cos(), v[2].sin(), v[3], v[4]])
+                    }
+                }
+            }
+            EvaluationSet {
+                name: name.to_string(),
+                inputs,
+            }
+        };
+        match self {
+            EnvKind::Pendulum => vec![
+                set("reference", &[(-pi, pi), (-1.0, 1.0), (-1.0, 1.0)]),
+                set("wide", &[(-pi, pi), (-8.0, 8.0), (-1.0, 1.0)]),
+            ],
+            EnvKind::CartPole => vec![
+                set(
+                    "reference",
+                    &[
+                        (-1.0, 1.0),
+                        (-1.0, 1.0),
+                        (-pi, pi),
+                        (-1.0, 1.0),
+                        (-1.0, 1.0),
+                    ],
+                ),
+                set(
+                    "wide",
+                    &[
+                        (-2.4, 2.4),
+                        (-4.0, 4.0),
+                        (-pi, pi),
+                        (-8.0, 8.0),
+                        (-1.0, 1.0),
+                    ],
+                ),
+            ],
+        }
+    }
+
+    /// Each task with a fresh system in its start configuration: the pendulum's tasks start
+    /// hanging down; the cart-pole's balance starts upright (Gymnasium's start, terminating)
+    /// and its swing-up hanging.
+    pub fn zero_shot(self) -> Result<Vec<ZeroShot>> {
+        Ok(match self {
+            EnvKind::Pendulum => vec![
+                ZeroShot {
+                    task: Box::new(PendulumSwingUp::default()),
+                    system: Box::new(Pendulum::new(PendulumConfig::default())?),
+                },
+                ZeroShot {
+                    task: Box::new(PendulumKeepDown::default()),
+                    system: Box::new(Pendulum::new(PendulumConfig::default())?),
+                },
+            ],
+            EnvKind::CartPole => vec![
+                ZeroShot {
+                    task: Box::new(CartPoleBalance::default()),
+                    system: Box::new(CartPole::new(CartPoleConfig::balance())?),
+                },
+                ZeroShot {
+                    task: Box::new(CartPoleSwingUp::default()),
+                    system: Box::new(CartPole::new(CartPoleConfig::swing_up())?),
+                },
+            ],
+        })
     }
 }
 

@@ -1,0 +1,498 @@
+//! The exploration loop: episodes of model-predictive control on a system, refitting and
+//! recalibrating the model after each, and measuring what was learned.
+//!
+//! Episode 0 collects data with uniform random actions for every strategy (there is no model
+//! to plan with yet), so runs with the same seed share it. After each episode:
+//! - every `holdout_every`-th transition goes to a held-out set, the rest to the training set;
+//! - the model is refitted on the training set and its epistemic std calibrated on the
+//!   held-out set, against the residuals alone (a learned aleatoric std would absorb them);
+//! - the epistemic uncertainty is measured on each evaluation set: `Σ_j σ_ep,j` per point, its
+//!   maximum and mean (uncalibrated, in the units of `Δs`);
+//! - each zero-shot task is solved with the model alone (MPC on the mean model with the task's
+//!   reward) on a fresh copy of the true system, and its return is recorded.
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+use crate::data::Dataset;
+use crate::error::{Error, Result};
+use crate::model::calibrate::{CalibrationConfig, calibrate};
+use crate::model::{
+    Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model, Prediction, Samples,
+    SparseGaussianProcess, SparseGpConfig,
+};
+use crate::plan::{Decision, Mpc, MpcConfig, Objective, Strategy};
+use crate::seed;
+use crate::system::System;
+use crate::task::Task;
+
+/// The model family, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelKind {
+    /// Exact GP.
+    Gp,
+    /// Sparse (VFE) GP.
+    SparseGp,
+    /// Probabilistic ensemble.
+    Ensemble,
+}
+
+impl ModelKind {
+    /// Every kind.
+    pub const ALL: [ModelKind; 3] = [ModelKind::Gp, ModelKind::SparseGp, ModelKind::Ensemble];
+
+    /// The name users type.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::Gp => "gp",
+            ModelKind::SparseGp => "sparse-gp",
+            ModelKind::Ensemble => "ensemble",
+        }
+    }
+}
+
+impl fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ModelKind {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        let lower = s.trim().to_ascii_lowercase();
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == lower)
+            .ok_or_else(|| {
+                let names: Vec<&str> = ModelKind::ALL.iter().map(|k| k.name()).collect();
+                Error::unknown("model", s, &names)
+            })
+    }
+}
+
+/// Which model to build, with the settings of each family.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ModelSpec {
+    /// The family used.
+    pub kind: ModelKind,
+    /// Exact GP settings.
+    pub gp: GpConfig,
+    /// Sparse GP settings.
+    pub sparse_gp: SparseGpConfig,
+    /// Ensemble settings.
+    pub ensemble: EnsembleConfig,
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            kind: ModelKind::Ensemble,
+            gp: GpConfig::default(),
+            sparse_gp: SparseGpConfig::default(),
+            ensemble: EnsembleConfig::default(),
+        }
+    }
+}
+
+impl ModelSpec {
+    /// Builds the model (validating its settings).
+    pub fn build(&self) -> Result<Box<dyn Model>> {
+        Ok(match self.kind {
+            ModelKind::Gp => Box::new(GaussianProcess::new(self.gp.clone())?),
+            ModelKind::SparseGp => Box::new(SparseGaussianProcess::new(self.sparse_gp.clone())?),
+            ModelKind::Ensemble => Box::new(Ensemble::new(self.ensemble.clone())?),
+        })
+    }
+}
+
+/// Points `(s, a)` where the model's uncertainty is measured, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvaluationSet {
+    /// A short name (`"reference"`, `"wide"`).
+    pub name: String,
+    /// `n × (observation_dim + action_dim)`.
+    pub inputs: Vec<f64>,
+}
+
+/// A downstream task and the true system it is solved on.
+pub struct ZeroShot {
+    /// The task whose reward is planned for.
+    pub task: Box<dyn Task>,
+    /// A fresh system in the task's start configuration.
+    pub system: Box<dyn System>,
+}
+
+/// Explorer settings.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ExplorerConfig {
+    /// Exploration episodes, including the random episode 0.
+    pub episodes: usize,
+    /// Steps per episode.
+    pub steps: usize,
+    /// The exploration strategy.
+    pub strategy: Strategy,
+    /// The model.
+    pub model: ModelSpec,
+    /// Planner settings during exploration.
+    pub mpc: MpcConfig,
+    /// Planner settings for the zero-shot tasks.
+    pub zero_shot_mpc: MpcConfig,
+    /// Steps of each zero-shot episode.
+    pub zero_shot_steps: usize,
+    /// Solve the zero-shot tasks after every `zero_shot_every`-th episode and after the last
+    /// (0: never).
+    pub zero_shot_every: usize,
+    /// Calibration settings.
+    pub calibration: CalibrationConfig,
+    /// Every `holdout_every`-th transition is held out for calibration (0: none; α stays 1).
+    pub holdout_every: usize,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl Default for ExplorerConfig {
+    fn default() -> Self {
+        ExplorerConfig {
+            episodes: 10,
+            steps: 200,
+            strategy: Strategy::Opax,
+            model: ModelSpec::default(),
+            mpc: MpcConfig::default(),
+            zero_shot_mpc: MpcConfig::default(),
+            zero_shot_steps: 200,
+            zero_shot_every: 1,
+            calibration: CalibrationConfig::default(),
+            holdout_every: 5,
+            seed: 0,
+        }
+    }
+}
+
+impl ExplorerConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        if self.episodes == 0 || self.steps == 0 {
+            return Err(Error::invalid(
+                "explorer episodes/steps",
+                format!("{}/{}", self.episodes, self.steps),
+                "both at least 1",
+            ));
+        }
+        if self.strategy == Strategy::Hucrl {
+            return Err(Error::invalid(
+                "explorer strategy",
+                "hucrl",
+                "a reward-free strategy (opax, orx, mean, pets, random); H-UCRL needs a task",
+            ));
+        }
+        self.mpc.validate()?;
+        self.zero_shot_mpc.validate()?;
+        self.calibration.validate()?;
+        Ok(())
+    }
+}
+
+/// What one episode taught, recorded after its refit.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeMetrics {
+    /// Episode index (0: the random episode).
+    pub episode: usize,
+    /// Training transitions after this episode.
+    pub train_size: usize,
+    /// Held-out transitions after this episode.
+    pub holdout_size: usize,
+    /// The fit's loss.
+    pub fit_loss: f64,
+    /// Calibration scale per output dimension.
+    pub alpha: Vec<f64>,
+    /// Coverage of the calibrated intervals at the configured level on the held-out set.
+    pub coverage: Vec<f64>,
+    /// Per evaluation set: (name, max Σ_j σ_ep, mean Σ_j σ_ep).
+    pub uncertainty: Vec<(String, f64, f64)>,
+    /// Per zero-shot task: (name, return); empty when not evaluated this episode.
+    pub zero_shot: Vec<(String, f64)>,
+    /// Sum of the information-gain reward over the episode's real steps.
+    pub information_gain: f64,
+    /// Seconds planning the episode's actions.
+    pub plan_seconds: f64,
+    /// Seconds fitting and calibrating.
+    pub fit_seconds: f64,
+    /// Seconds of the zero-shot evaluation.
+    pub zero_shot_seconds: f64,
+}
+
+/// Something the explorer did, for progress displays and logs.
+pub enum Event<'a> {
+    /// One real step.
+    Step {
+        /// Episode index.
+        episode: usize,
+        /// Step index.
+        step: usize,
+        /// Observation before the step.
+        observation: &'a [f64],
+        /// The decision taken.
+        decision: &'a Decision,
+        /// Observation after the step.
+        next: &'a [f64],
+    },
+    /// An episode's metrics.
+    Episode(&'a EpisodeMetrics),
+}
+
+/// The exploration loop. See the module docs.
+pub struct Explorer {
+    config: ExplorerConfig,
+    system: Box<dyn System>,
+    sets: Vec<EvaluationSet>,
+    zero_shot: Vec<ZeroShot>,
+    model: Box<dyn Model>,
+    train: Dataset,
+    holdout: Dataset,
+    alpha: Vec<f64>,
+    fitted: bool,
+}
+
+impl Explorer {
+    /// An explorer of `system`; the configuration and the evaluation sets are checked here.
+    pub fn new(
+        config: ExplorerConfig,
+        system: Box<dyn System>,
+        sets: Vec<EvaluationSet>,
+        zero_shot: Vec<ZeroShot>,
+    ) -> Result<Self> {
+        config.validate()?;
+        let (ds, da) = (system.observation_dim(), system.action_dim());
+        for set in &sets {
+            if set.inputs.is_empty() || !set.inputs.len().is_multiple_of(ds + da) {
+                return Err(Error::invalid(
+                    "evaluation set",
+                    format!("'{}' with {} values", set.name, set.inputs.len()),
+                    format!(
+                        "a non-empty multiple of observation + action dim = {}",
+                        ds + da
+                    ),
+                ));
+            }
+        }
+        for z in &zero_shot {
+            if z.task.observation_dim() != ds || z.system.observation_dim() != ds {
+                return Err(Error::Dimension {
+                    what: "zero-shot task/system observation",
+                    expected: ds,
+                    got: z.task.observation_dim(),
+                });
+            }
+        }
+        let model = config.model.build()?;
+        Ok(Explorer {
+            train: Dataset::new(ds, da)?,
+            holdout: Dataset::new(ds, da)?,
+            alpha: vec![1.0; ds],
+            fitted: false,
+            config,
+            system,
+            sets,
+            zero_shot,
+            model,
+        })
+    }
+
+    /// The model as last fitted.
+    pub fn model(&self) -> &dyn Model {
+        self.model.as_ref()
+    }
+
+    /// The training transitions.
+    pub fn dataset(&self) -> &Dataset {
+        &self.train
+    }
+
+    /// The calibration scale per dimension.
+    pub fn alpha(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// Runs every episode, reporting each step and episode to `on_event`. On error, the data
+    /// and model collected so far stay in the explorer.
+    pub fn run(&mut self, mut on_event: impl FnMut(Event<'_>)) -> Result<Vec<EpisodeMetrics>> {
+        let mut all = Vec::with_capacity(self.config.episodes);
+        for episode in 0..self.config.episodes {
+            let metrics = self.episode(episode, &mut on_event)?;
+            on_event(Event::Episode(&metrics));
+            all.push(metrics);
+        }
+        Ok(all)
+    }
+
+    fn episode(
+        &mut self,
+        episode: usize,
+        on_event: &mut impl FnMut(Event<'_>),
+    ) -> Result<EpisodeMetrics> {
+        let c = &self.config;
+        let strategy = if self.fitted {
+            c.strategy
+        } else {
+            Strategy::Random
+        };
+        let ep_seed = seed::derive(c.seed, 1000 + episode as u64);
+        let mut mpc = Mpc::new(
+            strategy,
+            c.mpc.clone(),
+            self.system.observation_dim(),
+            self.system.action_bounds(),
+            ep_seed,
+        )?;
+        let mut obs = self.system.reset(ep_seed)?;
+        self.train.start_episode();
+        self.holdout.start_episode();
+        let mut plan_seconds = 0.0;
+        let mut information_gain = 0.0;
+        let mut prediction = Prediction::default();
+        let mut input = Vec::new();
+        for step in 0..c.steps {
+            let decision = mpc.act(
+                self.model.as_ref(),
+                &self.alpha,
+                &obs,
+                Objective::InformationGain,
+            )?;
+            plan_seconds += decision.seconds;
+            if self.fitted {
+                input.clear();
+                input.extend_from_slice(&obs);
+                input.extend_from_slice(&decision.action);
+                self.model.predict_into(&input, &mut prediction)?;
+                information_gain += prediction
+                    .epistemic_std
+                    .iter()
+                    .zip(&prediction.aleatoric_std)
+                    .map(|(e, a)| {
+                        let a = a.max(c.mpc.noise_floor);
+                        0.5 * (1.0 + e * e / (a * a)).ln()
+                    })
+                    .sum::<f64>();
+            }
+            let next = self.system.step(&decision.action)?;
+            let held_out = c.holdout_every > 0 && (step + 1).is_multiple_of(c.holdout_every);
+            let target = if held_out {
+                &mut self.holdout
+            } else {
+                &mut self.train
+            };
+            target.push(&obs, &decision.action, &next.observation)?;
+            on_event(Event::Step {
+                episode,
+                step,
+                observation: &obs,
+                decision: &decision,
+                next: &next.observation,
+            });
+            obs = next.observation;
+            if next.terminated {
+                break;
+            }
+        }
+
+        let fit_start = Instant::now();
+        let report = self.model.fit(Samples::from_dataset(&self.train)?)?;
+        self.fitted = true;
+        let mut coverage = Vec::new();
+        if self.holdout.len() >= 2 {
+            // The scale must make `|f* − μ| ≤ α σ_ep` hold (REFERENCE §1): calibrate the
+            // epistemic std alone against held-out residuals. A learned aleatoric std would
+            // otherwise absorb the residuals and drive α to its lower bound, switching
+            // optimism off; observation noise in the residuals only makes α conservative.
+            let mut p = self.model.predict(self.holdout.inputs())?;
+            p.aleatoric_std.fill(0.0);
+            let cal = calibrate(&p, self.holdout.targets(), &c.calibration)?;
+            coverage = cal.coverage_after.clone();
+            self.alpha = cal.alpha.clone();
+        }
+        let fit_seconds = fit_start.elapsed().as_secs_f64();
+
+        let mut uncertainty = Vec::new();
+        for set in &self.sets {
+            self.model.predict_into(&set.inputs, &mut prediction)?;
+            let d = prediction.dim();
+            let sums: Vec<f64> = prediction
+                .epistemic_std
+                .chunks_exact(d)
+                .map(|r| r.iter().sum())
+                .collect();
+            let max = sums.iter().copied().fold(0.0, f64::max);
+            let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
+            uncertainty.push((set.name.clone(), max, mean));
+        }
+
+        let zs_start = Instant::now();
+        let last = episode + 1 == c.episodes;
+        let due = c.zero_shot_every > 0 && (episode.is_multiple_of(c.zero_shot_every) || last);
+        let mut zero_shot = Vec::new();
+        if due {
+            for (k, z) in self.zero_shot.iter_mut().enumerate() {
+                let ret = solve_zero_shot(
+                    self.model.as_ref(),
+                    z,
+                    &c.zero_shot_mpc,
+                    c.zero_shot_steps,
+                    seed::derive(c.seed, 5000 + k as u64),
+                )?;
+                zero_shot.push((z.task.name().to_string(), ret));
+            }
+        }
+        Ok(EpisodeMetrics {
+            episode,
+            train_size: self.train.len(),
+            holdout_size: self.holdout.len(),
+            fit_loss: report.loss,
+            alpha: self.alpha.clone(),
+            coverage,
+            uncertainty,
+            zero_shot,
+            information_gain,
+            plan_seconds,
+            fit_seconds,
+            zero_shot_seconds: zs_start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Plans a task's reward on the mean model and runs it on the true system; returns the
+/// return over `steps` steps (or until the episode terminates).
+pub fn solve_zero_shot(
+    model: &dyn Model,
+    z: &mut ZeroShot,
+    config: &MpcConfig,
+    steps: usize,
+    seed: u64,
+) -> Result<f64> {
+    let ds = z.system.observation_dim();
+    let mut mpc = Mpc::new(
+        Strategy::Mean,
+        config.clone(),
+        ds,
+        z.system.action_bounds(),
+        seed,
+    )?;
+    let ones = vec![1.0; ds];
+    let mut obs = z.system.reset(seed)?;
+    let mut total = 0.0;
+    for _ in 0..steps {
+        let d = mpc.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?;
+        total += z.task.reward(&obs, &d.action)?;
+        let next = z.system.step(&d.action)?;
+        obs = next.observation;
+        if next.terminated {
+            break;
+        }
+    }
+    Ok(total)
+}

@@ -1,0 +1,55 @@
+//! The main job: explore the built-in pendulum with OpAX and with random actions on a
+//! probabilistic ensemble, and show the epistemic uncertainty falling faster under OpAX.
+//!
+//! `cargo run --release --example pendulum_opax [-- EPISODES [SEED]]` (default 8 episodes,
+//! seed 0; about two to three minutes on 2 cores). Writes `pendulum_opax.csv` with the
+//! per-episode metrics of both runs.
+
+use rfx::core::explore::ModelKind;
+use rfx::core::plan::Strategy;
+use rfx::explore::{RunResult, episode_line, preset, run, write};
+use rfx::sim::EnvKind;
+
+fn main() -> rfx::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let episodes: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(8);
+    let seed: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
+    let mut results: Vec<RunResult> = Vec::new();
+    for strategy in [Strategy::Opax, Strategy::Random] {
+        let mut config = preset(
+            EnvKind::Pendulum,
+            strategy,
+            ModelKind::Ensemble,
+            episodes,
+            seed,
+        );
+        config.zero_shot_every = episodes.div_ceil(2).max(1);
+        println!("== {strategy}");
+        let r = run(EnvKind::Pendulum, config, |m| {
+            println!("{}", episode_line(m))
+        })?;
+        println!("{strategy}: {:.1} s", r.seconds);
+        results.push(r);
+    }
+    write(std::path::Path::new("pendulum_opax.csv"), &results)?;
+    let last_max = |r: &RunResult| {
+        r.episodes
+            .last()
+            .and_then(|m| m.uncertainty.first())
+            .map_or(f64::NAN, |u| u.1)
+    };
+    let swing = |r: &RunResult| {
+        r.episodes
+            .last()
+            .and_then(|m| m.zero_shot.first())
+            .map_or(f64::NAN, |z| z.1)
+    };
+    println!(
+        "pendulum_opax: ok, max sigma opax={:.4} random={:.4}, swing-up opax={:.1} random={:.1}",
+        last_max(&results[0]),
+        last_max(&results[1]),
+        swing(&results[0]),
+        swing(&results[1])
+    );
+    Ok(())
+}

@@ -1,0 +1,184 @@
+//! Exploration runs on the built-in systems: the preset settings, the driver shared by
+//! `rfx explore`, `rfx compare` and the examples, and the results table and files.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx_sim::EnvKind;
+
+use crate::error::Result;
+
+/// Points per evaluation set.
+pub const EVALUATION_POINTS: usize = 10_000;
+
+/// Settings that finish a pendulum run in minutes on 2 cores: iCEM with 100 candidates decaying
+/// over 3 iterations and horizon 15 during exploration (information gain is a smooth, dense
+/// reward), 200 candidates and 5 iterations for the zero-shot tasks (a swing-up needs the longer
+/// search), and a 5 × 2×64 ensemble.
+pub fn preset(
+    env: EnvKind,
+    strategy: Strategy,
+    model: ModelKind,
+    episodes: usize,
+    seed: u64,
+) -> ExplorerConfig {
+    let mut config = ExplorerConfig {
+        episodes,
+        strategy,
+        seed,
+        ..Default::default()
+    };
+    config.model.kind = model;
+    config.model.ensemble.hidden = vec![64, 64];
+    config.model.ensemble.epochs = 50;
+    config.model.sparse_gp.inducing_points = 200;
+    config.model.gp.max_optimization_points = 500;
+    config.model.sparse_gp.gp.max_optimization_points = 500;
+    config.mpc = MpcConfig {
+        icem: IcemConfig {
+            horizon: 15,
+            population: 100,
+            elites: 10,
+            iterations: 3,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    config.zero_shot_mpc = MpcConfig {
+        icem: IcemConfig {
+            horizon: 20,
+            population: 200,
+            elites: 20,
+            iterations: 4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    config.steps = match env {
+        EnvKind::Pendulum => 200,
+        EnvKind::CartPole => 200,
+    };
+    config.zero_shot_steps = 200;
+    config
+}
+
+/// A finished run.
+pub struct RunResult {
+    /// The system's name.
+    pub env: EnvKind,
+    /// The configuration.
+    pub config: ExplorerConfig,
+    /// Per-episode metrics.
+    pub episodes: Vec<EpisodeMetrics>,
+    /// Wall-clock seconds of the whole run.
+    pub seconds: f64,
+}
+
+/// Runs `config` on `env`, calling `on_episode` after each episode.
+pub fn run(
+    env: EnvKind,
+    config: ExplorerConfig,
+    mut on_episode: impl FnMut(&EpisodeMetrics),
+) -> Result<RunResult> {
+    let start = std::time::Instant::now();
+    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
+    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
+    let episodes = explorer.run(|event| {
+        if let Event::Episode(m) = event {
+            on_episode(m);
+        }
+    })?;
+    Ok(RunResult {
+        env,
+        config,
+        episodes,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// One line per episode: the uncertainty on each evaluation set and the zero-shot returns.
+pub fn episode_line(m: &EpisodeMetrics) -> String {
+    let mut s = format!("episode {:>3}  data {:>5}", m.episode, m.train_size);
+    for (name, max, mean) in &m.uncertainty {
+        let _ = write!(s, "  {name} max {max:.4} mean {mean:.4}");
+    }
+    for (name, ret) in &m.zero_shot {
+        let _ = write!(s, "  {name} {ret:.1}");
+    }
+    let _ = write!(
+        s,
+        "  α {}  plan {:.1}s fit {:.1}s zero-shot {:.1}s",
+        m.alpha
+            .iter()
+            .map(|a| format!("{a:.2}"))
+            .collect::<Vec<_>>()
+            .join("/"),
+        m.plan_seconds,
+        m.fit_seconds,
+        m.zero_shot_seconds
+    );
+    s
+}
+
+/// CSV rows, one per (run, episode); `label` columns come first.
+pub fn csv(results: &[RunResult]) -> String {
+    let mut out = String::from(
+        "env,strategy,model,seed,episode,train_size,set,max_sigma,mean_sigma,swing_or_balance,second_task,information_gain,plan_seconds,fit_seconds,zero_shot_seconds\n",
+    );
+    for r in results {
+        for m in &r.episodes {
+            for (set, max, mean) in &m.uncertainty {
+                let z = |k: usize| {
+                    m.zero_shot
+                        .get(k)
+                        .map(|z| z.1.to_string())
+                        .unwrap_or_default()
+                };
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    r.env,
+                    r.config.strategy,
+                    r.config.model.kind,
+                    r.config.seed,
+                    m.episode,
+                    m.train_size,
+                    set,
+                    max,
+                    mean,
+                    z(0),
+                    z(1),
+                    m.information_gain,
+                    m.plan_seconds,
+                    m.fit_seconds,
+                    m.zero_shot_seconds
+                );
+            }
+        }
+    }
+    out
+}
+
+/// Writes the results as JSON (`.json`) or CSV (anything else).
+pub fn write(path: &Path, results: &[RunResult]) -> Result<()> {
+    let text = if path.extension().is_some_and(|e| e == "json") {
+        let runs: Vec<serde_json::Value> = results
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "env": r.env.name(),
+                    "config": r.config,
+                    "seconds": r.seconds,
+                    "episodes": r.episodes,
+                })
+            })
+            .collect();
+        serde_json::to_string_pretty(&runs).map_err(std::io::Error::other)?
+    } else {
+        csv(results)
+    };
+    std::fs::write(path, text)?;
+    Ok(())
+}

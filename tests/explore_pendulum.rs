@@ -1,0 +1,115 @@
+//! Exploration on the true pendulum with a GP model: after 10 episodes OpAX and ORX leave less
+//! epistemic uncertainty on the reference set than random actions, for 3 seeds. The slowest
+//! test of the suite (about two minutes in the dev profile); episodes are 80 steps and the
+//! planner small to keep it there.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use rfx::core::explore::{EpisodeMetrics, Explorer, ExplorerConfig, ModelKind};
+use rfx::core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx::sim::EnvKind;
+
+fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
+    let mut c = rfx::explore::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
+    c.steps = 80;
+    c.model.gp.max_optimization_points = 300;
+    c.zero_shot_every = 0;
+    c.model.sparse_gp.inducing_points = 200;
+    c.model.sparse_gp.gp.max_optimization_points = 300;
+    c.model.sparse_gp.gp.optimize_every = 1;
+    c.mpc = MpcConfig {
+        icem: IcemConfig {
+            horizon: 10,
+            population: 40,
+            elites: 5,
+            iterations: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    c
+}
+
+fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
+    let env = EnvKind::Pendulum;
+    let sets = env.evaluation_sets(2000, 77);
+    let mut explorer =
+        Explorer::new(config(strategy, seed), env.make().unwrap(), sets, vec![]).unwrap();
+    explorer.run(|_| {}).unwrap()
+}
+
+#[test]
+fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
+    for seed in 0..3 {
+        let max = |m: &[EpisodeMetrics]| m.last().unwrap().uncertainty[0].1;
+        let random = run(Strategy::Random, seed);
+        let opax = run(Strategy::Opax, seed);
+        let orx = run(Strategy::Orx, seed);
+        let curve = |m: &[EpisodeMetrics]| {
+            m.iter()
+                .map(|e| format!("{:.3}", e.uncertainty[0].1))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        eprintln!(
+            "seed {seed} opax   {}\nseed {seed} orx    {}\nseed {seed} random {}",
+            curve(&opax),
+            curve(&orx),
+            curve(&random)
+        );
+        eprintln!(
+            "seed {seed}: max Σσ_ep after 10 episodes: opax {:.4}, orx {:.4}, random {:.4}",
+            max(&opax),
+            max(&orx),
+            max(&random)
+        );
+        // Episode 0 is random for every strategy: the same data, the same model.
+        assert_eq!(opax[0].uncertainty, random[0].uncertainty);
+        assert!(max(&opax) < max(&random), "seed {seed}");
+        assert!(max(&orx) < max(&random), "seed {seed}");
+    }
+}
+
+#[test]
+fn bad_explorer_settings_are_typed_errors() {
+    let env = EnvKind::Pendulum;
+    for bad in [
+        ExplorerConfig {
+            episodes: 0,
+            ..Default::default()
+        },
+        ExplorerConfig {
+            strategy: Strategy::Hucrl,
+            ..Default::default()
+        },
+        ExplorerConfig {
+            mpc: MpcConfig {
+                beta: -1.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    ] {
+        assert!(Explorer::new(bad, env.make().unwrap(), vec![], vec![]).is_err());
+    }
+    let wrong = rfx::core::explore::EvaluationSet {
+        name: "x".into(),
+        inputs: vec![0.0; 3],
+    };
+    assert!(
+        Explorer::new(
+            ExplorerConfig::default(),
+            env.make().unwrap(),
+            vec![wrong],
+            vec![]
+        )
+        .is_err()
+    );
+    assert!(
+        "gpx"
+            .parse::<ModelKind>()
+            .unwrap_err()
+            .to_string()
+            .contains("sparse-gp")
+    );
+}
