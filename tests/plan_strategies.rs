@@ -6,7 +6,7 @@
 use std::sync::Mutex;
 
 use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Strategy};
+use rfx::core::plan::{Decision, IcemConfig, Mpc, MpcConfig, Objective, Strategy};
 use rfx::core::{Bounds, Error, Result};
 
 /// Mean change 0; epistemic std `0.1·exp(s₀)` in both dimensions, aleatoric 0.01: moving
@@ -220,4 +220,48 @@ fn strategy_names_and_bad_configurations_are_typed_errors() {
             )
             .is_err()
     );
+}
+
+#[test]
+fn pets_follows_ensemble_members() {
+    use rfx::core::model::{Ensemble, EnsembleConfig};
+    let x: Vec<f64> = (0..300)
+        .map(|i| ((i * 37 % 101) as f64 / 50.0) - 1.0)
+        .collect();
+    let y: Vec<f64> = x
+        .chunks(3)
+        .flat_map(|r| [0.1 * r[2], 0.05 * r[0]])
+        .collect();
+    let mut model = Ensemble::new(EnsembleConfig {
+        members: 3,
+        hidden: vec![16],
+        epochs: 20,
+        ..Default::default()
+    })
+    .unwrap();
+    model.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
+    let a = mpc(Strategy::Pets, 2, 1)
+        .act(
+            &model,
+            &[1.0, 1.0],
+            &[0.1, -0.2],
+            Objective::InformationGain,
+        )
+        .unwrap();
+    let b = mpc(Strategy::Pets, 2, 1)
+        .act(
+            &model,
+            &[1.0, 1.0],
+            &[0.1, -0.2],
+            Objective::InformationGain,
+        )
+        .unwrap();
+    assert_eq!(
+        a,
+        Decision {
+            seconds: a.seconds,
+            ..b.clone()
+        }
+    );
+    assert!(a.value.is_finite() && a.value > 0.0 && a.action[0].abs() <= 1.0);
 }

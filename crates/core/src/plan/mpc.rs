@@ -383,14 +383,14 @@ impl<'a> Rollout<'a> {
             let p = &self.prediction;
             match objective {
                 Objective::InformationGain => {
-                    for i in 0..n {
+                    for (i, score) in scores[..n].iter_mut().enumerate() {
                         let mut r = 0.0;
                         for j in 0..ds {
                             let e = p.epistemic_std[i * ds + j];
                             let a = p.aleatoric_std[i * ds + j].max(floor);
                             r += 0.5 * (1.0 + (e * e) / (a * a)).ln();
                         }
-                        scores[i] += r;
+                        *score += r;
                     }
                 }
                 Objective::Task(task) => {
@@ -399,8 +399,8 @@ impl<'a> Rollout<'a> {
                         &self.actions[..n * da],
                         &mut self.rewards[..n],
                     )?;
-                    for i in 0..n {
-                        scores[i] += self.rewards[i];
+                    for (score, r) in scores[..n].iter_mut().zip(&self.rewards) {
+                        *score += r;
                     }
                 }
             }
@@ -410,8 +410,8 @@ impl<'a> Rollout<'a> {
                 for i in 0..n {
                     let m = rng.random_range(0..k);
                     let mean = self.members.member_mean(m, i);
-                    for j in 0..ds {
-                        self.states[i * ds + j] += mean[j];
+                    for (s, d) in self.states[i * ds..(i + 1) * ds].iter_mut().zip(mean) {
+                        *s += d;
                     }
                 }
             } else {
