@@ -113,3 +113,46 @@ fn bad_explorer_settings_are_typed_errors() {
             .contains("sparse-gp")
     );
 }
+
+#[test]
+fn exploration_is_bit_identical_whatever_the_thread_count() {
+    let run_with = |threads: usize, strategy: Strategy| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut c = config(strategy, 4);
+                c.episodes = 3;
+                c.steps = 30;
+                c.model.kind = ModelKind::Ensemble;
+                c.model.ensemble.hidden = vec![16];
+                c.model.ensemble.epochs = 5;
+                let env = EnvKind::Pendulum;
+                let mut explorer =
+                    Explorer::new(c, env.make().unwrap(), env.evaluation_sets(500, 1), vec![])
+                        .unwrap();
+                let metrics = explorer.run(|_| {}).unwrap();
+                let u: Vec<u64> = metrics
+                    .iter()
+                    .flat_map(|m| {
+                        m.uncertainty
+                            .iter()
+                            .flat_map(|u| [u.1.to_bits(), u.2.to_bits()])
+                    })
+                    .collect();
+                (
+                    u,
+                    explorer
+                        .dataset()
+                        .inputs()
+                        .iter()
+                        .map(|v| v.to_bits())
+                        .collect::<Vec<_>>(),
+                )
+            })
+    };
+    for strategy in [Strategy::Opax, Strategy::Pets] {
+        assert_eq!(run_with(1, strategy), run_with(2, strategy), "{strategy}");
+    }
+}
