@@ -10,6 +10,9 @@ pub enum Error {
     /// From `rfx-sim`.
     #[error(transparent)]
     Sim(#[from] rfx_sim::Error),
+    /// A configuration file could not be read as explorer settings.
+    #[error("config: {0}")]
+    Config(String),
     /// Writing output failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),

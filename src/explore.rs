@@ -98,6 +98,126 @@ pub fn run(
     })
 }
 
+/// [`run`] with a progress bar on stderr (hidden when stderr is not a terminal) and one line
+/// per episode above it.
+pub fn run_with_progress(env: EnvKind, config: ExplorerConfig) -> Result<RunResult> {
+    let start = std::time::Instant::now();
+    let total = (config.episodes * config.steps) as u64;
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
+    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
+    let steps = config.steps as u64;
+    let episodes = explorer.run(|event| match event {
+        Event::Step { episode, step, .. } => {
+            bar.set_position(episode as u64 * steps + step as u64 + 1)
+        }
+        Event::Episode(m) => {
+            bar.set_position((m.episode as u64 + 1) * steps);
+            if let Some((_, max, _)) = m.uncertainty.first() {
+                bar.set_message(format!("max σ {max:.4}"));
+            }
+            if bar.is_hidden() {
+                eprintln!("{}", episode_line(m));
+            } else {
+                bar.println(episode_line(m));
+            }
+        }
+    });
+    bar.finish_and_clear();
+    Ok(RunResult {
+        env,
+        config,
+        episodes: episodes?,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Reads explorer settings from a TOML file on top of `base` (fields the file omits keep
+/// `base`'s values).
+pub fn load_config(path: &Path, base: ExplorerConfig) -> Result<ExplorerConfig> {
+    let text = std::fs::read_to_string(path)?;
+    let file: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| crate::Error::Config(format!("{}: {e}", path.display())))?;
+    let mut merged =
+        toml::Table::try_from(&base).map_err(|e| crate::Error::Config(e.to_string()))?;
+    merge(&mut merged, file);
+    let config: ExplorerConfig = merged
+        .try_into()
+        .map_err(|e: toml::de::Error| crate::Error::Config(format!("{}: {e}", path.display())))?;
+    config.validate()?;
+    Ok(config)
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// The settings as TOML, the format `--config` reads.
+pub fn config_toml(config: &ExplorerConfig) -> Result<String> {
+    toml::to_string(config).map_err(|e| crate::Error::Config(e.to_string()))
+}
+
+/// The results table: one row per episode.
+pub fn table(r: &RunResult) -> String {
+    let mut out = String::new();
+    let sets: Vec<&str> = r
+        .episodes
+        .first()
+        .map(|m| m.uncertainty.iter().map(|u| u.0.as_str()).collect())
+        .unwrap_or_default();
+    let tasks: Vec<String> = r
+        .episodes
+        .iter()
+        .find(|m| !m.zero_shot.is_empty())
+        .map(|m| m.zero_shot.iter().map(|z| z.0.clone()).collect())
+        .unwrap_or_default();
+    let _ = write!(out, "{:>7} {:>6}", "episode", "data");
+    for s in &sets {
+        let _ = write!(
+            out,
+            " {:>12} {:>12}",
+            format!("{s} max"),
+            format!("{s} mean")
+        );
+    }
+    for t in &tasks {
+        let _ = write!(out, " {t:>10}");
+    }
+    out.push('\n');
+    for m in &r.episodes {
+        let _ = write!(out, "{:>7} {:>6}", m.episode, m.train_size);
+        for u in &m.uncertainty {
+            let _ = write!(out, " {:>12.4} {:>12.4}", u.1, u.2);
+        }
+        for t in &tasks {
+            match m.zero_shot.iter().find(|z| &z.0 == t) {
+                Some(z) => {
+                    let _ = write!(out, " {:>10.1}", z.1);
+                }
+                None => {
+                    let _ = write!(out, " {:>10}", "");
+                }
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// One line per episode: the uncertainty on each evaluation set and the zero-shot returns.
 pub fn episode_line(m: &EpisodeMetrics) -> String {
     let mut s = format!("episode {:>3}  data {:>5}", m.episode, m.train_size);

@@ -44,28 +44,37 @@ enum Command {
         print_every: usize,
     },
     /// Explore a built-in system with one strategy and report the per-episode metrics.
+    ///
+    /// Settings come from the built-in preset, then from `--config FILE.toml` (any subset of
+    /// the fields `--print-config` shows), then from the flags given.
     Explore {
         /// The system: pendulum or cartpole.
         #[arg(long, default_value = "pendulum")]
         env: EnvKind,
-        /// opax, orx, mean, pets or random.
-        #[arg(long, default_value = "opax")]
-        strategy: Strategy,
-        /// gp, sparse-gp or ensemble.
-        #[arg(long, default_value = "ensemble")]
-        model: ModelKind,
-        /// Episodes, the first one random.
-        #[arg(long, default_value_t = 10)]
-        episodes: usize,
-        /// Steps per episode.
-        #[arg(long, default_value_t = 200)]
-        steps: usize,
-        /// Seed of the run.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never).
-        #[arg(long, default_value_t = 1)]
-        zero_shot_every: usize,
+        /// opax, orx, mean, pets or random [default: opax].
+        #[arg(long)]
+        strategy: Option<Strategy>,
+        /// gp, sparse-gp or ensemble [default: ensemble].
+        #[arg(long)]
+        model: Option<ModelKind>,
+        /// Episodes, the first one random [default: 10].
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Steps per episode [default: 200].
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Seed of the run [default: 0].
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never) [default: 1].
+        #[arg(long)]
+        zero_shot_every: Option<usize>,
+        /// A TOML file with explorer settings.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Print the effective settings as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
         /// Write the per-episode metrics here (.json or .csv).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
@@ -113,17 +122,42 @@ fn run(cli: Cli) -> rfx::Result<()> {
             steps,
             seed,
             zero_shot_every,
+            config,
+            print_config,
             out,
         } => {
-            let mut config = rfx::explore::preset(env, strategy, model, episodes, seed);
-            config.steps = steps;
-            config.zero_shot_every = zero_shot_every;
+            let mut c = rfx::explore::preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+            if let Some(path) = config {
+                c = rfx::explore::load_config(&path, c)?;
+            }
+            if let Some(v) = strategy {
+                c.strategy = v;
+            }
+            if let Some(v) = model {
+                c.model.kind = v;
+            }
+            if let Some(v) = episodes {
+                c.episodes = v;
+            }
+            if let Some(v) = steps {
+                c.steps = v;
+            }
+            if let Some(v) = seed {
+                c.seed = v;
+            }
+            if let Some(v) = zero_shot_every {
+                c.zero_shot_every = v;
+            }
+            if print_config {
+                print!("{}", rfx::explore::config_toml(&c)?);
+                return Ok(());
+            }
             eprintln!(
-                "exploring {env} with {strategy} on a {model} model, {episodes} episodes of {steps} steps, seed {seed}"
+                "exploring {env} with {} on a {} model, {} episodes of {} steps, seed {}",
+                c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
-            let result = rfx::explore::run(env, config, |m| {
-                println!("{}", rfx::explore::episode_line(m));
-            })?;
+            let result = rfx::explore::run_with_progress(env, c)?;
+            print!("{}", rfx::explore::table(&result));
             println!("explore: {:.1} s", result.seconds);
             if let Some(path) = out {
                 rfx::explore::write(&path, &[result])?;

@@ -1,0 +1,127 @@
+//! `rfx explore` and `rfx compare`: settings from preset, file and flags; results tables and
+//! files; bad configurations.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::Command;
+
+fn rfx(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rfx"))
+        .args(args)
+        .output()
+        .expect("run rfx")
+}
+
+fn tiny_config(dir: &std::path::Path) -> std::path::PathBuf {
+    let path = dir.join("tiny.toml");
+    std::fs::write(
+        &path,
+        "episodes = 2\nsteps = 20\nzero_shot_every = 0\n[model.ensemble]\nhidden = [8]\nepochs = 3\n\
+         [mpc.icem]\nhorizon = 5\npopulation = 20\nelites = 4\niterations = 2\n",
+    )
+    .unwrap();
+    path
+}
+
+#[test]
+fn explore_prints_a_table_and_writes_json() {
+    let dir = std::env::temp_dir().join(format!("rfx-cli-explore-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = tiny_config(&dir);
+    let json = dir.join("run.json");
+    let out = rfx(&[
+        "explore",
+        "--config",
+        config.to_str().unwrap(),
+        "--strategy",
+        "orx",
+        "--out",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("reference max") && text.contains("explore:"),
+        "{text}"
+    );
+    let runs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(runs[0]["config"]["strategy"], "orx");
+    assert_eq!(runs[0]["config"]["steps"], 20);
+    assert_eq!(runs[0]["episodes"].as_array().unwrap().len(), 2);
+    // The flags override the file.
+    let printed = rfx(&[
+        "explore",
+        "--config",
+        config.to_str().unwrap(),
+        "--steps",
+        "33",
+        "--print-config",
+    ]);
+    let toml = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        toml.contains("steps = 33") && toml.contains("episodes = 2"),
+        "{toml}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_writes_one_csv_for_all_runs() {
+    let dir = std::env::temp_dir().join(format!("rfx-cli-compare-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("c.csv");
+    let out = rfx(&[
+        "compare",
+        "--strategies",
+        "mean,random",
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--steps",
+        "10",
+        "--zero-shot-every",
+        "0",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    // Header + 2 strategies × 2 episodes × 2 evaluation sets.
+    assert_eq!(text.lines().count(), 1 + 8, "{text}");
+    assert!(text.lines().any(|l| l.starts_with("pendulum,mean,")));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_explore_settings_exit_with_a_message() {
+    let dir = std::env::temp_dir().join(format!("rfx-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "strategy = \"greedy\"\n").unwrap();
+    let out = rfx(&["explore", "--config", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown variant `greedy`"));
+    let out = rfx(&["explore", "--strategy", "greedy"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("valid choices"));
+    let out = rfx(&["explore", "--episodes", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("episodes"));
+    let out = rfx(&[
+        "explore",
+        "--config",
+        dir.join("missing.toml").to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
