@@ -265,3 +265,114 @@ fn pets_follows_ensemble_members() {
     );
     assert!(a.value.is_finite() && a.value > 0.0 && a.action[0].abs() <= 1.0);
 }
+
+/// Δs = 0.1·a with epistemic std `sigma`: the agent can cancel an adversary when
+/// `sigma ≤ 0.1`, not when it is larger.
+struct Pushable {
+    sigma: f64,
+}
+
+impl Model for Pushable {
+    fn name(&self) -> &'static str {
+        "pushable"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        for i in 0..n {
+            out.mean[i] = 0.1 * inputs[2 * i + 1];
+            out.epistemic_std[i] = self.sigma;
+            out.aleatoric_std[i] = 0.01;
+        }
+        Ok(())
+    }
+}
+
+/// Reward −s², the task of staying at 0.
+struct StayAtZero;
+
+impl rfx::core::Task for StayAtZero {
+    fn name(&self) -> &str {
+        "stay"
+    }
+    fn observation_dim(&self) -> usize {
+        1
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn reward_batch(&self, obs: &[f64], _: &[f64], out: &mut [f64]) -> Result<()> {
+        for (o, s) in out.iter_mut().zip(obs) {
+            *o = -s * s;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn pessimistic_planning_is_the_worst_case_over_eta() {
+    use rfx::core::plan::PessimisticMpc;
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 6,
+            population: 100,
+            elites: 10,
+            iterations: 4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let bounds = Bounds::symmetric_unit(1);
+    // The agent can cancel any push of 0.05: the max-min value stays near 0 (alternating
+    // best responses over 2 rounds leave it slightly below).
+    let mut p = PessimisticMpc::new(config.clone(), 1, bounds.clone(), 2, 0).unwrap();
+    let weak = p
+        .act(&Pushable { sigma: 0.05 }, &[1.0], &[0.0], &StayAtZero)
+        .unwrap();
+    assert!(weak.value <= 1e-12 && weak.value > -0.15, "{}", weak.value);
+    // Pushes of 0.5 overwhelm the agent's 0.1: the worst case is clearly negative, and worse
+    // than what the mean model promises (0, by doing nothing).
+    let mut p = PessimisticMpc::new(config.clone(), 1, bounds.clone(), 2, 0).unwrap();
+    let strong = p
+        .act(&Pushable { sigma: 0.5 }, &[1.0], &[0.0], &StayAtZero)
+        .unwrap();
+    let mean = mpc_with(config.clone(), Strategy::Mean)
+        .act(
+            &Pushable { sigma: 0.5 },
+            &[1.0],
+            &[0.0],
+            Objective::Task(&StayAtZero),
+        )
+        .unwrap();
+    assert!(
+        strong.value < -0.5 && mean.value > -1e-3,
+        "pessimistic {} mean {}",
+        strong.value,
+        mean.value
+    );
+    // β = 0 removes the adversary's lever: pessimistic equals the mean model.
+    let flat = MpcConfig {
+        beta: 0.0,
+        ..config
+    };
+    let mut p = PessimisticMpc::new(flat, 1, bounds, 2, 0).unwrap();
+    assert!(
+        p.act(&Pushable { sigma: 0.5 }, &[1.0], &[0.0], &StayAtZero)
+            .unwrap()
+            .value
+            > -1e-3
+    );
+}
+
+fn mpc_with(config: MpcConfig, strategy: Strategy) -> Mpc {
+    Mpc::new(strategy, config, 1, Bounds::symmetric_unit(1), 0).unwrap()
+}

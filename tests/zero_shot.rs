@@ -5,7 +5,7 @@
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::explore::{ZeroShot, solve_zero_shot};
+use rfx::core::explore::{ZeroShot, ZeroShotPlanner, solve_zero_shot};
 use rfx::core::model::{Model, Samples, SparseGaussianProcess, SparseGpConfig};
 use rfx::core::plan::{IcemConfig, MpcConfig};
 use rfx::core::{Dataset, System};
@@ -46,7 +46,16 @@ fn a_well_fitted_model_swings_the_true_pendulum_up() {
         },
         ..Default::default()
     };
-    let ret = solve_zero_shot(&model, &mut swing_up, &config, 200, 3).unwrap();
+    let ret = solve_zero_shot(
+        &model,
+        &mut swing_up,
+        ZeroShotPlanner::Mean,
+        &[1.0; 3],
+        &config,
+        200,
+        3,
+    )
+    .unwrap();
     eprintln!("zero-shot swing-up return over 200 steps: {ret:.1}");
     assert!(ret > -600.0, "{ret}");
 }

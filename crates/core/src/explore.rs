@@ -22,7 +22,7 @@ use crate::model::{
     Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model, Prediction, Samples,
     SparseGaussianProcess, SparseGpConfig,
 };
-use crate::plan::{Decision, Mpc, MpcConfig, Objective, Strategy};
+use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy};
 use crate::seed;
 use crate::system::System;
 use crate::task::Task;
@@ -110,6 +110,34 @@ impl ModelSpec {
     }
 }
 
+/// How zero-shot tasks are planned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZeroShotPlanner {
+    /// On the mean model (what the reference does).
+    #[default]
+    Mean,
+    /// Max over actions of min over η ∈ [−1, 1]^{d_s} of the return under the calibrated
+    /// confidence set (the policy the theory guarantees), by alternating iCEM, 2 rounds.
+    Pessimistic,
+}
+
+impl FromStr for ZeroShotPlanner {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mean" => Ok(ZeroShotPlanner::Mean),
+            "pessimistic" => Ok(ZeroShotPlanner::Pessimistic),
+            _ => Err(Error::unknown(
+                "zero-shot planner",
+                s,
+                &["mean", "pessimistic"],
+            )),
+        }
+    }
+}
+
 /// Points `(s, a)` where the model's uncertainty is measured, row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvaluationSet {
@@ -145,6 +173,8 @@ pub struct ExplorerConfig {
     pub zero_shot_mpc: MpcConfig,
     /// Steps of each zero-shot episode.
     pub zero_shot_steps: usize,
+    /// How the zero-shot tasks are planned.
+    pub zero_shot_planner: ZeroShotPlanner,
     /// Solve the zero-shot tasks after every `zero_shot_every`-th episode and after the last
     /// (0: never).
     pub zero_shot_every: usize,
@@ -166,6 +196,7 @@ impl Default for ExplorerConfig {
             mpc: MpcConfig::default(),
             zero_shot_mpc: MpcConfig::default(),
             zero_shot_steps: 200,
+            zero_shot_planner: ZeroShotPlanner::Mean,
             zero_shot_every: 1,
             calibration: CalibrationConfig::default(),
             holdout_every: 5,
@@ -441,6 +472,8 @@ impl Explorer {
                 let ret = solve_zero_shot(
                     self.model.as_ref(),
                     z,
+                    c.zero_shot_planner,
+                    &self.alpha,
                     &c.zero_shot_mpc,
                     c.zero_shot_steps,
                     seed::derive(c.seed, 5000 + k as u64),
@@ -465,28 +498,40 @@ impl Explorer {
     }
 }
 
-/// Plans a task's reward on the mean model and runs it on the true system; returns the
-/// return over `steps` steps (or until the episode terminates).
+/// Plans a task's reward with the learned model alone (`planner`; `scale` is the calibration
+/// α used by the pessimistic planner) and runs it on the true system; returns the return over
+/// `steps` steps (or until the episode terminates).
 pub fn solve_zero_shot(
     model: &dyn Model,
     z: &mut ZeroShot,
+    planner: ZeroShotPlanner,
+    scale: &[f64],
     config: &MpcConfig,
     steps: usize,
     seed: u64,
 ) -> Result<f64> {
     let ds = z.system.observation_dim();
-    let mut mpc = Mpc::new(
-        Strategy::Mean,
-        config.clone(),
-        ds,
-        z.system.action_bounds(),
-        seed,
-    )?;
+    let bounds = z.system.action_bounds();
+    enum Planner {
+        Mean(Mpc),
+        Pessimistic(PessimisticMpc),
+    }
+    let mut plan = match planner {
+        ZeroShotPlanner::Mean => {
+            Planner::Mean(Mpc::new(Strategy::Mean, config.clone(), ds, bounds, seed)?)
+        }
+        ZeroShotPlanner::Pessimistic => {
+            Planner::Pessimistic(PessimisticMpc::new(config.clone(), ds, bounds, 2, seed)?)
+        }
+    };
     let ones = vec![1.0; ds];
     let mut obs = z.system.reset(seed)?;
     let mut total = 0.0;
     for _ in 0..steps {
-        let d = mpc.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?;
+        let d = match &mut plan {
+            Planner::Mean(m) => m.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?,
+            Planner::Pessimistic(p) => p.act(model, scale, &obs, z.task.as_ref())?,
+        };
         total += z.task.reward(&obs, &d.action)?;
         let next = z.system.step(&d.action)?;
         obs = next.observation;

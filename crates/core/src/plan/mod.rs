@@ -5,4 +5,4 @@ pub mod icem;
 pub mod mpc;
 
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
-pub use mpc::{Decision, Mpc, MpcConfig, Objective, Strategy};
+pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy};

@@ -443,3 +443,169 @@ impl<'a> Rollout<'a> {
         Ok(())
     }
 }
+
+/// The policy the theory guarantees for zero-shot tasks: maximise over actions the task
+/// return minimised over η (RH-UCRL's MPC variant without an adversary input). Two iCEM
+/// problems alternate for `rounds` rounds per step: the agent plans actions against the
+/// adversary's current η sequence, then the adversary plans η against those actions. The
+/// action executed is the first of the agent iterate with the highest pessimistic value.
+pub struct PessimisticMpc {
+    config: MpcConfig,
+    obs_dim: usize,
+    actions: Bounds,
+    agent: Icem,
+    adversary: Icem,
+    rounds: usize,
+    eta: Vec<f64>,
+    rng: StdRng,
+}
+
+impl PessimisticMpc {
+    /// A max-min controller; `rounds` alternations per step (at least 1).
+    pub fn new(
+        config: MpcConfig,
+        obs_dim: usize,
+        actions: Bounds,
+        rounds: usize,
+        seed: u64,
+    ) -> Result<Self> {
+        config.validate()?;
+        if rounds == 0 || obs_dim == 0 {
+            return Err(Error::invalid(
+                "pessimistic mpc rounds/obs_dim",
+                format!("{rounds}/{obs_dim}"),
+                "both at least 1",
+            ));
+        }
+        let agent = Icem::new(
+            config.icem.clone(),
+            actions.low().to_vec(),
+            actions.high().to_vec(),
+            crate::seed::derive(seed, 21),
+        )?;
+        let adversary = Icem::new(
+            config.icem.clone(),
+            vec![-1.0; obs_dim],
+            vec![1.0; obs_dim],
+            crate::seed::derive(seed, 22),
+        )?;
+        Ok(PessimisticMpc {
+            eta: vec![0.0; config.icem.horizon * obs_dim],
+            config,
+            obs_dim,
+            actions,
+            agent,
+            adversary,
+            rounds,
+            rng: StdRng::seed_from_u64(crate::seed::derive(seed, 23)),
+        })
+    }
+
+    /// Plans from `observation` for `task`; `value` is the chosen plan's pessimistic return.
+    pub fn act(
+        &mut self,
+        model: &dyn Model,
+        scale: &[f64],
+        observation: &[f64],
+        task: &dyn Task,
+    ) -> Result<Decision> {
+        let start = Instant::now();
+        let (ds, da) = (self.obs_dim, self.actions.dim());
+        crate::error::check_finite("mpc observation", observation, ds)?;
+        crate::error::check_finite("mpc calibration scale", scale, ds)?;
+        let h = self.config.icem.horizon;
+        let mut rollout = Rollout::new(Strategy::Hucrl, &self.config, ds, da, scale);
+        let mut full = Vec::new();
+        let mut best: Option<(Vec<f64>, f64)> = None;
+        let (mut iterations, mut evaluated) = (0, 0);
+        let rng = &mut self.rng;
+        for _ in 0..self.rounds {
+            let eta = &self.eta;
+            let plan = self.agent.optimize(|cands, n, scores| {
+                combine(&mut full, cands, eta, n, h, da, ds, true);
+                rollout.evaluate(
+                    model,
+                    observation,
+                    &full,
+                    n,
+                    Objective::Task(task),
+                    rng,
+                    scores,
+                )
+            })?;
+            let actions = plan.best;
+            let adv = self.adversary.optimize(|cands, n, scores| {
+                combine(&mut full, cands, &actions, n, h, da, ds, false);
+                rollout.evaluate(
+                    model,
+                    observation,
+                    &full,
+                    n,
+                    Objective::Task(task),
+                    rng,
+                    scores,
+                )?;
+                scores[..n].iter_mut().for_each(|s| *s = -*s);
+                Ok(())
+            })?;
+            iterations += plan.iterations + adv.iterations;
+            evaluated += plan.evaluated + adv.evaluated;
+            let pessimistic = -adv.value;
+            self.eta = adv.best;
+            if best.as_ref().is_none_or(|(_, v)| pessimistic > *v) {
+                best = Some((actions, pessimistic));
+            }
+        }
+        let (actions, value) = best.ok_or_else(|| Error::Numerical {
+            what: "pessimistic mpc",
+            reason: "no round ran".into(),
+        })?;
+        let eta = self.eta[..ds].to_vec();
+        self.agent.shift();
+        self.adversary.shift();
+        let len = self.eta.len();
+        self.eta.copy_within(ds..len, 0);
+        Ok(Decision {
+            action: actions[..da].to_vec(),
+            eta,
+            value,
+            iterations,
+            evaluated,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Builds `n` full candidates (`da + ds` per step) from `n` partial ones and one fixed
+/// sequence: the partial ones are the actions when `partial_is_action`, else the η.
+#[allow(clippy::too_many_arguments)]
+fn combine(
+    out: &mut Vec<f64>,
+    partial: &[f64],
+    fixed: &[f64],
+    n: usize,
+    h: usize,
+    da: usize,
+    ds: usize,
+    partial_is_action: bool,
+) {
+    out.clear();
+    let (pw, fw) = if partial_is_action {
+        (da, ds)
+    } else {
+        (ds, da)
+    };
+    for i in 0..n {
+        for t in 0..h {
+            let p = &partial[(i * h + t) * pw..(i * h + t + 1) * pw];
+            let f = &fixed[t * fw..(t + 1) * fw];
+            if partial_is_action {
+                out.extend_from_slice(p);
+                out.extend_from_slice(f);
+            } else {
+                out.extend_from_slice(f);
+                out.extend_from_slice(p);
+            }
+        }
+    }
+}
