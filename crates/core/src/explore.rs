@@ -514,15 +514,19 @@ pub fn solve_zero_shot(
     let bounds = z.system.action_bounds();
     enum Planner {
         Mean(Mpc),
-        Pessimistic(PessimisticMpc),
+        Pessimistic(Box<PessimisticMpc>),
     }
     let mut plan = match planner {
         ZeroShotPlanner::Mean => {
             Planner::Mean(Mpc::new(Strategy::Mean, config.clone(), ds, bounds, seed)?)
         }
-        ZeroShotPlanner::Pessimistic => {
-            Planner::Pessimistic(PessimisticMpc::new(config.clone(), ds, bounds, 2, seed)?)
-        }
+        ZeroShotPlanner::Pessimistic => Planner::Pessimistic(Box::new(PessimisticMpc::new(
+            config.clone(),
+            ds,
+            bounds,
+            2,
+            seed,
+        )?)),
     };
     let ones = vec![1.0; ds];
     let mut obs = z.system.reset(seed)?;
