@@ -513,7 +513,7 @@ pub fn solve_zero_shot(
     let ds = z.system.observation_dim();
     let bounds = z.system.action_bounds();
     enum Planner {
-        Mean(Mpc),
+        Mean(Box<Mpc>),
         Pessimistic(Box<PessimisticMpc>),
     }
     let mut plan = match planner {
