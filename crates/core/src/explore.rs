@@ -517,9 +517,13 @@ pub fn solve_zero_shot(
         Pessimistic(Box<PessimisticMpc>),
     }
     let mut plan = match planner {
-        ZeroShotPlanner::Mean => {
-            Planner::Mean(Mpc::new(Strategy::Mean, config.clone(), ds, bounds, seed)?)
-        }
+        ZeroShotPlanner::Mean => Planner::Mean(Box::new(Mpc::new(
+            Strategy::Mean,
+            config.clone(),
+            ds,
+            bounds,
+            seed,
+        )?)),
         ZeroShotPlanner::Pessimistic => Planner::Pessimistic(Box::new(PessimisticMpc::new(
             config.clone(),
             ds,
