@@ -401,15 +401,8 @@ impl Explorer {
                 input.extend_from_slice(&obs);
                 input.extend_from_slice(&decision.action);
                 self.model.predict_into(&input, &mut prediction)?;
-                information_gain += prediction
-                    .epistemic_std
-                    .iter()
-                    .zip(&prediction.aleatoric_std)
-                    .map(|(e, a)| {
-                        let a = a.max(c.mpc.noise_floor);
-                        0.5 * (1.0 + e * e / (a * a)).ln()
-                    })
-                    .sum::<f64>();
+                information_gain +=
+                    crate::plan::information_gain(&prediction, 0, c.mpc.noise_floor);
             }
             let next = self.system.step(&decision.action)?;
             let held_out = c.holdout_every > 0 && (step + 1).is_multiple_of(c.holdout_every);

@@ -256,20 +256,7 @@ impl GaussianProcess {
     /// Replaces the hyperparameters (one entry per output); they take effect at the next fit,
     /// as the kept values or as the optimiser's start.
     pub fn set_hyperparameters(&mut self, hyper: Vec<Hyperparameters>) -> Result<()> {
-        for h in &hyper {
-            Kernel::new(
-                h.kernel.kind,
-                h.kernel.lengthscales.clone(),
-                h.kernel.variance,
-            )?;
-            if !(h.noise_variance.is_finite() && h.noise_variance > 0.0) {
-                return Err(Error::invalid(
-                    "gp noise_variance",
-                    h.noise_variance,
-                    "a finite number > 0",
-                ));
-            }
-        }
+        validate_hyperparameters(&hyper)?;
         self.hyper = hyper;
         Ok(())
     }
@@ -458,39 +445,13 @@ impl GaussianProcess {
                 y[j * n + i] = *v;
             }
         }
-        let compatible = self.hyper.len() == outputs
-            && self
-                .hyper
-                .iter()
-                .all(|h| h.kernel.dim() == d && h.kernel.kind == self.config.kernel);
-        if !compatible {
-            self.hyper = (0..outputs)
-                .map(|_| self.config.initial_hyperparameters(d))
-                .collect::<Result<_>>()?;
-        }
+        self.hyper =
+            hyperparameters_for(&self.config, std::mem::take(&mut self.hyper), d, outputs)?;
         let mut iterations = 0;
         if optimize {
-            let subset = subset_rows(
-                n,
-                self.config.max_optimization_points,
-                seed::derive(self.config.seed, self.fits as u64),
-            );
-            let xs: Vec<f64> = subset
-                .iter()
-                .flat_map(|&i| x[i * d..(i + 1) * d].iter().copied())
-                .collect();
-            let config = &self.config;
-            let results: Vec<(Hyperparameters, usize)> = self
-                .hyper
-                .par_iter()
-                .enumerate()
-                .map(|(j, h)| {
-                    let ys: Vec<f64> = subset.iter().map(|&i| y[j * n + i]).collect();
-                    optimize_hyper(config, h, &xs, d, &ys)
-                })
-                .collect::<Result<_>>()?;
-            iterations = results.iter().map(|r| r.1).max().unwrap_or(0);
-            self.hyper = results.into_iter().map(|r| r.0).collect();
+            let (hyper, its) = optimize_outputs(&self.config, &self.hyper, &x, d, &y, self.fits)?;
+            self.hyper = hyper;
+            iterations = its;
         }
         let max_jitter = self.config.max_jitter;
         let posteriors = self
@@ -518,8 +479,80 @@ fn bit_equal(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
+/// Checks hyperparameters supplied by a caller.
+pub(crate) fn validate_hyperparameters(hyper: &[Hyperparameters]) -> Result<()> {
+    for h in hyper {
+        Kernel::new(
+            h.kernel.kind,
+            h.kernel.lengthscales.clone(),
+            h.kernel.variance,
+        )?;
+        if !(h.noise_variance.is_finite() && h.noise_variance > 0.0) {
+            return Err(Error::invalid(
+                "gp noise_variance",
+                h.noise_variance,
+                "a finite number > 0",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The kept hyperparameters when they match `outputs` GPs on `d` inputs of the configured
+/// kernel, else the configured start.
+pub(crate) fn hyperparameters_for(
+    config: &GpConfig,
+    kept: Vec<Hyperparameters>,
+    d: usize,
+    outputs: usize,
+) -> Result<Vec<Hyperparameters>> {
+    let compatible = kept.len() == outputs
+        && kept
+            .iter()
+            .all(|h| h.kernel.dim() == d && h.kernel.kind == config.kernel);
+    if compatible {
+        return Ok(kept);
+    }
+    (0..outputs)
+        .map(|_| config.initial_hyperparameters(d))
+        .collect()
+}
+
+/// Re-optimises every output's hyperparameters, in parallel, on the seeded subset of fit
+/// number `fit`; `y` holds one column of `n` normalised targets per output. Returns the new
+/// hyperparameters and the largest iteration count.
+pub(crate) fn optimize_outputs(
+    config: &GpConfig,
+    hyper: &[Hyperparameters],
+    x: &[f64],
+    d: usize,
+    y: &[f64],
+    fit: usize,
+) -> Result<(Vec<Hyperparameters>, usize)> {
+    let n = x.len() / d;
+    let subset = subset_rows(
+        n,
+        config.max_optimization_points,
+        seed::derive(config.seed, fit as u64),
+    );
+    let xs: Vec<f64> = subset
+        .iter()
+        .flat_map(|&i| x[i * d..(i + 1) * d].iter().copied())
+        .collect();
+    let results: Vec<(Hyperparameters, usize)> = hyper
+        .par_iter()
+        .enumerate()
+        .map(|(j, h)| {
+            let ys: Vec<f64> = subset.iter().map(|&i| y[j * n + i]).collect();
+            optimize_hyper(config, h, &xs, d, &ys)
+        })
+        .collect::<Result<_>>()?;
+    let iterations = results.iter().map(|r| r.1).max().unwrap_or(0);
+    Ok((results.into_iter().map(|r| r.0).collect(), iterations))
+}
+
 /// A seeded subset of `k` of `n` rows, in increasing order (all rows when `n <= k`).
-pub(crate) fn subset_rows(n: usize, k: usize, seed: u64) -> Vec<usize> {
+fn subset_rows(n: usize, k: usize, seed: u64) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..n).collect();
     if n <= k {
         return idx;
@@ -540,13 +573,14 @@ fn gram(kernel: &Kernel, s: &[f64]) -> Vec<f64> {
     let d = kernel.dim();
     let n = s.len() / d;
     let mut out = vec![0.0; n * n];
-    simd::gram_lower(
+    simd::cross_kernel(
         kernel.kind,
         kernel.variance,
         &simd::transpose(s, d),
         s,
         d,
         &mut out,
+        true,
     );
     out
 }
@@ -750,7 +784,7 @@ pub(crate) fn nlml_and_gradient(
     Some(nlml)
 }
 
-pub(crate) fn optimize_hyper(
+fn optimize_hyper(
     config: &GpConfig,
     start: &Hyperparameters,
     x: &[f64],

@@ -144,7 +144,7 @@ impl Kernel {
     /// [`simd::transpose`]), and scaled rows `b` into column `j` of a column-major
     /// `n_a × n_b` buffer: `out[j * n_a + i]`.
     pub(crate) fn cross_scaled(&self, a_t: &[f64], b: &[f64], out: &mut [f64]) {
-        simd::cross_kernel(self.kind, self.variance, a_t, b, self.dim(), out);
+        simd::cross_kernel(self.kind, self.variance, a_t, b, self.dim(), out, false);
     }
 
     /// Kernel matrix `k(x_i, x_j)` for unscaled rows, column-major (symmetric, so also

@@ -102,7 +102,9 @@ impl WithSimd for Cross<'_> {
     }
 }
 
-/// See [`Cross`]: the full cross-kernel matrix.
+/// See [`Cross`]: the cross-kernel matrix, or with `lower` only the lower triangle (with the
+/// diagonal) of the kernel matrix of one set given both dimension-major (`a_t`) and row-major
+/// (`b`).
 pub(crate) fn cross_kernel(
     kind: KernelKind,
     variance: f64,
@@ -110,6 +112,7 @@ pub(crate) fn cross_kernel(
     b: &[f64],
     d: usize,
     out: &mut [f64],
+    lower: bool,
 ) {
     let na = a_t.len() / d;
     Arch::new().dispatch(Cross {
@@ -120,30 +123,7 @@ pub(crate) fn cross_kernel(
         b,
         d,
         out,
-        lower: false,
-    });
-}
-
-/// The lower triangle (with the diagonal) of the kernel matrix of one set of points, given
-/// both dimension-major (`a_t`) and row-major (`rows`).
-pub(crate) fn gram_lower(
-    kind: KernelKind,
-    variance: f64,
-    a_t: &[f64],
-    rows: &[f64],
-    d: usize,
-    out: &mut [f64],
-) {
-    let na = a_t.len() / d;
-    Arch::new().dispatch(Cross {
-        kind,
-        variance,
-        a_t,
-        na,
-        b: rows,
-        d,
-        out,
-        lower: true,
+        lower,
     });
 }
 
@@ -207,9 +187,9 @@ mod tests {
         let t = transpose(&rows, d);
         for kind in [KernelKind::Rbf, KernelKind::Matern52] {
             let mut full = vec![0.0; n * n];
-            cross_kernel(kind, 1.7, &t, &rows, d, &mut full);
+            cross_kernel(kind, 1.7, &t, &rows, d, &mut full, false);
             let mut lower = vec![-1.0; n * n];
-            gram_lower(kind, 1.7, &t, &rows, d, &mut lower);
+            cross_kernel(kind, 1.7, &t, &rows, d, &mut lower, true);
             for j in 0..n {
                 for i in 0..n {
                     let r2: f64 = (0..d)

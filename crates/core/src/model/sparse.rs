@@ -36,13 +36,15 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::gp::{CHUNK, GpConfig, Hyperparameters, optimize_hyper, subset_rows};
+use super::gp::{
+    CHUNK, GpConfig, Hyperparameters, hyperparameters_for, optimize_outputs,
+    validate_hyperparameters,
+};
 use super::kernel::Kernel;
 use super::{FitReport, Model, Prediction, Samples, batch_rows};
 use super::{linalg, simd};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
-use crate::seed;
 
 /// Settings of the sparse GP.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -132,20 +134,7 @@ impl SparseGaussianProcess {
 
     /// Replaces the hyperparameters; they take effect at the next fit.
     pub fn set_hyperparameters(&mut self, hyper: Vec<Hyperparameters>) -> Result<()> {
-        for h in &hyper {
-            Kernel::new(
-                h.kernel.kind,
-                h.kernel.lengthscales.clone(),
-                h.kernel.variance,
-            )?;
-            if !(h.noise_variance.is_finite() && h.noise_variance > 0.0) {
-                return Err(Error::invalid(
-                    "sparse gp noise_variance",
-                    h.noise_variance,
-                    "a finite number > 0",
-                ));
-            }
-        }
+        validate_hyperparameters(&hyper)?;
         self.hyper = hyper;
         Ok(())
     }
@@ -336,49 +325,24 @@ impl Model for SparseGaussianProcess {
         input_norm.transform(&mut x)?;
         let mut t = data.targets().to_vec();
         target_norm.transform(&mut t)?;
-        let y: Vec<Vec<f64>> = (0..outputs)
-            .map(|j| t.iter().skip(j).step_by(outputs).copied().collect())
+        // One contiguous column of n targets per output.
+        let y: Vec<f64> = (0..outputs)
+            .flat_map(|j| t.iter().skip(j).step_by(outputs).copied())
             .collect();
-        let compatible = self.hyper.len() == outputs
-            && self
-                .hyper
-                .iter()
-                .all(|h| h.kernel.dim() == d && h.kernel.kind == gp.kernel);
-        if !compatible {
-            self.hyper = (0..outputs)
-                .map(|_| gp.initial_hyperparameters(d))
-                .collect::<Result<_>>()?;
-        }
+        self.hyper = hyperparameters_for(gp, std::mem::take(&mut self.hyper), d, outputs)?;
         let due = gp.optimize_every > 0 && self.fits.is_multiple_of(gp.optimize_every);
         let mut iterations = 0;
         if due {
-            let subset = subset_rows(
-                n,
-                gp.max_optimization_points,
-                seed::derive(gp.seed, self.fits as u64),
-            );
-            let xs: Vec<f64> = subset
-                .iter()
-                .flat_map(|&i| x[i * d..(i + 1) * d].iter().copied())
-                .collect();
-            let results: Vec<(Hyperparameters, usize)> = self
-                .hyper
-                .par_iter()
-                .zip(&y)
-                .map(|(h, yj)| {
-                    let ys: Vec<f64> = subset.iter().map(|&i| yj[i]).collect();
-                    optimize_hyper(gp, h, &xs, d, &ys)
-                })
-                .collect::<Result<_>>()?;
-            iterations = results.iter().map(|r| r.1).max().unwrap_or(0);
-            self.hyper = results.into_iter().map(|r| r.0).collect();
+            let (hyper, its) = optimize_outputs(gp, &self.hyper, &x, d, &y, self.fits)?;
+            self.hyper = hyper;
+            iterations = its;
         }
         let m = self.config.inducing_points;
         let max_jitter = gp.max_jitter;
         let fitted_outputs: Vec<SparseOutput> = self
             .hyper
             .par_iter()
-            .zip(&y)
+            .zip(y.par_chunks(n))
             .map(|(h, yj)| fit_output(h, &x, yj, m, max_jitter))
             .collect::<Result<_>>()?;
         let loss = fitted_outputs.iter().map(|o| o.loss).sum();

@@ -5,4 +5,4 @@ pub mod icem;
 pub mod mpc;
 
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
-pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy};
+pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy, information_gain};

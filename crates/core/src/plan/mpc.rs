@@ -94,6 +94,21 @@ impl FromStr for Strategy {
     }
 }
 
+/// The information-gain reward of row `row` of a prediction:
+/// `Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`.
+pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
+    let d = p.dim();
+    let ep = &p.epistemic_std[row * d..(row + 1) * d];
+    let al = &p.aleatoric_std[row * d..(row + 1) * d];
+    ep.iter()
+        .zip(al)
+        .map(|(e, a)| {
+            let a = a.max(floor);
+            0.5 * (1.0 + (e * e) / (a * a)).ln()
+        })
+        .sum()
+}
+
 /// What a rollout accumulates.
 #[derive(Clone, Copy)]
 pub enum Objective<'a> {
@@ -384,13 +399,7 @@ impl<'a> Rollout<'a> {
             match objective {
                 Objective::InformationGain => {
                     for (i, score) in scores[..n].iter_mut().enumerate() {
-                        let mut r = 0.0;
-                        for j in 0..ds {
-                            let e = p.epistemic_std[i * ds + j];
-                            let a = p.aleatoric_std[i * ds + j].max(floor);
-                            r += 0.5 * (1.0 + (e * e) / (a * a)).ln();
-                        }
-                        *score += r;
+                        *score += information_gain(p, i, floor);
                     }
                 }
                 Objective::Task(task) => {
