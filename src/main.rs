@@ -4,7 +4,7 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use rfx::core::explore::ModelKind;
+use rfx::core::explore::{ExplorerConfig, ModelKind};
 use rfx::core::plan::Strategy;
 use rfx::sim::EnvKind;
 use rfx::simulate::{Policy, StepRecord, rollout};
@@ -48,30 +48,14 @@ enum Command {
     /// Settings come from the built-in preset, then from `--config FILE.toml` (any subset of
     /// the fields `--print-config` shows), then from the flags given.
     Explore {
-        /// The system: pendulum or cartpole.
-        #[arg(long, default_value = "pendulum")]
-        env: EnvKind,
-        /// opax, orx, mean, pets or random [default: opax].
+        #[command(flatten)]
+        settings: Settings,
+        /// opax, orx, mean, pets, random or hucrl [default: opax].
         #[arg(long)]
         strategy: Option<Strategy>,
-        /// gp, sparse-gp or ensemble [default: ensemble].
-        #[arg(long)]
-        model: Option<ModelKind>,
-        /// Episodes, the first one random [default: 10].
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Steps per episode [default: 200].
-        #[arg(long)]
-        steps: Option<usize>,
         /// Seed of the run [default: 0].
         #[arg(long)]
         seed: Option<u64>,
-        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never) [default: 1].
-        #[arg(long)]
-        zero_shot_every: Option<usize>,
-        /// A TOML file with explorer settings.
-        #[arg(long)]
-        config: Option<std::path::PathBuf>,
         /// Print the effective settings as TOML and exit.
         #[arg(long)]
         print_config: bool,
@@ -79,11 +63,14 @@ enum Command {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
     },
-    /// Run several strategies over several seeds and write their metrics.
+    /// Run several strategies over several seeds, write their metrics and print a summary.
+    ///
+    /// Every run uses the same settings (preset, then `--config`, then flags) except its
+    /// strategy and seed. The metrics file is rewritten after every run, so an interrupted
+    /// comparison keeps the runs it finished.
     Compare {
-        /// The system: pendulum or cartpole.
-        #[arg(long, default_value = "pendulum")]
-        env: EnvKind,
+        #[command(flatten)]
+        settings: Settings,
         /// Comma-separated strategies.
         #[arg(
             long,
@@ -91,63 +78,82 @@ enum Command {
             value_delimiter = ','
         )]
         strategies: Vec<Strategy>,
-        /// gp, sparse-gp or ensemble.
-        #[arg(long, default_value = "ensemble")]
-        model: ModelKind,
-        /// Episodes per run.
-        #[arg(long, default_value_t = 10)]
-        episodes: usize,
-        /// Steps per episode.
-        #[arg(long, default_value_t = 200)]
-        steps: usize,
         /// Seeds 0 … N−1.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
-        /// Solve the zero-shot tasks every N episodes (and after the last; 0: never).
-        #[arg(long, default_value_t = 5)]
-        zero_shot_every: usize,
         /// Where to write the metrics (.json or .csv).
         #[arg(long, default_value = "compare.csv")]
         out: std::path::PathBuf,
     },
 }
 
+/// The settings `explore` and `compare` share.
+#[derive(clap::Args)]
+struct Settings {
+    /// The system: pendulum or cartpole.
+    #[arg(long, default_value = "pendulum")]
+    env: EnvKind,
+    /// gp, sparse-gp or ensemble [default: ensemble].
+    #[arg(long)]
+    model: Option<ModelKind>,
+    /// Episodes, the first one random [default: 10].
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Steps per episode [default: 200].
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Solve the zero-shot tasks every N episodes (and after the last; 0: never)
+    /// [default: 1 for explore, 5 for compare].
+    #[arg(long)]
+    zero_shot_every: Option<usize>,
+    /// A TOML file with explorer settings.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+}
+
+impl Settings {
+    /// Preset, then the file, then the flags.
+    fn resolve(&self, zero_shot_every: usize) -> rfx::Result<ExplorerConfig> {
+        let mut c = rfx::explore::preset(self.env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+        c.zero_shot_every = zero_shot_every;
+        if let Some(path) = &self.config {
+            c = rfx::explore::load_config(path, c)?;
+        }
+        if let Some(v) = self.model {
+            c.model.kind = v;
+        }
+        if let Some(v) = self.episodes {
+            c.episodes = v;
+        }
+        if let Some(v) = self.steps {
+            c.steps = v;
+        }
+        if let Some(v) = self.zero_shot_every {
+            c.zero_shot_every = v;
+        }
+        c.validate()?;
+        Ok(c)
+    }
+}
+
 fn run(cli: Cli) -> rfx::Result<()> {
     match cli.command {
         Command::Explore {
-            env,
+            settings,
             strategy,
-            model,
-            episodes,
-            steps,
             seed,
-            zero_shot_every,
-            config,
             print_config,
             out,
         } => {
-            let mut c = rfx::explore::preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
-            if let Some(path) = config {
-                c = rfx::explore::load_config(&path, c)?;
-            }
+            let env = settings.env;
+            let mut c = settings.resolve(1)?;
             if let Some(v) = strategy {
                 c.strategy = v;
-            }
-            if let Some(v) = model {
-                c.model.kind = v;
-            }
-            if let Some(v) = episodes {
-                c.episodes = v;
-            }
-            if let Some(v) = steps {
-                c.steps = v;
             }
             if let Some(v) = seed {
                 c.seed = v;
             }
-            if let Some(v) = zero_shot_every {
-                c.zero_shot_every = v;
-            }
+            c.validate()?;
             if print_config {
                 print!("{}", rfx::explore::config_toml(&c)?);
                 return Ok(());
@@ -166,21 +172,21 @@ fn run(cli: Cli) -> rfx::Result<()> {
             Ok(())
         }
         Command::Compare {
-            env,
+            settings,
             strategies,
-            model,
-            episodes,
-            steps,
             seeds,
-            zero_shot_every,
             out,
         } => {
+            let env = settings.env;
+            let base = settings.resolve(5)?;
             let mut results = Vec::new();
             for strategy in &strategies {
                 for seed in 0..seeds {
-                    let mut config = rfx::explore::preset(env, *strategy, model, episodes, seed);
-                    config.steps = steps;
-                    config.zero_shot_every = zero_shot_every;
+                    let config = ExplorerConfig {
+                        strategy: *strategy,
+                        seed,
+                        ..base.clone()
+                    };
                     let r = rfx::explore::run(env, config, |_| {})?;
                     let last = r.episodes.last();
                     eprintln!(
@@ -189,9 +195,10 @@ fn run(cli: Cli) -> rfx::Result<()> {
                         r.seconds
                     );
                     results.push(r);
+                    rfx::explore::write(&out, &results)?;
                 }
             }
-            rfx::explore::write(&out, &results)?;
+            print!("{}", rfx::explore::summary(&results));
             println!(
                 "compare: {} runs written to {}",
                 results.len(),

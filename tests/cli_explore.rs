@@ -81,12 +81,10 @@ fn compare_writes_one_csv_for_all_runs() {
         "mean,random",
         "--seeds",
         "1",
-        "--episodes",
-        "2",
+        "--config",
+        tiny_config(&dir).to_str().unwrap(),
         "--steps",
         "10",
-        "--zero-shot-every",
-        "0",
         "--out",
         csv.to_str().unwrap(),
     ]);
@@ -94,6 +92,12 @@ fn compare_writes_one_csv_for_all_runs() {
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("| mean / ensemble | 1 |")
+            && summary.contains("| random / ensemble | 1 |"),
+        "{summary}"
     );
     let text = std::fs::read_to_string(&csv).unwrap();
     // Header + 2 strategies × 2 episodes × 2 evaluation sets.
