@@ -376,3 +376,46 @@ fn pessimistic_planning_is_the_worst_case_over_eta() {
 fn mpc_with(config: MpcConfig, strategy: Strategy) -> Mpc {
     Mpc::new(strategy, config, 1, Bounds::symmetric_unit(1), 0).unwrap()
 }
+
+#[test]
+fn particles_sample_aleatoric_noise_and_average_their_scores() {
+    let model = Recorder(Mutex::new(Vec::new()));
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 8,
+            population: 50,
+            elites: 5,
+            iterations: 1,
+            ..Default::default()
+        },
+        particles: 4,
+        sample_aleatoric: true,
+        ..Default::default()
+    };
+    let d = Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 3)
+        .unwrap()
+        .act(&model, &[1.0], &[0.0], Objective::InformationGain)
+        .unwrap();
+    // σ is constant, so every particle scores H·½ln(1 + 1/0.1²): the mean, not the sum.
+    let per_step = 0.5 * (1.0f64 + 100.0).ln();
+    assert!((d.value - 8.0 * per_step).abs() < 1e-9, "{}", d.value);
+    let calls = model.0.lock().unwrap();
+    // The second call sees s = σ_al·ε for 4 particles of each of 50 candidates.
+    let rows: Vec<&[f64]> = calls[1].chunks(2).collect();
+    assert_eq!(rows.len(), 200);
+    for c in rows.chunks(4) {
+        assert!(c.iter().all(|r| r[1] == c[0][1]), "one action per candidate");
+        assert!(c[0][0] != c[1][0], "particles differ");
+    }
+    let n = rows.len() as f64;
+    let var = rows.iter().map(|r| r[0] * r[0]).sum::<f64>() / n;
+    assert!((var.sqrt() - 0.1).abs() < 0.02, "std {}", var.sqrt());
+    let bad = MpcConfig {
+        particles: 0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        Mpc::new(Strategy::Mean, bad, 1, Bounds::symmetric_unit(1), 0),
+        Err(Error::InvalidOption { .. })
+    ));
+}

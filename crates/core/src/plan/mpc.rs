@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
 
 use super::icem::{Icem, IcemConfig};
 use crate::error::{Error, Result};
@@ -128,6 +129,14 @@ pub struct MpcConfig {
     pub beta: f64,
     /// Lower bound on σ_al in the information-gain ratio, in target units.
     pub noise_floor: f64,
+    /// Rollouts per candidate; the candidate's score is their mean. Particles differ only
+    /// through `sample_aleatoric` (and ORX's and PETS's draws), so more than one is useful
+    /// only with it.
+    pub particles: usize,
+    /// Add `σ_al ∘ ε`, ε ~ N(0, I), to every predicted step (the reference's particles).
+    /// Off by default: one mean-propagated particle (REFERENCE §3's point about its ten nearly
+    /// identical particles).
+    pub sample_aleatoric: bool,
 }
 
 impl Default for MpcConfig {
@@ -136,6 +145,8 @@ impl Default for MpcConfig {
             icem: IcemConfig::default(),
             beta: 1.0,
             noise_floor: 1e-3,
+            particles: 1,
+            sample_aleatoric: false,
         }
     }
 }
@@ -157,6 +168,9 @@ impl MpcConfig {
                 self.noise_floor,
                 "a finite number > 0",
             ));
+        }
+        if self.particles == 0 {
+            return Err(Error::invalid("mpc particles", 0, "at least 1"));
         }
         Ok(())
     }
@@ -331,6 +345,7 @@ struct Rollout<'a> {
     inputs: Vec<f64>,
     actions: Vec<f64>,
     rewards: Vec<f64>,
+    row_scores: Vec<f64>,
     prediction: Prediction,
     members: MemberPredictions,
 }
@@ -353,6 +368,7 @@ impl<'a> Rollout<'a> {
             inputs: Vec::new(),
             actions: Vec::new(),
             rewards: Vec::new(),
+            row_scores: Vec::new(),
             prediction: Prediction::default(),
             members: MemberPredictions::default(),
         }
@@ -376,39 +392,40 @@ impl<'a> Rollout<'a> {
             da
         };
         let horizon = candidates.len() / (n * step);
+        // Row r rolls out candidate r / particles.
+        let particles = self.config.particles;
+        let rows = n * particles;
         self.states.clear();
-        for _ in 0..n {
+        for _ in 0..rows {
             self.states.extend_from_slice(start);
         }
-        scores[..n].fill(0.0);
-        self.inputs.resize(n * (ds + da), 0.0);
-        self.actions.resize(n * da, 0.0);
-        self.rewards.resize(n, 0.0);
+        self.row_scores.clear();
+        self.row_scores.resize(rows, 0.0);
+        self.inputs.resize(rows * (ds + da), 0.0);
+        self.actions.resize(rows * da, 0.0);
+        self.rewards.resize(rows, 0.0);
         let beta = self.config.beta;
         let floor = self.config.noise_floor;
         for t in 0..horizon {
-            for i in 0..n {
+            for r in 0..rows {
+                let i = r / particles;
                 let c = &candidates[(i * horizon + t) * step..(i * horizon + t) * step + da];
-                self.inputs[i * (ds + da)..i * (ds + da) + ds]
-                    .copy_from_slice(&self.states[i * ds..(i + 1) * ds]);
-                self.inputs[i * (ds + da) + ds..(i + 1) * (ds + da)].copy_from_slice(c);
-                self.actions[i * da..(i + 1) * da].copy_from_slice(c);
+                self.inputs[r * (ds + da)..r * (ds + da) + ds]
+                    .copy_from_slice(&self.states[r * ds..(r + 1) * ds]);
+                self.inputs[r * (ds + da) + ds..(r + 1) * (ds + da)].copy_from_slice(c);
+                self.actions[r * da..(r + 1) * da].copy_from_slice(c);
             }
             model.predict_into(&self.inputs, &mut self.prediction)?;
             let p = &self.prediction;
             match objective {
                 Objective::InformationGain => {
-                    for (i, score) in scores[..n].iter_mut().enumerate() {
-                        *score += information_gain(p, i, floor);
+                    for (r, score) in self.row_scores.iter_mut().enumerate() {
+                        *score += information_gain(p, r, floor);
                     }
                 }
                 Objective::Task(task) => {
-                    task.reward_batch(
-                        &self.states[..n * ds],
-                        &self.actions[..n * da],
-                        &mut self.rewards[..n],
-                    )?;
-                    for (score, r) in scores[..n].iter_mut().zip(&self.rewards) {
+                    task.reward_batch(&self.states, &self.actions, &mut self.rewards)?;
+                    for (score, r) in self.row_scores.iter_mut().zip(&self.rewards) {
                         *score += r;
                     }
                 }
@@ -416,15 +433,16 @@ impl<'a> Rollout<'a> {
             if self.strategy == Strategy::Pets {
                 model.predict_members_into(&self.inputs, &mut self.members)?;
                 let k = self.members.members();
-                for i in 0..n {
+                for r in 0..rows {
                     let m = rng.random_range(0..k);
-                    let mean = self.members.member_mean(m, i);
-                    for (s, d) in self.states[i * ds..(i + 1) * ds].iter_mut().zip(mean) {
+                    let mean = self.members.member_mean(m, r);
+                    for (s, d) in self.states[r * ds..(r + 1) * ds].iter_mut().zip(mean) {
                         *s += d;
                     }
                 }
             } else {
-                for i in 0..n {
+                for r in 0..rows {
+                    let i = r / particles;
                     for j in 0..ds {
                         let eta = match self.strategy {
                             Strategy::Opax | Strategy::Hucrl => {
@@ -433,10 +451,16 @@ impl<'a> Rollout<'a> {
                             Strategy::Orx => rng.random_range(-1.0..=1.0),
                             _ => 0.0,
                         };
-                        let k = i * ds + j;
+                        let k = r * ds + j;
                         self.states[k] +=
                             p.mean[k] + beta * self.scale[j] * p.epistemic_std[k] * eta;
                     }
+                }
+            }
+            if self.config.sample_aleatoric {
+                for (s, sd) in self.states.iter_mut().zip(&p.aleatoric_std) {
+                    let e: f64 = StandardNormal.sample(rng);
+                    *s += sd * e;
                 }
             }
             if let Some(k) = self.states.iter().position(|v| !v.is_finite()) {
@@ -444,10 +468,16 @@ impl<'a> Rollout<'a> {
                     what: "model rollout",
                     reason: format!(
                         "candidate {} reached a non-finite state at step {t}",
-                        k / ds
+                        k / ds / particles
                     ),
                 });
             }
+        }
+        for (i, score) in scores[..n].iter_mut().enumerate() {
+            *score = self.row_scores[i * particles..(i + 1) * particles]
+                .iter()
+                .sum::<f64>()
+                / particles as f64;
         }
         Ok(())
     }
