@@ -117,6 +117,11 @@ fn ensemble_statistics_agree_with_the_members() {
     assert_eq!(model.members(), 5);
     let query = grid(-4.0, 4.0, 9);
     let p = model.predict(&query).unwrap();
+    // Prediction buffers are reused between calls: a small batch in between, then the same
+    // query again, must not change a bit.
+    let few = model.predict(&query[..6]).unwrap();
+    assert_eq!(few.mean[..], p.mean[..3]);
+    assert_eq!(model.predict(&query).unwrap(), p);
     let mut members = MemberPredictions::default();
     model.predict_members_into(&query, &mut members).unwrap();
     assert_eq!(
@@ -142,6 +147,11 @@ fn fit_and_predict(config: &EnsembleConfig, x: &[f64], y: &[f64]) -> (Vec<u64>, 
     model.fit(Samples::new(x, y, 2, 1).unwrap()).unwrap();
     let query: Vec<f64> = (0..700).map(|i| (i as f64 * 0.37).sin() * 3.0).collect();
     let p = model.predict(&query).unwrap();
+    // Prediction buffers are reused between calls: a small batch in between, then the same
+    // query again, must not change a bit.
+    let few = model.predict(&query[..6]).unwrap();
+    assert_eq!(few.mean[..], p.mean[..3]);
+    assert_eq!(model.predict(&query).unwrap(), p);
     let mut members = MemberPredictions::default();
     model.predict_members_into(&query, &mut members).unwrap();
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

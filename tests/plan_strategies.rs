@@ -404,7 +404,10 @@ fn particles_sample_aleatoric_noise_and_average_their_scores() {
     let rows: Vec<&[f64]> = calls[1].chunks(2).collect();
     assert_eq!(rows.len(), 200);
     for c in rows.chunks(4) {
-        assert!(c.iter().all(|r| r[1] == c[0][1]), "one action per candidate");
+        assert!(
+            c.iter().all(|r| r[1] == c[0][1]),
+            "one action per candidate"
+        );
         assert!(c[0][0] != c[1][0], "particles differ");
     }
     let n = rows.len() as f64;

@@ -220,6 +220,69 @@ pub struct Ensemble {
     /// Number of successful fits, mixed into the training streams so that successive fits
     /// see fresh batch orders.
     fits: u64,
+    #[serde(skip)]
+    scratch: ScratchPool,
+}
+
+/// Prediction buffers kept between calls: a planner predicts a few hundred rows a hundred
+/// times per step, and fresh megabyte-sized buffers each time cost page faults and zeroing
+/// (≈ 14 % of an MPC step). Buffers are per chunk and fully overwritten before they are
+/// read, so reuse cannot change a result.
+#[derive(Default)]
+struct ScratchPool(std::sync::Mutex<Vec<Scratch>>);
+
+impl ScratchPool {
+    fn take(&self, net: &Mlp, members: usize) -> Scratch {
+        let reused = self.0.lock().ok().and_then(|mut pool| pool.pop());
+        match reused {
+            Some(s) if s.fits(net, members) => s,
+            _ => Scratch::new(net, members, PREDICT_CHUNK),
+        }
+    }
+
+    fn give(&self, scratch: Scratch) {
+        if let Ok(mut pool) = self.0.lock() {
+            pool.push(scratch);
+        }
+    }
+
+    fn clear(&self) {
+        if let Ok(mut pool) = self.0.lock() {
+            pool.clear();
+        }
+    }
+}
+
+impl Clone for ScratchPool {
+    fn clone(&self) -> Self {
+        ScratchPool::default()
+    }
+}
+
+impl PartialEq for ScratchPool {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for ScratchPool {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ScratchPool")
+    }
+}
+
+/// A pooled [`Scratch`] that goes back to its pool when dropped.
+struct Pooled<'a> {
+    pool: &'a ScratchPool,
+    scratch: Option<Scratch>,
+}
+
+impl Drop for Pooled<'_> {
+    fn drop(&mut self) {
+        if let Some(s) = self.scratch.take() {
+            self.pool.give(s);
+        }
+    }
 }
 
 /// The training data as the members see it.
@@ -247,6 +310,7 @@ impl Ensemble {
             members: Vec::new(),
             fitted: None,
             fits: 0,
+            scratch: ScratchPool::default(),
         })
     }
 
@@ -344,6 +408,14 @@ impl Scratch {
             means: vec![0.0; members * stride],
             var_sum: vec![0.0; stride],
         }
+    }
+
+    /// Whether this buffer serves `members` copies of `net`'s shape.
+    fn fits(&self, net: &Mlp, members: usize) -> bool {
+        self.ws.fits(net, PREDICT_CHUNK)
+            && self.x.len() == PREDICT_CHUNK * net.input_dim()
+            && self.stride == PREDICT_CHUNK * net.output_dim()
+            && self.means.len() == members * self.stride
     }
 
     fn normalise(&mut self, norm: &Standardizer, x: &[f64]) {
@@ -572,6 +644,7 @@ impl Model for Ensemble {
 
         self.members = members;
         self.fitted = Some(Fitted { inputs, targets });
+        self.scratch.clear();
         self.fits += 1;
         Ok(FitReport {
             samples: n,
@@ -602,9 +675,14 @@ impl Model for Ensemble {
             .zip(out.epistemic_std.par_chunks_mut(PREDICT_CHUNK * dout))
             .zip(out.aleatoric_std.par_chunks_mut(PREDICT_CHUNK * dout))
             .for_each_init(
-                || Scratch::new(&first.net, k, rows),
-                |scratch, (((x, mean), ep), al)| {
-                    self.predict_chunk(fitted, scratch, x, mean, ep, al);
+                || Pooled {
+                    pool: &self.scratch,
+                    scratch: Some(self.scratch.take(&first.net, k)),
+                },
+                |pooled, (((x, mean), ep), al)| {
+                    if let Some(scratch) = pooled.scratch.as_mut() {
+                        self.predict_chunk(fitted, scratch, x, mean, ep, al);
+                    }
                 },
             );
         out.check_finite("ensemble")

@@ -451,6 +451,20 @@ impl Workspace {
     pub fn rows(&self) -> usize {
         self.rows
     }
+
+    /// Whether these buffers are [`Workspace::new`]`(net, rows)`'s shape.
+    pub fn fits(&self, net: &Mlp, rows: usize) -> bool {
+        let hidden = &net.layers[..net.layers.len() - 1];
+        self.rows == rows
+            && self.pre.len() == hidden.len()
+            && self
+                .pre
+                .iter()
+                .zip(hidden)
+                .all(|(b, l)| b.len() == rows * l.outputs)
+            && self.mean.len() == rows * net.output_dim
+            && self.grads.len() == net.params.len()
+    }
 }
 
 /// AdamW (Loshchilov & Hutter): Adam with weight decay decoupled from the gradient, as

@@ -1,0 +1,116 @@
+//! Times one exploration MPC step (iCEM through a probabilistic ensemble) and prints one JSON
+//! object, for `bench/mpc_step_vs_torch.py`.
+//!
+//! ```sh
+//! cargo run --release --example mpc_step -- --population 500 --elites 50 --iterations 5 \
+//!     --horizon 20 --members 5 --hidden 200,200,200 --decay 1
+//! ```
+//!
+//! The ensemble (pendulum-sized: 3 observations + 1 action in, 3 outputs) is fitted for one
+//! epoch on synthetic transitions: the time of a step does not depend on the weights. The
+//! step is `Mpc::act` with the information-gain objective from a fixed observation; its
+//! warm start shifts between steps as in a real run. The timing is the median over
+//! `--repeats` steps after one warm-up step.
+
+use std::time::Instant;
+
+use clap::Parser;
+use rfx::core::model::Bootstrap;
+use rfx::core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Strategy};
+use rfx::core::{Bounds, Ensemble, EnsembleConfig, Model, Samples};
+
+#[derive(Parser)]
+struct Args {
+    /// opax, orx, mean or pets.
+    #[arg(long, default_value = "opax")]
+    strategy: Strategy,
+    #[arg(long, default_value_t = 500)]
+    population: usize,
+    #[arg(long, default_value_t = 50)]
+    elites: usize,
+    #[arg(long, default_value_t = 5)]
+    iterations: usize,
+    #[arg(long, default_value_t = 20)]
+    horizon: usize,
+    /// iCEM's population decay per iteration (1: the same population every iteration).
+    #[arg(long, default_value_t = 1.0)]
+    decay: f64,
+    /// Rollouts per candidate, with aleatoric sampling when more than one.
+    #[arg(long, default_value_t = 1)]
+    particles: usize,
+    #[arg(long, default_value_t = 5)]
+    members: usize,
+    #[arg(long, default_value = "200,200,200", value_delimiter = ',')]
+    hidden: Vec<usize>,
+    #[arg(long, default_value_t = 7)]
+    repeats: usize,
+}
+
+const OBS: usize = 3;
+const ACT: usize = 1;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    let rows = 1000;
+    let x: Vec<f64> = (0..rows * (OBS + ACT))
+        .map(|i| (i as f64 * 0.618).sin())
+        .collect();
+    let y: Vec<f64> = x
+        .chunks(OBS + ACT)
+        .flat_map(|r| (0..OBS).map(move |j| 0.1 * (r[j] + r[OBS]).sin()))
+        .collect();
+    let mut model = Ensemble::new(EnsembleConfig {
+        members: args.members,
+        hidden: args.hidden.clone(),
+        epochs: 1,
+        bootstrap: Bootstrap::None,
+        ..EnsembleConfig::default()
+    })?;
+    model.fit(Samples::new(&x, &y, OBS + ACT, OBS)?)?;
+
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: args.horizon,
+            population: args.population,
+            elites: args.elites,
+            iterations: args.iterations,
+            population_decay: args.decay,
+            ..IcemConfig::default()
+        },
+        particles: args.particles,
+        sample_aleatoric: args.particles > 1,
+        ..MpcConfig::default()
+    };
+    let mut mpc = Mpc::new(args.strategy, config, OBS, Bounds::symmetric_unit(ACT), 0)?;
+    let observation = [-1.0, 0.0, 0.0];
+    let scale = [1.0; OBS];
+    let mut times = Vec::with_capacity(args.repeats);
+    let mut evaluated = 0;
+    for k in 0..=args.repeats {
+        let start = Instant::now();
+        let d = mpc.act(&model, &scale, &observation, Objective::InformationGain)?;
+        if k > 0 {
+            times.push(start.elapsed().as_secs_f64());
+        }
+        evaluated = d.evaluated;
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    println!(
+        "{{\"strategy\": \"{}\", \"threads\": {}, \"population\": {}, \"elites\": {}, \
+         \"iterations\": {}, \"horizon\": {}, \"decay\": {}, \"particles\": {}, \
+         \"members\": {}, \"hidden\": {:?}, \"candidates_evaluated\": {evaluated}, \
+         \"step_s\": {median:.6}}}",
+        args.strategy,
+        rayon::current_num_threads(),
+        args.population,
+        args.elites,
+        args.iterations,
+        args.horizon,
+        args.decay,
+        args.particles,
+        args.members,
+        args.hidden,
+    );
+    Ok(())
+}
