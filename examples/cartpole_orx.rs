@@ -6,7 +6,7 @@
 
 use rfx::core::explore::ModelKind;
 use rfx::core::plan::Strategy;
-use rfx::explore::{episode_line, preset, run, table, write};
+use rfx::explore::{default_log_path, episode_line, preset, run, table, write};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {
@@ -21,10 +21,12 @@ fn main() -> rfx::Result<()> {
         seed,
     );
     config.zero_shot_every = episodes.div_ceil(2).max(1);
-    let r = run(EnvKind::CartPole, config, |m| {
+    let log = default_log_path(std::path::Path::new("runs"), &config, EnvKind::CartPole);
+    let r = run(EnvKind::CartPole, config, Some(&log), |m| {
         println!("{}", episode_line(m))
     })?;
     print!("{}", table(&r));
+    println!("log {}", log.display());
     write(
         std::path::Path::new("cartpole_orx.csv"),
         std::slice::from_ref(&r),

@@ -7,7 +7,7 @@
 
 use rfx::core::explore::ModelKind;
 use rfx::core::plan::Strategy;
-use rfx::explore::{RunResult, episode_line, preset, run, write};
+use rfx::explore::{RunResult, default_log_path, episode_line, preset, run, write};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {
@@ -25,10 +25,11 @@ fn main() -> rfx::Result<()> {
         );
         config.zero_shot_every = episodes.div_ceil(2).max(1);
         println!("== {strategy}");
-        let r = run(EnvKind::Pendulum, config, |m| {
+        let log = default_log_path(std::path::Path::new("runs"), &config, EnvKind::Pendulum);
+        let r = run(EnvKind::Pendulum, config, Some(&log), |m| {
             println!("{}", episode_line(m))
         })?;
-        println!("{strategy}: {:.1} s", r.seconds);
+        println!("{strategy}: {:.1} s, log {}", r.seconds, log.display());
         results.push(r);
     }
     write(std::path::Path::new("pendulum_opax.csv"), &results)?;

@@ -2,10 +2,11 @@
 //! `rfx explore`, `rfx compare` and the examples, and the results table and files.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
 use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx_core::record::Recorder;
 use rfx_sim::EnvKind;
 
 use crate::error::Result;
@@ -15,8 +16,9 @@ pub const EVALUATION_POINTS: usize = 10_000;
 
 /// Settings that finish a pendulum run in minutes on 2 cores: iCEM with 100 candidates decaying
 /// over 3 iterations and horizon 15 during exploration (information gain is a smooth, dense
-/// reward), 200 candidates and 5 iterations for the zero-shot tasks (a swing-up needs the longer
-/// search), and a 5 × 2×64 ensemble.
+/// reward), 200 candidates and 4 iterations with horizon 20 for the zero-shot tasks (a
+/// swing-up needs the longer search), and a 5 × 2×64 ensemble. The cart-pole's horizons are
+/// 30 and 50 steps.
 pub fn preset(
     env: EnvKind,
     strategy: Strategy,
@@ -56,10 +58,14 @@ pub fn preset(
         },
         ..Default::default()
     };
-    config.steps = match env {
-        EnvKind::Pendulum => 200,
-        EnvKind::CartPole => 200,
-    };
+    // The cart-pole steps at dt = 0.02 s against the pendulum's 0.05 s: its horizons look
+    // as far ahead in seconds (0.6 s exploring, 1 s for the tasks, whose swing-up reward is
+    // sparse in time and whose balance reward is 0/1, so a short look-ahead sees only ties).
+    if env == EnvKind::CartPole {
+        config.mpc.icem.horizon = 30;
+        config.zero_shot_mpc.icem.horizon = 50;
+    }
+    config.steps = 200;
     config.zero_shot_steps = 200;
     config
 }
@@ -74,34 +80,33 @@ pub struct RunResult {
     pub episodes: Vec<EpisodeMetrics>,
     /// Wall-clock seconds of the whole run.
     pub seconds: f64,
+    /// The run's MCAP log, when one was written.
+    pub log: Option<PathBuf>,
 }
 
-/// Runs `config` on `env`, calling `on_episode` after each episode.
+/// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
+/// given, and calling `on_episode` after each episode. The log is created before any compute
+/// is spent and finished (with the error, if any) however the run ends.
 pub fn run(
     env: EnvKind,
     config: ExplorerConfig,
+    log: Option<&Path>,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> Result<RunResult> {
-    let start = std::time::Instant::now();
-    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
-    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
-    let episodes = explorer.run(|event| {
+    drive(env, config, log, |event| {
         if let Event::Episode(m) = event {
             on_episode(m);
         }
-    })?;
-    Ok(RunResult {
-        env,
-        config,
-        episodes,
-        seconds: start.elapsed().as_secs_f64(),
     })
 }
 
 /// [`run`] with a progress bar on stderr (hidden when stderr is not a terminal) and one line
 /// per episode above it.
-pub fn run_with_progress(env: EnvKind, config: ExplorerConfig) -> Result<RunResult> {
-    let start = std::time::Instant::now();
+pub fn run_with_progress(
+    env: EnvKind,
+    config: ExplorerConfig,
+    log: Option<&Path>,
+) -> Result<RunResult> {
     let total = (config.episodes * config.steps) as u64;
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
@@ -110,12 +115,10 @@ pub fn run_with_progress(env: EnvKind, config: ExplorerConfig) -> Result<RunResu
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
-    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
     let steps = config.steps as u64;
-    let episodes = explorer.run(|event| match event {
+    let result = drive(env, config, log, |event| match event {
         Event::Step { episode, step, .. } => {
-            bar.set_position(episode as u64 * steps + step as u64 + 1)
+            bar.set_position(*episode as u64 * steps + *step as u64 + 1)
         }
         Event::Episode(m) => {
             bar.set_position((m.episode as u64 + 1) * steps);
@@ -130,12 +133,88 @@ pub fn run_with_progress(env: EnvKind, config: ExplorerConfig) -> Result<RunResu
         }
     });
     bar.finish_and_clear();
+    result
+}
+
+fn drive(
+    env: EnvKind,
+    config: ExplorerConfig,
+    log: Option<&Path>,
+    mut on_event: impl FnMut(&Event<'_>),
+) -> Result<RunResult> {
+    let start = std::time::Instant::now();
+    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
+    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
+    let mut recorder = match log {
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|e| rfx_core::Error::Log {
+                    path: path.display().to_string(),
+                    problem: rfx_core::LogProblem::Create,
+                    detail: format!("cannot create the directory {}: {e}", dir.display()),
+                })?;
+            }
+            Some(Recorder::create(path, &explorer)?)
+        }
+        None => None,
+    };
+    let outcome = explorer.run(|event| {
+        on_event(&event);
+        match recorder.as_mut() {
+            Some(r) => r.record(&event),
+            None => Ok(()),
+        }
+    });
+    let log = match recorder {
+        Some(r) => Some(r.finish(outcome.as_ref().err())?),
+        None => None,
+    };
     Ok(RunResult {
         env,
         config,
-        episodes: episodes?,
+        episodes: outcome?,
         seconds: start.elapsed().as_secs_f64(),
+        log,
     })
+}
+
+/// `runs/YYYYMMDD-HHMMSS_ENV_STRATEGY_sSEED.mcap` (UTC), with a counter appended if that
+/// name is taken.
+pub fn default_log_path(dir: &Path, config: &ExplorerConfig, env: EnvKind) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (y, m, d) = civil_date(secs / 86_400);
+    let t = secs % 86_400;
+    let stem = format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}_{env}_{}_s{}",
+        t / 3600,
+        t / 60 % 60,
+        t % 60,
+        config.strategy,
+        config.seed
+    );
+    let mut path = dir.join(format!("{stem}.mcap"));
+    let mut k = 1;
+    while path.exists() || rfx_core::record::part_path(&path).exists() {
+        path = dir.join(format!("{stem}-{k}.mcap"));
+        k += 1;
+    }
+    path
+}
+
+/// The proleptic Gregorian date of a day count since 1970-01-01 (Hinnant's algorithm).
+fn civil_date(days: u64) -> (i64, u32, u32) {
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    (y, m, d)
 }
 
 /// Reads explorer settings from a TOML file on top of `base` (fields the file omits keep
@@ -173,14 +252,17 @@ pub fn config_toml(config: &ExplorerConfig) -> Result<String> {
 
 /// The results table: one row per episode.
 pub fn table(r: &RunResult) -> String {
+    episode_table(&r.episodes)
+}
+
+/// [`table`] of any episodes (from a run log, say).
+pub fn episode_table(episodes: &[EpisodeMetrics]) -> String {
     let mut out = String::new();
-    let sets: Vec<&str> = r
-        .episodes
+    let sets: Vec<&str> = episodes
         .first()
         .map(|m| m.uncertainty.iter().map(|u| u.0.as_str()).collect())
         .unwrap_or_default();
-    let tasks: Vec<String> = r
-        .episodes
+    let tasks: Vec<String> = episodes
         .iter()
         .find(|m| !m.zero_shot.is_empty())
         .map(|m| m.zero_shot.iter().map(|z| z.0.clone()).collect())
@@ -198,7 +280,7 @@ pub fn table(r: &RunResult) -> String {
         let _ = write!(out, " {t:>10}");
     }
     out.push('\n');
-    for m in &r.episodes {
+    for m in episodes {
         let _ = write!(out, "{:>7} {:>6}", m.episode, m.train_size);
         for u in &m.uncertainty {
             let _ = write!(out, " {:>12.4} {:>12.4}", u.1, u.2);
@@ -400,4 +482,60 @@ fn mean_sd(values: &[f64], digits: usize) -> String {
     }
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
     format!("{mean:.digits$} ± {:.digits$}", var.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::civil_date;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_date(0), (1970, 1, 1));
+        assert_eq!(civil_date(11_016), (2000, 2, 29));
+        assert_eq!(civil_date(20_800), (2026, 12, 13));
+    }
+}
+
+/// What `rfx inspect` prints: the run's outcome and description, its settings as TOML, the
+/// per-episode table and per-channel statistics.
+pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
+    use rfx_core::record::RunEnd;
+    let mut out = String::new();
+    let h = &log.header;
+    let status = match (&log.end, &log.truncated) {
+        (Some(RunEnd::Completed), _) => "completed".to_string(),
+        (Some(RunEnd::Failed(e)), _) => format!("failed: {e}"),
+        (None, Some(why)) => format!("unfinished; read up to the damage ({why})"),
+        (None, None) => "unfinished; every chunk read".to_string(),
+    };
+    let _ = writeln!(out, "run {}: {status}", log.path.display());
+    let _ = writeln!(
+        out,
+        "system {} (dt {} s), strategy {}, model {}, seed {}, rfx {}, log schema {}",
+        log.system(),
+        h["system"]["dt"],
+        h["strategy"].as_str().unwrap_or("?"),
+        h["model"].as_str().unwrap_or("?"),
+        h["seed"],
+        h["rfx_version"].as_str().unwrap_or("?"),
+        h["schema_version"]
+    );
+    let _ = writeln!(out, "\n[settings]");
+    out.push_str(&config_toml(&log.config()?)?);
+    let _ = writeln!(out, "\n[episodes] {} complete", log.episodes.len());
+    out.push_str(&episode_table(&log.episodes));
+    let _ = writeln!(out, "\n[channels]");
+    let _ = writeln!(
+        out,
+        "{:<14} {:<26} {:>9} {:>10} {:>10}",
+        "topic", "schema", "messages", "first (s)", "last (s)"
+    );
+    for c in &log.channels {
+        let _ = writeln!(
+            out,
+            "{:<14} {:<26} {:>9} {:>10.2} {:>10.2}",
+            c.topic, c.schema, c.messages, c.first_time, c.last_time
+        );
+    }
+    Ok(out)
 }

@@ -85,6 +85,14 @@ enum Command {
         #[arg(long, default_value = "compare.csv")]
         out: std::path::PathBuf,
     },
+    /// Print a run log's outcome, settings, per-episode metrics and channel statistics.
+    Inspect {
+        /// The MCAP file (or, with --recover, a crashed run's NAME or NAME.part).
+        path: std::path::PathBuf,
+        /// Read every complete chunk of an unfinished or damaged file.
+        #[arg(long)]
+        recover: bool,
+    },
 }
 
 /// The settings `explore` and `compare` share.
@@ -109,6 +117,13 @@ struct Settings {
     /// A TOML file with explorer settings.
     #[arg(long)]
     config: Option<std::path::PathBuf>,
+    /// Where to write the MCAP run log: a file for explore, a directory for compare
+    /// [default: runs/ with a dated name per run].
+    #[arg(long)]
+    log: Option<std::path::PathBuf>,
+    /// Write no run log.
+    #[arg(long, conflicts_with = "log")]
+    no_log: bool,
 }
 
 impl Settings {
@@ -133,6 +148,23 @@ impl Settings {
         }
         c.validate()?;
         Ok(c)
+    }
+
+    /// The log file of a run with `config`: `file` names it (explore), otherwise a dated name
+    /// in `--log` (compare) or `runs/`.
+    fn log_path(&self, config: &ExplorerConfig, file: bool) -> Option<std::path::PathBuf> {
+        if self.no_log {
+            return None;
+        }
+        match &self.log {
+            Some(path) if file => Some(path.clone()),
+            Some(dir) => Some(rfx::explore::default_log_path(dir, config, self.env)),
+            None => Some(rfx::explore::default_log_path(
+                std::path::Path::new("runs"),
+                config,
+                self.env,
+            )),
+        }
     }
 }
 
@@ -162,9 +194,13 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 "exploring {env} with {} on a {} model, {} episodes of {} steps, seed {}",
                 c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
-            let result = rfx::explore::run_with_progress(env, c)?;
+            let log = settings.log_path(&c, true);
+            let result = rfx::explore::run_with_progress(env, c, log.as_deref())?;
             print!("{}", rfx::explore::table(&result));
             println!("explore: {:.1} s", result.seconds);
+            if let Some(path) = &result.log {
+                println!("log: {}", path.display());
+            }
             if let Some(path) = out {
                 rfx::explore::write(&path, &[result])?;
                 eprintln!("metrics written to {}", path.display());
@@ -187,7 +223,8 @@ fn run(cli: Cli) -> rfx::Result<()> {
                         seed,
                         ..base.clone()
                     };
-                    let r = rfx::explore::run(env, config, |_| {})?;
+                    let log = settings.log_path(&config, false);
+                    let r = rfx::explore::run(env, config, log.as_deref(), |_| {})?;
                     let last = r.episodes.last();
                     eprintln!(
                         "{strategy} seed {seed}: {} ({:.1} s)",
@@ -204,6 +241,15 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 results.len(),
                 out.display()
             );
+            Ok(())
+        }
+        Command::Inspect { path, recover } => {
+            let log = if recover {
+                rfx::core::record::RunLog::recover(&path)?
+            } else {
+                rfx::core::record::RunLog::open(&path)?
+            };
+            print!("{}", rfx::explore::inspect(&log)?);
             Ok(())
         }
         Command::Simulate {

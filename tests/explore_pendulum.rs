@@ -35,7 +35,7 @@ fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
     let sets = env.evaluation_sets(2000, 77);
     let mut explorer =
         Explorer::new(config(strategy, seed), env.make().unwrap(), sets, vec![]).unwrap();
-    explorer.run(|_| {}).unwrap()
+    explorer.run(|_| Ok(())).unwrap()
 }
 
 #[test]
@@ -132,7 +132,7 @@ fn exploration_is_bit_identical_whatever_the_thread_count() {
                 let mut explorer =
                     Explorer::new(c, env.make().unwrap(), env.evaluation_sets(500, 1), vec![])
                         .unwrap();
-                let metrics = explorer.run(|_| {}).unwrap();
+                let metrics = explorer.run(|_| Ok(())).unwrap();
                 let u: Vec<u64> = metrics
                     .iter()
                     .flat_map(|m| {

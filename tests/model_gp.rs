@@ -458,3 +458,30 @@ fn a_kernel_matrix_singular_beyond_the_jitter_limit_is_an_error() {
     assert!(report.jitter > 0.0);
     assert!(lenient.predict(&[0.5]).unwrap().mean[0].is_finite());
 }
+
+#[test]
+fn mean_only_prediction_is_the_full_predictions_mean_bit_for_bit() {
+    use rfx::core::model::{Prediction, SparseGaussianProcess, SparseGpConfig};
+    let mut rng = StdRng::seed_from_u64(9);
+    let x: Vec<f64> = (0..600).map(|_| rng.random_range(-2.0..2.0)).collect();
+    let y: Vec<f64> = x
+        .chunks(2)
+        .flat_map(|r| [r[0].sin() * r[1], r[1].cos()])
+        .collect();
+    let data = Samples::new(&x, &y, 2, 2).unwrap();
+    let query: Vec<f64> = (0..1200).map(|i| (i as f64 * 0.13).sin() * 2.5).collect();
+    let mut gp = GaussianProcess::new(GpConfig::default()).unwrap();
+    gp.fit(data).unwrap();
+    let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
+        inducing_points: 50,
+        ..Default::default()
+    })
+    .unwrap();
+    sparse.fit(data).unwrap();
+    for model in [&gp as &dyn Model, &sparse] {
+        let full = model.predict(&query).unwrap();
+        let mut mean = Prediction::default();
+        model.predict_mean_into(&query, &mut mean).unwrap();
+        assert_eq!(full.mean, mean.mean, "{}", model.name());
+    }
+}

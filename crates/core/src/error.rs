@@ -91,6 +91,58 @@ pub enum Error {
         #[source]
         source: Box<dyn std::error::Error + Send + Sync + 'static>,
     },
+    /// A run log could not be created, written or read.
+    #[error("run log {path}: {problem}: {detail}")]
+    Log {
+        /// The file.
+        path: String,
+        /// What kind of failure.
+        problem: LogProblem,
+        /// Details (the underlying error, what was expected).
+        detail: String,
+    },
+    /// A run was stopped by its caller (an event handler asked to stop, or Ctrl-C).
+    #[error("the run was interrupted: {reason}")]
+    Interrupted {
+        /// Why.
+        reason: String,
+    },
+}
+
+/// What went wrong with a run log; see [`Error::Log`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum LogProblem {
+    /// The file (or its `.part`) could not be created: missing directory, no permission, or a
+    /// log already there.
+    Create,
+    /// The file could not be read (missing, no permission).
+    Read,
+    /// Writing failed during the run (a full disk, say); what was flushed stays readable.
+    Write,
+    /// The file is not an MCAP file (wrong magic bytes).
+    NotMcap,
+    /// The file ends early (a crashed or running writer); open it with recovery to read
+    /// every complete chunk.
+    Truncated,
+    /// A record is damaged, or a message is not what its channel's schema says.
+    Corrupt,
+    /// The file was written by a newer rfx whose log schema this version does not know.
+    NewerSchema,
+}
+
+impl std::fmt::Display for LogProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LogProblem::Create => "cannot create",
+            LogProblem::Read => "cannot read",
+            LogProblem::Write => "write failed",
+            LogProblem::NotMcap => "not an MCAP file",
+            LogProblem::Truncated => "truncated",
+            LogProblem::Corrupt => "corrupt",
+            LogProblem::NewerSchema => "newer schema version",
+        })
+    }
 }
 
 /// `Result` with [`Error`].

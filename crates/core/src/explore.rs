@@ -266,12 +266,25 @@ pub enum Event<'a> {
         episode: usize,
         /// Step index.
         step: usize,
+        /// Simulated seconds since the start of the run, after this step.
+        time: f64,
         /// Observation before the step.
         observation: &'a [f64],
         /// The decision taken.
         decision: &'a Decision,
         /// Observation after the step.
         next: &'a [f64],
+        /// Whether the episode ended on its own with this step.
+        terminated: bool,
+        /// The model's prediction of `Δs` at (observation, action), one row, from the model
+        /// the step was planned with; `None` before the first fit.
+        prediction: Option<&'a Prediction>,
+        /// The information-gain reward at the visited point (`None` before the first fit).
+        information_gain: Option<f64>,
+        /// Each zero-shot task's reward for this step, in [`Explorer::task_names`] order.
+        rewards: &'a [f64],
+        /// The system's bodies after the step ([`System::bodies`]), for pictures.
+        bodies: &'a [crate::system::Body],
     },
     /// An episode's metrics.
     Episode(&'a EpisodeMetrics),
@@ -288,6 +301,8 @@ pub struct Explorer {
     holdout: Dataset,
     alpha: Vec<f64>,
     fitted: bool,
+    /// Real steps taken, for the simulated clock.
+    steps_taken: u64,
 }
 
 impl Explorer {
@@ -327,12 +342,26 @@ impl Explorer {
             holdout: Dataset::new(ds, da)?,
             alpha: vec![1.0; ds],
             fitted: false,
+            steps_taken: 0,
             config,
             system,
             sets,
             zero_shot,
             model,
         })
+    }
+
+    /// The zero-shot tasks' names, in the order of [`Event::Step`]'s rewards.
+    pub fn task_names(&self) -> Vec<String> {
+        self.zero_shot
+            .iter()
+            .map(|z| z.task.name().to_string())
+            .collect()
+    }
+
+    /// The system explored.
+    pub fn system(&self) -> &dyn System {
+        self.system.as_ref()
     }
 
     /// The model as last fitted.
@@ -350,22 +379,36 @@ impl Explorer {
         &self.alpha
     }
 
-    /// Runs every episode, reporting each step and episode to `on_event`. On error, the data
-    /// and model collected so far stay in the explorer.
-    pub fn run(&mut self, mut on_event: impl FnMut(Event<'_>)) -> Result<Vec<EpisodeMetrics>> {
+    /// Runs every episode, reporting each step and episode to `on_event`; an error from
+    /// `on_event` (a log that cannot be written, an interrupt) stops the run and is returned.
+    /// On error, the data and model collected so far stay in the explorer.
+    pub fn run(
+        &mut self,
+        mut on_event: impl FnMut(Event<'_>) -> Result<()>,
+    ) -> Result<Vec<EpisodeMetrics>> {
         let mut all = Vec::with_capacity(self.config.episodes);
         for episode in 0..self.config.episodes {
             let metrics = self.episode(episode, &mut on_event)?;
-            on_event(Event::Episode(&metrics));
+            on_event(Event::Episode(&metrics))?;
             all.push(metrics);
         }
         Ok(all)
     }
 
+    /// The settings.
+    pub fn config(&self) -> &ExplorerConfig {
+        &self.config
+    }
+
+    /// The evaluation sets' names.
+    pub fn set_names(&self) -> Vec<String> {
+        self.sets.iter().map(|s| s.name.clone()).collect()
+    }
+
     fn episode(
         &mut self,
         episode: usize,
-        on_event: &mut impl FnMut(Event<'_>),
+        on_event: &mut impl FnMut(Event<'_>) -> Result<()>,
     ) -> Result<EpisodeMetrics> {
         let c = &self.config;
         let strategy = if self.fitted {
@@ -387,7 +430,10 @@ impl Explorer {
         let mut plan_seconds = 0.0;
         let mut information_gain = 0.0;
         let mut prediction = Prediction::default();
+        let mut visited = Prediction::default();
         let mut input = Vec::new();
+        let mut rewards = vec![0.0; self.zero_shot.len()];
+        let dt = self.system.dt();
         for step in 0..c.steps {
             let decision = mpc.act(
                 self.model.as_ref(),
@@ -396,15 +442,21 @@ impl Explorer {
                 Objective::InformationGain,
             )?;
             plan_seconds += decision.seconds;
+            let mut gain = None;
             if self.fitted {
                 input.clear();
                 input.extend_from_slice(&obs);
                 input.extend_from_slice(&decision.action);
-                self.model.predict_into(&input, &mut prediction)?;
-                information_gain +=
-                    crate::plan::information_gain(&prediction, 0, c.mpc.noise_floor);
+                self.model.predict_into(&input, &mut visited)?;
+                let g = crate::plan::information_gain(&visited, 0, c.mpc.noise_floor);
+                information_gain += g;
+                gain = Some(g);
+            }
+            for (r, z) in rewards.iter_mut().zip(&self.zero_shot) {
+                *r = z.task.reward(&obs, &decision.action)?;
             }
             let next = self.system.step(&decision.action)?;
+            self.steps_taken += 1;
             let held_out = c.holdout_every > 0 && (step + 1).is_multiple_of(c.holdout_every);
             let target = if held_out {
                 &mut self.holdout
@@ -415,10 +467,16 @@ impl Explorer {
             on_event(Event::Step {
                 episode,
                 step,
+                time: self.steps_taken as f64 * dt,
                 observation: &obs,
                 decision: &decision,
                 next: &next.observation,
-            });
+                terminated: next.terminated,
+                prediction: self.fitted.then_some(&visited),
+                information_gain: gain,
+                rewards: &rewards,
+                bodies: &self.system.bodies(&next.observation),
+            })?;
             obs = next.observation;
             if next.terminated {
                 break;

@@ -46,18 +46,20 @@ pub mod error;
 pub mod explore;
 pub mod model;
 pub mod plan;
+#[cfg(feature = "record")]
+pub mod record;
 pub mod seed;
 pub mod system;
 pub mod task;
 
 pub use batch::{Batch, BatchStep};
 pub use data::{Dataset, Standardizer};
-pub use error::{Error, Result};
+pub use error::{Error, LogProblem, Result};
 pub use model::calibrate::{
     Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap, calibrate, calibrate_with_alpha,
 };
 pub use model::{
     Ensemble, EnsembleConfig, FitReport, MemberPredictions, Model, Prediction, Samples,
 };
-pub use system::{Bounds, Disturbable, Step, System};
+pub use system::{Body, Bounds, Disturbable, Step, System};
 pub use task::Task;

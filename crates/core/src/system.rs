@@ -100,6 +100,21 @@ pub struct Step {
     pub terminated: bool,
 }
 
+/// One rigid body of a system's picture, for visualisers (Foxglove's 3D panel through the run
+/// log): a box of `size` (m) centred at `position`, turned by `angle` (rad) about the y axis.
+/// The built-in systems move in the x–z plane, z up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Body {
+    /// A stable name, used as the frame and entity id.
+    pub name: &'static str,
+    /// The box's centre (m).
+    pub position: [f64; 3],
+    /// Rotation about +y (rad): 0 leaves the box's z axis pointing up.
+    pub angle: f64,
+    /// Edge lengths along the box's own x, y, z axes (m).
+    pub size: [f64; 3],
+}
+
 /// A dynamical system rfx can explore: the only view of the world the explorer has.
 ///
 /// Actions outside [`System::action_bounds`] are clipped; actions of the wrong length or with
@@ -122,6 +137,12 @@ pub trait System: Send {
     fn reset(&mut self, seed: u64) -> Result<Vec<f64>>;
     /// Applies `action` for one time step.
     fn step(&mut self, action: &[f64]) -> Result<Step>;
+    /// The bodies' poses at `observation`, for pictures; empty (the default) when the system
+    /// has none.
+    fn bodies(&self, observation: &[f64]) -> Vec<Body> {
+        let _ = observation;
+        Vec::new()
+    }
 }
 
 impl<S: System + ?Sized> System for Box<S> {
@@ -148,6 +169,9 @@ impl<S: System + ?Sized> System for Box<S> {
     }
     fn step(&mut self, action: &[f64]) -> Result<Step> {
         (**self).step(action)
+    }
+    fn bodies(&self, observation: &[f64]) -> Vec<Body> {
+        (**self).bodies(observation)
     }
 }
 

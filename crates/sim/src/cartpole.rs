@@ -365,6 +365,27 @@ impl System for CartPole {
         self.try_step(action, &[0.0])
             .map_err(|e| into_core("cartpole", e))
     }
+    /// The cart on the track (z = 0) and the pole hinged at its centre; θ = 0 is upright.
+    fn bodies(&self, observation: &[f64]) -> Vec<rfx_core::Body> {
+        let [x, _, c, s, ..] = observation else {
+            return Vec::new();
+        };
+        let half = self.params.half_length;
+        vec![
+            rfx_core::Body {
+                name: "cart",
+                position: [*x, 0.0, 0.0],
+                angle: 0.0,
+                size: [0.5, 0.3, 0.25],
+            },
+            rfx_core::Body {
+                name: "pole",
+                position: [x + half * s, 0.0, half * c],
+                angle: s.atan2(*c),
+                size: [0.05, 0.05, 2.0 * half],
+            },
+        ]
+    }
 }
 
 impl Disturbable for CartPole {

@@ -265,6 +265,19 @@ impl System for Pendulum {
         self.try_step(action, &[0.0])
             .map_err(|e| into_core("pendulum", e))
     }
+    /// The rod, hinged at the origin; θ = 0 points it up.
+    fn bodies(&self, observation: &[f64]) -> Vec<rfx_core::Body> {
+        let [c, s, ..] = observation else {
+            return Vec::new();
+        };
+        let half = 0.5 * self.params.length;
+        vec![rfx_core::Body {
+            name: "rod",
+            position: [half * s, 0.0, half * c],
+            angle: s.atan2(*c),
+            size: [0.05, 0.05, self.params.length],
+        }]
+    }
 }
 
 impl Disturbable for Pendulum {

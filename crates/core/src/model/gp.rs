@@ -858,6 +858,16 @@ impl Model for GaussianProcess {
     }
 
     fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.predict_impl(inputs, out, true)
+    }
+
+    fn predict_mean_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.predict_impl(inputs, out, false)
+    }
+}
+
+impl GaussianProcess {
+    fn predict_impl(&self, inputs: &[f64], out: &mut Prediction, with_std: bool) -> Result<()> {
         let (rows, d) = batch_rows("gp", self.input_dim(), inputs)?;
         let f = self
             .fitted
@@ -885,6 +895,9 @@ impl Model for GaussianProcess {
                     for (i, col) in kc.chunks_exact(n).enumerate() {
                         mean[i * m + j] = simd::dot(col, &p.alpha);
                     }
+                    if !with_std {
+                        continue;
+                    }
                     linalg::solve_lower(&p.chol, n, &mut kc, c);
                     let prior = h.kernel.diag();
                     let noise_std = (h.noise_variance + p.jitter).sqrt();
@@ -895,10 +908,17 @@ impl Model for GaussianProcess {
                     }
                 }
                 f.target_norm.inverse(mean)?;
-                f.target_norm.scale_stds(ep)?;
-                f.target_norm.scale_stds(al)
+                if with_std {
+                    f.target_norm.scale_stds(ep)?;
+                    f.target_norm.scale_stds(al)?;
+                }
+                Ok::<(), Error>(())
             })?;
-        out.check_finite("gp prediction")
+        if with_std {
+            out.check_finite("gp prediction")
+        } else {
+            crate::model::check_all_finite("gp prediction mean", &out.mean)
+        }
     }
 }
 

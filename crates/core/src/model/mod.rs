@@ -302,6 +302,13 @@ pub trait Model: Send + Sync {
     /// Predicts for `inputs` (row-major, a multiple of the input dimension) into `out`.
     fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()>;
 
+    /// The mean alone: `out.mean` as [`Model::predict_into`] computes it, bit for bit; the
+    /// std fields are left unspecified. Planners that ignore the uncertainty (a task on the
+    /// mean model) call this; a GP skips its `O(N²)`-per-query variance here.
+    fn predict_mean_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.predict_into(inputs, out)
+    }
+
     /// Allocating convenience around [`Model::predict_into`].
     fn predict(&self, inputs: &[f64]) -> Result<Prediction> {
         let mut out = Prediction::default();

@@ -367,6 +367,16 @@ impl Model for SparseGaussianProcess {
     }
 
     fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.predict_impl(inputs, out, true)
+    }
+
+    fn predict_mean_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.predict_impl(inputs, out, false)
+    }
+}
+
+impl SparseGaussianProcess {
+    fn predict_impl(&self, inputs: &[f64], out: &mut Prediction, with_std: bool) -> Result<()> {
         let (rows, d) = batch_rows("sparse-gp", self.input_dim(), inputs)?;
         let f = self
             .fitted
@@ -393,13 +403,18 @@ impl Model for SparseGaussianProcess {
                     h.kernel.scale_inputs_into(&mut s);
                     km.resize(m * c, 0.0);
                     h.kernel.cross_scaled(&o.inducing, &s, &mut km);
+                    for i in 0..c {
+                        let col = &km[i * m..(i + 1) * m];
+                        mean[i * outputs + j] = simd::dot(col, &o.weights);
+                    }
+                    if !with_std {
+                        continue;
+                    }
                     rk.resize(m * c, 0.0);
                     linalg::matmul_lower_transpose(&o.r, &km, &mut rk, m, c);
                     let prior = h.kernel.diag();
                     let noise_std = h.noise_variance.sqrt();
                     for i in 0..c {
-                        let col = &km[i * m..(i + 1) * m];
-                        mean[i * outputs + j] = simd::dot(col, &o.weights);
                         let rcol = &rk[i * m..(i + 1) * m];
                         let explained = simd::dot(rcol, rcol);
                         ep[i * outputs + j] = (prior - explained).max(0.0).sqrt();
@@ -407,10 +422,17 @@ impl Model for SparseGaussianProcess {
                     }
                 }
                 f.target_norm.inverse(mean)?;
-                f.target_norm.scale_stds(ep)?;
-                f.target_norm.scale_stds(al)
+                if with_std {
+                    f.target_norm.scale_stds(ep)?;
+                    f.target_norm.scale_stds(al)?;
+                }
+                Ok::<(), Error>(())
             })?;
-        out.check_finite("sparse gp prediction")
+        if with_std {
+            out.check_finite("sparse gp prediction")
+        } else {
+            crate::model::check_all_finite("sparse gp prediction mean", &out.mean)
+        }
     }
 }
 

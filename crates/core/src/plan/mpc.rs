@@ -406,6 +406,10 @@ impl<'a> Rollout<'a> {
         self.rewards.resize(rows, 0.0);
         let beta = self.config.beta;
         let floor = self.config.noise_floor;
+        // A task on the mean model reads no std: η = 0, no noise, no information gain.
+        let mean_only = self.strategy == Strategy::Mean
+            && matches!(objective, Objective::Task(_))
+            && !self.config.sample_aleatoric;
         for t in 0..horizon {
             for r in 0..rows {
                 let i = r / particles;
@@ -415,7 +419,11 @@ impl<'a> Rollout<'a> {
                 self.inputs[r * (ds + da) + ds..(r + 1) * (ds + da)].copy_from_slice(c);
                 self.actions[r * da..(r + 1) * da].copy_from_slice(c);
             }
-            model.predict_into(&self.inputs, &mut self.prediction)?;
+            if mean_only {
+                model.predict_mean_into(&self.inputs, &mut self.prediction)?;
+            } else {
+                model.predict_into(&self.inputs, &mut self.prediction)?;
+            }
             let p = &self.prediction;
             match objective {
                 Objective::InformationGain => {
@@ -452,8 +460,11 @@ impl<'a> Rollout<'a> {
                             _ => 0.0,
                         };
                         let k = r * ds + j;
-                        self.states[k] +=
-                            p.mean[k] + beta * self.scale[j] * p.epistemic_std[k] * eta;
+                        self.states[k] += if mean_only {
+                            p.mean[k]
+                        } else {
+                            p.mean[k] + beta * self.scale[j] * p.epistemic_std[k] * eta
+                        };
                     }
                 }
             }
