@@ -131,6 +131,7 @@ pub fn run_with_progress(
                 bar.println(episode_line(m));
             }
         }
+        Event::Fitted { .. } => {}
     });
     bar.finish_and_clear();
     result
@@ -154,16 +155,18 @@ fn drive(
                     detail: format!("cannot create the directory {}: {e}", dir.display()),
                 })?;
             }
-            Some(Recorder::create(path, &explorer)?)
+            Some(Recorder::create(path, &explorer)?.with_sigma_map(env.sigma_map()))
         }
         None => None,
     };
+    // Logged (and, at episode ends, flushed) before it is shown: an episode a user saw
+    // finish is on disk.
     let outcome = explorer.run(|event| {
-        on_event(&event);
-        match recorder.as_mut() {
-            Some(r) => r.record(&event),
-            None => Ok(()),
+        if let Some(r) = recorder.as_mut() {
+            r.record(&event)?;
         }
+        on_event(&event);
+        Ok(())
     });
     let log = match recorder {
         Some(r) => Some(r.finish(outcome.as_ref().err())?),

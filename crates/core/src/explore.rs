@@ -147,6 +147,22 @@ pub struct EvaluationSet {
     pub inputs: Vec<f64>,
 }
 
+/// A grid over two state coordinates where a picture of the uncertainty is drawn (the run
+/// log's `/sigma_map`): `Σ_j σ_ep,j` at every `(x, y)`, the other inputs fixed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SigmaMap {
+    /// The horizontal coordinate's name (`"theta"`).
+    pub x_name: String,
+    /// The vertical coordinate's name (`"theta_dot"`).
+    pub y_name: String,
+    /// Horizontal grid values.
+    pub x: Vec<f64>,
+    /// Vertical grid values.
+    pub y: Vec<f64>,
+    /// Model inputs, row-major, `y` outer and `x` inner: `x.len() · y.len()` rows.
+    pub inputs: Vec<f64>,
+}
+
 /// A downstream task and the true system it is solved on.
 pub struct ZeroShot {
     /// The task whose reward is planned for.
@@ -285,6 +301,13 @@ pub enum Event<'a> {
         rewards: &'a [f64],
         /// The system's bodies after the step ([`System::bodies`]), for pictures.
         bodies: &'a [crate::system::Body],
+    },
+    /// The model was refitted and recalibrated after an episode (before its evaluation).
+    Fitted {
+        /// Episode index.
+        episode: usize,
+        /// The model.
+        model: &'a dyn Model,
     },
     /// An episode's metrics.
     Episode(&'a EpisodeMetrics),
@@ -499,6 +522,10 @@ impl Explorer {
             self.alpha = cal.alpha.clone();
         }
         let fit_seconds = fit_start.elapsed().as_secs_f64();
+        on_event(Event::Fitted {
+            episode,
+            model: self.model.as_ref(),
+        })?;
 
         let mut uncertainty = Vec::new();
         for set in &self.sets {

@@ -6,7 +6,7 @@ use std::str::FromStr;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx_core::explore::{EvaluationSet, ZeroShot};
+use rfx_core::explore::{EvaluationSet, SigmaMap, ZeroShot};
 use rfx_core::{Error as CoreError, System, Task};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
@@ -65,6 +65,30 @@ impl EnvKind {
 }
 
 impl EnvKind {
+    /// The (θ, θ̇) grid of the uncertainty picture: θ ∈ [−π, π] in 61 steps, θ̇ ∈ [−8, 8] in
+    /// 41, zero action (and, for the cart-pole, the cart at rest at the centre).
+    pub fn sigma_map(self) -> SigmaMap {
+        let pi = std::f64::consts::PI;
+        let x: Vec<f64> = (0..61).map(|i| -pi + 2.0 * pi * i as f64 / 60.0).collect();
+        let y: Vec<f64> = (0..41).map(|i| -8.0 + 16.0 * i as f64 / 40.0).collect();
+        let mut inputs = Vec::new();
+        for &w in &y {
+            for &th in &x {
+                match self {
+                    EnvKind::Pendulum => inputs.extend([th.cos(), th.sin(), w, 0.0]),
+                    EnvKind::CartPole => inputs.extend([0.0, 0.0, th.cos(), th.sin(), w, 0.0]),
+                }
+            }
+        }
+        SigmaMap {
+            x_name: "theta".into(),
+            y_name: "theta_dot".into(),
+            x,
+            y,
+            inputs,
+        }
+    }
+
     /// The points where exploration's progress is measured, `n` uniform draws each (seeded):
     ///
     /// - pendulum `reference`: θ ∈ [−π, π], θ̇ ∈ [−1, 1], u ∈ [−1, 1] (REFERENCE §6), and

@@ -12,6 +12,7 @@
 //! | `/plan` | every MPC step | best objective, iCEM iterations, candidates, seconds, the chosen η (opax) |
 //! | `/model` | every episode | dataset sizes, fit loss, calibration α and coverage, fit seconds |
 //! | `/metrics` | every episode | max and mean `Σσ_ep` per evaluation set, zero-shot returns, timings |
+//! | `/sigma_map` | every episode, with [`Recorder::with_sigma_map`] | `Σσ_ep` on a grid of two state coordinates |
 //! | `/tf`, `/scene` | every step | `foxglove.FrameTransforms` and `foxglove.SceneUpdate` of the system's bodies (Foxglove's 3D panel) |
 //! | `/run/end` | once, last | `completed` or `failed` with the error |
 //!
@@ -77,7 +78,8 @@ pub use read::{ChannelStats, RunEnd, RunLog};
 pub use schema::SCHEMA_VERSION;
 
 use crate::error::{Error, LogProblem, Result};
-use crate::explore::{EpisodeMetrics, Event, Explorer};
+use crate::explore::{EpisodeMetrics, Event, Explorer, SigmaMap};
+use crate::model::{Model, Prediction};
 use crate::system::Body;
 
 /// Chunks close when their uncompressed size passes this, bounding what a crash can lose
@@ -95,6 +97,8 @@ pub struct Recorder {
     time: f64,
     episodes: usize,
     task_names: Vec<String>,
+    map: Option<SigmaMap>,
+    prediction: Prediction,
 }
 
 fn log_error(path: &Path, problem: LogProblem, detail: impl std::fmt::Display) -> Error {
@@ -166,11 +170,19 @@ impl Recorder {
             time: 0.0,
             episodes: 0,
             task_names: explorer.task_names(),
+            map: None,
+            prediction: Prediction::default(),
         };
         recorder.register()?;
         recorder.write("/run/config", 0.0, &header)?;
         recorder.flush()?;
         Ok(recorder)
+    }
+
+    /// Also logs `Σσ_ep` over `map`'s grid after every fit (`/sigma_map`), for heat maps.
+    pub fn with_sigma_map(mut self, map: SigmaMap) -> Self {
+        self.map = Some(map);
+        self
     }
 
     fn register(&mut self) -> Result<()> {
@@ -298,6 +310,14 @@ impl Recorder {
                 )?;
                 self.write_scene(*time, bodies)?;
             }
+            Event::Fitted { episode, model } => {
+                let Some(map) = self.map.take() else {
+                    return Ok(());
+                };
+                let written = self.write_map(*episode, *model, &map);
+                self.map = Some(map);
+                written?;
+            }
             Event::Episode(m) => {
                 self.write_episode(m)?;
                 self.episodes += 1;
@@ -337,6 +357,27 @@ impl Recorder {
                 "uncertainty": uncertainty, "zero_shot": zero_shot,
                 "information_gain": m.information_gain, "plan_seconds": m.plan_seconds,
                 "zero_shot_seconds": m.zero_shot_seconds,
+            }),
+        )
+    }
+
+    fn write_map(&mut self, episode: usize, model: &dyn Model, map: &SigmaMap) -> Result<()> {
+        model.predict_into(&map.inputs, &mut self.prediction)?;
+        let d = self.prediction.dim().max(1);
+        let sums: Vec<f64> = self
+            .prediction
+            .epistemic_std
+            .chunks_exact(d)
+            .map(|r| r.iter().sum())
+            .collect();
+        let rows: Vec<&[f64]> = sums.chunks(map.x.len().max(1)).collect();
+        let time = self.time;
+        self.write(
+            "/sigma_map",
+            time,
+            &json!({
+                "episode": episode, "time": time, "x_name": map.x_name, "y_name": map.y_name,
+                "x": map.x, "y": map.y, "sigma": rows,
             }),
         )
     }

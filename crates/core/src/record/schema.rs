@@ -190,6 +190,22 @@ pub(crate) fn channels() -> Vec<ChannelSpec> {
             ),
         },
         ChannelSpec {
+            topic: "/sigma_map",
+            schema_name: "rfx.SigmaMap",
+            schema: object(
+                "rfx.SigmaMap",
+                json!({
+                    "episode": count(),
+                    "time": {"type": "number"},
+                    "x_name": {"type": "string"},
+                    "y_name": {"type": "string"},
+                    "x": numbers(),
+                    "y": numbers(),
+                    "sigma": {"type": "array", "items": numbers()}
+                }),
+            ),
+        },
+        ChannelSpec {
             topic: "/run/end",
             schema_name: "rfx.RunEnd",
             schema: object(

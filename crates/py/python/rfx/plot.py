@@ -1,0 +1,170 @@
+"""Figures of run logs (matplotlib): uncertainty per episode, zero-shot returns, sigma maps.
+
+From the shell, one or several logs (several seeds and strategies are grouped by strategy,
+mean and a +/- one standard deviation band over seeds):
+
+    python -m rfx.plot runs/*.mcap --out figures
+
+writes ``uncertainty.png``, ``returns.png`` and, per run, ``sigma_map_<run>.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from rfx.logs import Run, load
+
+__all__ = ["uncertainty", "returns", "sigma_map", "main"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _runs(runs) -> list[Run]:
+    if isinstance(runs, (Run, str, Path)):
+        runs = [runs]
+    return [r if isinstance(r, Run) else load(r) for r in runs]
+
+
+def _by_strategy(runs: Iterable[Run]) -> dict[str, list[Run]]:
+    groups: dict[str, list[Run]] = defaultdict(list)
+    for r in runs:
+        groups[r.strategy].append(r)
+    return dict(groups)
+
+
+def _band(ax, x, values: list[np.ndarray], label: str, log: bool):
+    n = min(len(v) for v in values)
+    stack = np.stack([v[:n] for v in values])
+    mean = stack.mean(axis=0)
+    line = ax.plot(x[:n], mean, label=f"{label} ({len(values)} seed{'s' * (len(values) > 1)})")
+    if len(values) > 1:
+        sd = stack.std(axis=0, ddof=1)
+        low = np.maximum(mean - sd, mean * 0.05) if log else mean - sd
+        ax.fill_between(x[:n], low, mean + sd, color=line[0].get_color(), alpha=0.2)
+
+
+def uncertainty(runs, *, evaluation_set: str = "reference", stat: str = "max", out=None):
+    """Max (or mean) ``sum_j sigma_ep`` on an evaluation set per episode, one line per
+    strategy (mean over seeds with a +/- sd band), log scale."""
+    plt = _pyplot()
+    runs = _runs(runs)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for strategy, group in _by_strategy(runs).items():
+        values = [r.max_sigma(evaluation_set, stat) for r in group]
+        _band(ax, group[0].episodes(), values, strategy, log=True)
+    ax.set_yscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"{stat} Σσ_ep on the {evaluation_set} set")
+    ax.set_title(f"{runs[0].system}: epistemic uncertainty")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def returns(runs, *, out=None):
+    """Zero-shot return of every task per evaluated episode, one line per strategy."""
+    plt = _pyplot()
+    runs = _runs(runs)
+    tasks = list(runs[0].header.get("tasks", []))
+    fig, axes = plt.subplots(1, max(1, len(tasks)), figsize=(5.2 * max(1, len(tasks)), 4.0))
+    axes = np.atleast_1d(axes)
+    for ax, task in zip(axes, tasks):
+        for strategy, group in _by_strategy(runs).items():
+            pairs = [r.returns(task) for r in group]
+            pairs = [p for p in pairs if len(p[0])]
+            if pairs:
+                _band(ax, pairs[0][0], [p[1] for p in pairs], strategy, log=False)
+        ax.set_xlabel("episode")
+        ax.set_ylabel("return")
+        ax.set_title(f"zero-shot {task}")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def _visited(run: Run, up_to: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """(theta, theta_dot) of the states visited up to an episode, for the built-in systems."""
+    layout = {"pendulum": (0, 1, 2), "cartpole": (2, 3, 4)}.get(run.system)
+    if layout is None:
+        return None
+    c, s, w = layout
+    obs = np.array([m["observation"] for m in run.messages("/trajectory") if m["episode"] <= up_to])
+    if obs.size == 0:
+        return None
+    return np.arctan2(obs[:, s], obs[:, c]), obs[:, w]
+
+
+def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
+    """Heat maps of ``sum_j sigma_ep`` over the logged grid after chosen episodes (default:
+    the first, middle and last), with the states visited so far."""
+    from matplotlib.colors import LogNorm
+
+    plt = _pyplot()
+    run = _runs(run)[0]
+    available = [m["episode"] for m in run.messages("/sigma_map")]
+    if not available:
+        raise KeyError(f"{run.path} has no /sigma_map channel")
+    if episodes is None:
+        episodes = sorted({available[0], available[len(available) // 2], available[-1]})
+    maps = [run.sigma_map(e) for e in episodes]
+    low = max(min(m[2][m[2] > 0].min() for m in maps), 1e-6)
+    high = max(m[2].max() for m in maps)
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 4.0), squeeze=False)
+    for ax, e, (x, y, sigma, msg) in zip(axes[0], episodes, maps):
+        image = ax.pcolormesh(x, y, np.maximum(sigma, low), norm=LogNorm(low, high), shading="auto")
+        visited = _visited(run, e)
+        if visited is not None:
+            ax.plot(visited[0], visited[1], ".", color="white", markersize=1, alpha=0.5)
+        ax.set_xlabel(msg["x_name"])
+        ax.set_ylabel(msg["y_name"])
+        ax.set_title(f"{run.strategy} seed {run.seed}, after episode {e}")
+    fig.colorbar(image, ax=axes[0].tolist(), label="Σσ_ep")
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m rfx.plot", description=__doc__.splitlines()[0])
+    p.add_argument("logs", nargs="+", type=Path, help="run logs (.mcap)")
+    p.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
+    p.add_argument("--set", default="reference", help="evaluation set for the uncertainty plot")
+    p.add_argument("--episodes", default=None, help="episodes of the sigma maps, e.g. 0,5,24")
+    p.add_argument("--recover", action="store_true", help="also read unfinished logs")
+    a = p.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    runs = [load(path, recover=a.recover) for path in a.logs]
+    written = [a.out / "uncertainty.png", a.out / "returns.png"]
+    uncertainty(runs, evaluation_set=a.set, out=written[0])
+    returns(runs, out=written[1])
+    episodes = [int(e) for e in a.episodes.split(",")] if a.episodes else None
+    for r in runs:
+        if r.messages("/sigma_map"):
+            path = a.out / f"sigma_map_{r.path.name.split('.')[0]}.png"
+            sigma_map(r, episodes=episodes, out=path)
+            written.append(path)
+    for w in written:
+        print(w)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

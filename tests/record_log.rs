@@ -1,0 +1,295 @@
+//! MCAP run logs: a round trip reproduces the explorer's metrics exactly; a killed run leaves
+//! its finished episodes readable; bad files give the documented errors.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use rfx::core::explore::{EpisodeMetrics, ModelKind};
+use rfx::core::plan::{IcemConfig, Strategy};
+use rfx::core::record::{RunEnd, RunLog};
+use rfx::core::{Error, LogProblem};
+use rfx::sim::EnvKind;
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rfx-log-{name}-{}", std::process::id()));
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const TINY: &str = "steps = 25\nzero_shot_every = 2\nzero_shot_steps = 20\n\
+    [model.ensemble]\nhidden = [16]\nepochs = 3\n\
+    [mpc.icem]\nhorizon = 5\npopulation = 20\nelites = 4\niterations = 2\n\
+    [zero_shot_mpc.icem]\nhorizon = 5\npopulation = 20\nelites = 4\niterations = 2\n";
+
+fn tiny(episodes: usize) -> rfx::core::explore::ExplorerConfig {
+    let mut c = rfx::explore::preset(
+        EnvKind::Pendulum,
+        Strategy::Opax,
+        ModelKind::Ensemble,
+        episodes,
+        4,
+    );
+    c.steps = 25;
+    c.zero_shot_every = 2;
+    c.zero_shot_steps = 20;
+    c.model.ensemble.hidden = vec![16];
+    c.model.ensemble.epochs = 3;
+    let small = IcemConfig {
+        horizon: 5,
+        population: 20,
+        elites: 4,
+        iterations: 2,
+        ..Default::default()
+    };
+    c.mpc.icem = small.clone();
+    c.zero_shot_mpc.icem = small;
+    c
+}
+
+fn log_error(e: Error) -> LogProblem {
+    match e {
+        Error::Log { problem, .. } => problem,
+        other => panic!("expected a log error, got {other}"),
+    }
+}
+
+fn rfx_error(e: rfx::Error) -> LogProblem {
+    match e {
+        rfx::Error::Core(e) => log_error(e),
+        other => panic!("expected a core log error, got {other}"),
+    }
+}
+
+/// Metrics without their wall-clock timings, which differ between runs.
+fn untimed(m: &[EpisodeMetrics]) -> Vec<EpisodeMetrics> {
+    m.iter()
+        .map(|e| EpisodeMetrics {
+            plan_seconds: 0.0,
+            fit_seconds: 0.0,
+            zero_shot_seconds: 0.0,
+            ..e.clone()
+        })
+        .collect()
+}
+
+#[test]
+fn a_log_read_back_reproduces_the_metrics_exactly() {
+    let d = dir("roundtrip");
+    let path = d.join("run.mcap");
+    let r = rfx::explore::run(EnvKind::Pendulum, tiny(3), Some(&path), |_| {}).unwrap();
+    assert_eq!(r.log.as_deref(), Some(path.as_path()));
+    assert!(!rfx::core::record::part_path(&path).exists());
+    let log = RunLog::open(&path).unwrap();
+    assert_eq!(log.episodes, r.episodes, "bit-exact round trip");
+    assert_eq!(log.end, Some(RunEnd::Completed));
+    assert_eq!(log.system(), "pendulum");
+    assert_eq!(log.config().unwrap(), r.config);
+    assert_eq!(
+        log.header["tasks"],
+        serde_json::json!(["swing-up", "keep-down"])
+    );
+    // One transition, plan, pose per step; uncertainty once a model exists (after episode 0).
+    for topic in ["/trajectory", "/plan", "/tf", "/scene"] {
+        assert_eq!(log.count(topic), 75, "{topic}");
+    }
+    assert_eq!(log.count("/uncertainty"), 50);
+    assert_eq!(log.count("/metrics"), 3);
+    // Log time is simulated time, monotonic on every channel.
+    for c in &log.channels {
+        let times: Vec<f64> = log.messages(&c.topic).iter().map(|m| m.0).collect();
+        assert!(times.windows(2).all(|w| w[0] <= w[1]), "{}", c.topic);
+    }
+    let last = log.messages("/trajectory").last().unwrap();
+    assert!((last.0 - 75.0 * 0.05).abs() < 1e-9);
+    // The trajectory is the real one: each step's observation is the previous step's next.
+    let steps = log.messages("/trajectory");
+    for w in steps.windows(2) {
+        if w[0].1["episode"] == w[1].1["episode"] {
+            assert_eq!(w[0].1["next_observation"], w[1].1["observation"]);
+        }
+    }
+    // The prediction error is next − observation − predicted Δs.
+    let u = &log.messages("/uncertainty")[0].1;
+    let t = steps
+        .iter()
+        .find(|m| m.1["episode"] == u["episode"] && m.1["step"] == u["step"])
+        .unwrap();
+    for j in 0..3 {
+        let expect = t.1["next_observation"][j].as_f64().unwrap()
+            - t.1["observation"][j].as_f64().unwrap()
+            - u["predicted_delta"][j].as_f64().unwrap();
+        assert!((u["prediction_error"][j].as_f64().unwrap() - expect).abs() < 1e-12);
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_killed_run_leaves_its_finished_episodes_readable() {
+    let d = dir("kill");
+    let config = d.join("tiny.toml");
+    std::fs::write(&config, format!("episodes = 8\n{TINY}")).unwrap();
+    let path = d.join("killed.mcap");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rfx"))
+        .args(["explore", "--seed", "4", "--config"])
+        .arg(&config)
+        .arg("--log")
+        .arg(&path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The progress bar is hidden off a terminal: one line per finished episode.
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut finished = 0;
+    for line in stderr.lines() {
+        if line.unwrap().starts_with("episode") {
+            finished += 1;
+            if finished == 3 {
+                break;
+            }
+        }
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert_eq!(finished, 3);
+    assert!(!path.exists(), "the run never finished");
+    let part = rfx::core::record::part_path(&path);
+    assert_eq!(
+        log_error(RunLog::open(&part).unwrap_err()),
+        LogProblem::Truncated
+    );
+    let log = RunLog::recover(&path).unwrap();
+    assert_eq!(log.end, None);
+    let k = log.episodes.len();
+    assert!((3..8).contains(&k), "{k} episodes recovered");
+    // They are exactly the first k episodes of the same run left to finish.
+    let full = rfx::explore::run(EnvKind::Pendulum, log.config().unwrap(), None, |_| {}).unwrap();
+    assert_eq!(untimed(&log.episodes), untimed(&full.episodes[..k]));
+    // `rfx inspect --recover` reads it too; without --recover it refuses.
+    let out = Command::new(env!("CARGO_BIN_EXE_rfx"))
+        .args(["inspect", "--recover"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("unfinished") && text.contains(&format!("[episodes] {k} complete")));
+    let out = Command::new(env!("CARGO_BIN_EXE_rfx"))
+        .arg("inspect")
+        .arg(&part)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("truncated"));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+fn finished_log(d: &Path) -> PathBuf {
+    let path = d.join("good.mcap");
+    rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&path), |_| {}).unwrap();
+    path
+}
+
+#[test]
+fn bad_files_give_the_documented_errors() {
+    let d = dir("bad");
+    let good = finished_log(&d);
+    let bytes = std::fs::read(&good).unwrap();
+
+    let text = d.join("notes.mcap");
+    std::fs::write(&text, "episode,max\n0,1.0\n").unwrap();
+    assert_eq!(
+        log_error(RunLog::open(&text).unwrap_err()),
+        LogProblem::NotMcap
+    );
+    assert_eq!(
+        log_error(RunLog::open(&d.join("missing.mcap")).unwrap_err()),
+        LogProblem::Read
+    );
+
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    assert_eq!(
+        log_error(RunLog::open(&cut).unwrap_err()),
+        LogProblem::Truncated
+    );
+    let recovered = RunLog::recover(&cut).unwrap();
+    assert!(recovered.episodes.len() <= 2);
+
+    // Damage inside the data section: a chunk fails its CRC or its decompression.
+    let mut damaged = bytes.clone();
+    let mid = damaged.len() / 2;
+    for b in &mut damaged[mid..mid + 64] {
+        *b ^= 0x5a;
+    }
+    let broken = d.join("broken.mcap");
+    std::fs::write(&broken, &damaged).unwrap();
+    assert_eq!(
+        log_error(RunLog::open(&broken).unwrap_err()),
+        LogProblem::Corrupt
+    );
+
+    // A file from a newer log schema.
+    let newer = d.join("newer.mcap");
+    {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&newer).unwrap(),
+        ))
+        .unwrap();
+        let schema = w.add_schema("rfx.RunConfig", "jsonschema", b"{}").unwrap();
+        let meta = std::collections::BTreeMap::from([(
+            "rfx_schema_version".to_string(),
+            "99".to_string(),
+        )]);
+        let channel = w.add_channel(schema, "/run/config", "json", &meta).unwrap();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: 1,
+                log_time: 0,
+                publish_time: 0,
+            },
+            br#"{"schema_version": 99}"#,
+        )
+        .unwrap();
+        w.finish().unwrap();
+    }
+    assert_eq!(
+        log_error(RunLog::open(&newer).unwrap_err()),
+        LogProblem::NewerSchema
+    );
+
+    // A log that cannot be created stops the run before any compute; an existing file is
+    // never overwritten.
+    let blocked = text.join("run.mcap"); // a path under a regular file
+    assert_eq!(
+        rfx_error(
+            rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&blocked), |_| {
+                panic!("no episode may run")
+            })
+            .err()
+            .unwrap()
+        ),
+        LogProblem::Create
+    );
+    assert_eq!(
+        rfx_error(
+            rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&good), |_| {
+                panic!("no episode may run")
+            })
+            .err()
+            .unwrap()
+        ),
+        LogProblem::Create
+    );
+    assert_eq!(std::fs::read(&good).unwrap(), bytes);
+    std::fs::remove_dir_all(&d).ok();
+}
