@@ -487,18 +487,6 @@ fn mean_sd(values: &[f64], digits: usize) -> String {
     format!("{mean:.digits$} ± {:.digits$}", var.sqrt())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::civil_date;
-
-    #[test]
-    fn civil_dates() {
-        assert_eq!(civil_date(0), (1970, 1, 1));
-        assert_eq!(civil_date(11_016), (2000, 2, 29));
-        assert_eq!(civil_date(20_800), (2026, 12, 13));
-    }
-}
-
 /// What `rfx inspect` prints: the run's outcome and description, its settings as TOML, the
 /// per-episode table and per-channel statistics.
 pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
@@ -541,4 +529,16 @@ pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
         );
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::civil_date;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_date(0), (1970, 1, 1));
+        assert_eq!(civil_date(11_016), (2000, 2, 29));
+        assert_eq!(civil_date(20_800), (2026, 12, 13));
+    }
 }
