@@ -82,6 +82,8 @@ pub struct RunResult {
     pub seconds: f64,
     /// The run's MCAP log, when one was written.
     pub log: Option<PathBuf>,
+    /// Seconds spent writing the log (serialising, compressing, flushing).
+    pub log_seconds: f64,
 }
 
 /// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
@@ -161,23 +163,29 @@ fn drive(
     };
     // Logged (and, at episode ends, flushed) before it is shown: an episode a user saw
     // finish is on disk.
+    let mut log_seconds = 0.0;
     let outcome = explorer.run(|event| {
         if let Some(r) = recorder.as_mut() {
+            let t = std::time::Instant::now();
             r.record(&event)?;
+            log_seconds += t.elapsed().as_secs_f64();
         }
         on_event(&event);
         Ok(())
     });
+    let t = std::time::Instant::now();
     let log = match recorder {
         Some(r) => Some(r.finish(outcome.as_ref().err())?),
         None => None,
     };
+    log_seconds += t.elapsed().as_secs_f64();
     Ok(RunResult {
         env,
         config,
         episodes: outcome?,
         seconds: start.elapsed().as_secs_f64(),
         log,
+        log_seconds,
     })
 }
 

@@ -199,7 +199,14 @@ fn run(cli: Cli) -> rfx::Result<()> {
             print!("{}", rfx::explore::table(&result));
             println!("explore: {:.1} s", result.seconds);
             if let Some(path) = &result.log {
-                println!("log: {}", path.display());
+                let bytes = std::fs::metadata(path).map_or(0, |m| m.len());
+                println!(
+                    "log: {} ({:.1} kB, {:.3} s writing it, {:.2} % of the run)",
+                    path.display(),
+                    bytes as f64 / 1e3,
+                    result.log_seconds,
+                    100.0 * result.log_seconds / result.seconds
+                );
             }
             if let Some(path) = out {
                 rfx::explore::write(&path, &[result])?;
