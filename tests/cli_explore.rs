@@ -37,6 +37,8 @@ fn explore_prints_a_table_and_writes_json() {
         "orx",
         "--out",
         json.to_str().unwrap(),
+        "--log",
+        dir.join("run.mcap").to_str().unwrap(),
     ]);
     assert!(
         out.status.success(),
@@ -48,6 +50,7 @@ fn explore_prints_a_table_and_writes_json() {
         text.contains("reference max") && text.contains("explore:"),
         "{text}"
     );
+    assert!(dir.join("run.mcap").exists() && text.contains("log: "));
     let runs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(runs[0]["config"]["strategy"], "orx");
@@ -87,6 +90,8 @@ fn compare_writes_one_csv_for_all_runs() {
         "10",
         "--out",
         csv.to_str().unwrap(),
+        "--log",
+        dir.join("logs").to_str().unwrap(),
     ]);
     assert!(
         out.status.success(),
@@ -99,6 +104,8 @@ fn compare_writes_one_csv_for_all_runs() {
             && summary.contains("| random / ensemble | 1 |"),
         "{summary}"
     );
+    let logs = std::fs::read_dir(dir.join("logs")).unwrap().count();
+    assert_eq!(logs, 2, "one log per run");
     let text = std::fs::read_to_string(&csv).unwrap();
     // Header + 2 strategies × 2 episodes × 2 evaluation sets.
     assert_eq!(text.lines().count(), 1 + 8, "{text}");
