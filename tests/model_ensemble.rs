@@ -119,7 +119,7 @@ fn ensemble_statistics_agree_with_the_members() {
     let p = model.predict(&query).unwrap();
     // Prediction buffers are reused between calls: a small batch in between, then the same
     // query again, must not change a bit.
-    let few = model.predict(&query[..6]).unwrap();
+    let few = model.predict(&query[..3]).unwrap();
     assert_eq!(few.mean[..], p.mean[..3]);
     assert_eq!(model.predict(&query).unwrap(), p);
     let mut members = MemberPredictions::default();
