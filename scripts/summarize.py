@@ -1,0 +1,47 @@
+"""The per-strategy tables of RESULTS.md from a `rfx compare` CSV (standard library only).
+
+    python3 scripts/summarize.py results/pendulum_ensemble_25ep.csv 0.03 swing-up keep-down
+
+Arguments: the CSV, the max-sigma threshold of the "first episode" column, and the names of the
+CSV's two task columns (`swing_or_balance`, `second_task`). Mean ± sample sd over seeds; the
+last column sums plan, fit and zero-shot seconds per run.
+"""
+import csv, sys, statistics as st
+from collections import defaultdict
+rows=list(csv.DictReader(open(sys.argv[1])))
+thr=float(sys.argv[2]) if len(sys.argv)>2 else 0.03
+t1=sys.argv[3] if len(sys.argv)>3 else "task 1"
+t2=sys.argv[4] if len(sys.argv)>4 else "task 2"
+runs=defaultdict(list)
+for r in rows:
+    runs[(r['strategy'],r['seed'])].append(r)
+def ms(v,d):
+    if not v: return '–'
+    m=st.mean(v)
+    return f"{m:.{d}f} ± {st.stdev(v):.{d}f}" if len(v)>1 else f"{m:.{d}f}"
+strategies=[]
+for (s,_) in runs:
+    if s not in strategies: strategies.append(s)
+last=max(int(r['episode']) for r in rows)
+cks=[e for e in (1,5,10) if e<last]+[last]
+print("| strategy | " + " | ".join(f"ref max σ ep {e}" for e in cks) + f" | wide max σ ep {last} | first ep ref max σ ≤ {thr} | {t1} final | {t1} best | {t2} final | plan+fit+zero-shot s |")
+print("|---"*(len(cks)+7)+"|")
+for s in strategies:
+    seeds=[k for k in runs if k[0]==s]
+    cols=[]
+    for e in cks:
+        cols.append(ms([float(r['max_sigma']) for k in seeds for r in runs[k] if r['set']=='reference' and int(r['episode'])==e],4))
+    wide=ms([float(r['max_sigma']) for k in seeds for r in runs[k] if r['set']=='wide' and int(r['episode'])==last],4)
+    firsts=[]
+    for k in seeds:
+        f=[int(r['episode']) for r in runs[k] if r['set']=='reference' and float(r['max_sigma'])<=thr]
+        firsts.append(str(min(f)) if f else 'never')
+    fin=[];best=[];fin2=[];secs=[]
+    for k in seeds:
+        ref=[r for r in runs[k] if r['set']=='reference']
+        z=[float(r['swing_or_balance']) for r in ref if r['swing_or_balance']!='']
+        z2=[float(r['second_task']) for r in ref if r['second_task']!='']
+        if z: fin.append(z[-1]); best.append(max(z))
+        if z2: fin2.append(z2[-1])
+        secs.append(sum(float(r['plan_seconds'])+float(r['fit_seconds'])+float(r['zero_shot_seconds']) for r in ref))
+    print(f"| {s} | " + " | ".join(cols) + f" | {wide} | {', '.join(firsts)} | {ms(fin,1)} | {ms(best,1)} | {ms(fin2,1)} | {ms(secs,0)} |")
