@@ -5,10 +5,11 @@
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::Error;
 use rfx::core::model::{
     GaussianProcess, GpConfig, Model, Samples, SparseGaussianProcess, SparseGpConfig,
 };
+use rfx::core::{Dataset, Error, System};
+use rfx::sim::{Pendulum, PendulumConfig};
 
 fn problem(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut rng = StdRng::seed_from_u64(seed);
@@ -188,4 +189,76 @@ fn bad_configuration_and_input_are_typed_errors() {
     ));
     let gp = SparseGaussianProcess::new(SparseGpConfig::default()).unwrap();
     assert!(matches!(gp.predict(&[1.0]), Err(Error::NotFitted { .. })));
+}
+
+#[test]
+fn near_noise_free_data_matches_the_exact_gp() {
+    // A deterministic simulator: the likelihood drives the noise to its lower bound and the
+    // signal variance to its upper one, the regime where an ill-conditioned VFE formula loses
+    // the variance and the bound (it once reported a loss of −1.5e16 here).
+    let mut pendulum = Pendulum::new(PendulumConfig::default()).unwrap();
+    let mut rng = StdRng::seed_from_u64(0);
+    let mut data = Dataset::new(3, 1).unwrap();
+    let mut obs = pendulum.reset(0).unwrap();
+    for _ in 0..160 {
+        let u: f64 = rng.random_range(-1.0..1.0);
+        let next = pendulum.step(&[u]).unwrap();
+        data.push(&obs, &[u], &next.observation).unwrap();
+        obs = next.observation;
+    }
+    let data = Samples::from_dataset(&data).unwrap();
+    let config = GpConfig::default();
+    let mut exact = GaussianProcess::new(config.clone()).unwrap();
+    let exact_fit = exact.fit(data).unwrap();
+    let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
+        gp: config.clone(),
+        inducing_points: 200,
+    })
+    .unwrap();
+    let sparse_fit = sparse.fit(data).unwrap();
+    let floor = config.noise_bounds.0;
+    assert!(
+        exact
+            .hyperparameters()
+            .iter()
+            .any(|h| h.noise_variance < 10.0 * floor),
+        "the data should drive the noise to its bound: {:?}",
+        exact.hyperparameters()
+    );
+    assert!(
+        (sparse_fit.loss - exact_fit.loss).abs() < 1e-3 * exact_fit.loss.abs(),
+        "VFE bound {} against the exact loss {}",
+        sparse_fit.loss,
+        exact_fit.loss
+    );
+    let q: Vec<f64> = (0..500)
+        .flat_map(|_| {
+            let t: f64 = rng.random_range(-3.1..3.1);
+            [
+                t.cos(),
+                t.sin(),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ]
+        })
+        .collect();
+    let e = exact.predict(&q).unwrap();
+    let s = sparse.predict(&q).unwrap();
+    for j in 0..3 {
+        let col = |v: &[f64]| v.iter().skip(j).step_by(3).copied().collect::<Vec<_>>();
+        let (es, ss) = (col(&e.epistemic_std), col(&s.epistemic_std));
+        let scale = es.iter().copied().fold(0.0, f64::max);
+        assert!(scale > 0.0);
+        let worst = max_diff(&es, &ss);
+        assert!(
+            worst < 0.02 * scale,
+            "dim {j}: std differs by {worst} (max std {scale})"
+        );
+        let mean_scale = col(&e.mean).iter().map(|v| v.abs()).fold(0.0, f64::max);
+        let mean_diff = max_diff(&col(&e.mean), &col(&s.mean));
+        assert!(
+            mean_diff < 0.01 * mean_scale,
+            "dim {j}: mean differs by {mean_diff}"
+        );
+    }
 }

@@ -111,23 +111,6 @@ pub(crate) fn matmul_tn(
     );
 }
 
-/// `C = Lᵀ B` for lower-triangular column-major `l` (`m × m`) and `b` (`m × n`): half the
-/// work of a dense product.
-pub(crate) fn matmul_lower_transpose(l: &[f64], b: &[f64], c: &mut [f64], m: usize, n: usize) {
-    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
-    matmul(
-        view_mut(c, m, n),
-        BlockStructure::Rectangular,
-        Accum::Replace,
-        view(l, m, m).transpose(),
-        BlockStructure::TriangularUpper,
-        view(b, m, n),
-        BlockStructure::Rectangular,
-        1.0,
-        Par::Seq,
-    );
-}
-
 /// `Σ log L_ii` of a factor: half the log-determinant of `L Lᵀ`.
 pub(crate) fn half_log_det(l: &[f64], n: usize) -> f64 {
     (0..n).map(|i| l[i * n + i].ln()).sum()
@@ -154,9 +137,6 @@ mod tests {
             (b[0] + 0.125).abs() < 1e-14 && (b[1] - 0.75).abs() < 1e-14,
             "{b:?}"
         );
-        let mut ltb = [0.0; 2];
-        matmul_lower_transpose(&l, &[1.0, 1.0], &mut ltb, 2, 1);
-        assert!((ltb[0] - 3.0).abs() < 1e-15 && (ltb[1] - 2f64.sqrt()).abs() < 1e-15);
         let inv = inverse_from_cholesky(&l, 2);
         assert!((inv[0] - 0.375).abs() < 1e-14 && (inv[1] + 0.25).abs() < 1e-14);
         assert!((inv[3] - 0.5).abs() < 1e-14);

@@ -85,8 +85,10 @@ struct SparseOutput {
     indices: Vec<usize>,
     /// Mean weights: `μ(x) = k_m(x)ᵀ w`.
     weights: Vec<f64>,
-    /// Column-major `M × M` lower factor of `Q`.
-    r: Vec<f64>,
+    /// Column-major `M × M` lower factor `L_m` of `K_mm` (in pivot order).
+    lm: Vec<f64>,
+    /// Column-major `M × M` lower factor `L_B` of `B = I + σ⁻² GᵀG`.
+    lb: Vec<f64>,
     /// Negative VFE bound per point (the loss).
     loss: f64,
 }
@@ -151,14 +153,24 @@ impl SparseGaussianProcess {
 /// Greedy maximum-variance selection by pivoted Cholesky of `K_nn`: returns the chosen
 /// indices, the factor `G` (column-major `n × M`) and the residual diagonal
 /// `diag(K_nn − G Gᵀ)`.
-fn pivoted_cholesky(kernel: &Kernel, s: &[f64], m: usize) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
+fn pivoted_cholesky(
+    kernel: &Kernel,
+    s: &[f64],
+    m: usize,
+    noise_variance: f64,
+) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     let d = kernel.dim();
     let n = s.len() / d;
     let s_t = simd::transpose(s, d);
     let mut residual = vec![kernel.diag(); n];
     let mut g: Vec<f64> = Vec::with_capacity(n * m.min(n));
     let mut chosen = Vec::with_capacity(m.min(n));
-    let tolerance = 1e-10 * kernel.diag();
+    // Stop once every point is explained to well below the noise: a residual comparable to
+    // σ² biases the VFE mean and bound. Near-noise-free data (σ² at its lower bound) needs a
+    // tolerance below the kernel's own scale, down to what rounding of `k(x,x)` allows.
+    let tolerance = (1e-10 * kernel.diag())
+        .min(1e-3 * noise_variance)
+        .max(1e-14 * kernel.diag());
     for k in 0..m.min(n) {
         let (p, &best) = residual
             .iter()
@@ -196,18 +208,12 @@ fn pivoted_cholesky(kernel: &Kernel, s: &[f64], m: usize) -> (Vec<usize>, Vec<f6
     (chosen, g, residual)
 }
 
-fn fit_output(
-    h: &Hyperparameters,
-    x: &[f64],
-    y: &[f64],
-    m: usize,
-    max_jitter: f64,
-) -> Result<SparseOutput> {
+fn fit_output(h: &Hyperparameters, x: &[f64], y: &[f64], m: usize) -> Result<SparseOutput> {
     let kernel = &h.kernel;
     let d = kernel.dim();
     let n = y.len();
     let s = kernel.scale_inputs(x);
-    let (indices, g, residual) = pivoted_cholesky(kernel, &s, m);
+    let (indices, g, residual) = pivoted_cholesky(kernel, &s, m, h.noise_variance);
     let m = indices.len();
     let sigma2 = h.noise_variance;
     // L_m: rows of G at the pivots, lower triangular in pivot order.
@@ -230,59 +236,25 @@ fn fit_output(
         });
     }
     let lb = b;
-    // c = L_B⁻¹ σ⁻² Gᵀ y; w = L_m⁻ᵀ L_B⁻ᵀ c.
+    // c = L_B⁻¹ σ⁻² Gᵀ y; ŵ = L_B⁻ᵀ c = B⁻¹ σ⁻² Gᵀ y; w = L_m⁻ᵀ ŵ.
     let mut c = vec![0.0; m];
     linalg::matmul_tn(&g, y, &mut c, n, m, 1, 1.0 / sigma2, false);
     linalg::solve_lower(&lb, m, &mut c, 1);
-    let mut w = c.clone();
-    linalg::solve_lower_transpose(&lb, m, &mut w, 1);
+    let mut w_hat = c;
+    linalg::solve_lower_transpose(&lb, m, &mut w_hat, 1);
+    let mut w = w_hat.clone();
     linalg::solve_lower_transpose(&lm, m, &mut w, 1);
-    // Q = L_m⁻ᵀ (I − B⁻¹) L_m⁻¹, symmetric PSD.
-    let binv = linalg::inverse_from_cholesky(&lb, m);
-    let mut q = vec![0.0; m * m];
-    for j in 0..m {
-        for i in 0..m {
-            let v = if i >= j {
-                binv[j * m + i]
-            } else {
-                binv[i * m + j]
-            };
-            q[j * m + i] = if i == j { 1.0 - v } else { -v };
+    // Negative VFE bound: −log N(y | 0, GGᵀ + σ²I) + tr(K − GGᵀ)/(2σ²). By Woodbury,
+    // yᵀ(GGᵀ + σ²I)⁻¹y = ‖y − Gŵ‖²/σ² + ‖ŵ‖², a sum of squares: the textbook
+    // (yᵀy − cᵀc)/σ² cancels catastrophically when σ² is tiny.
+    let mut fit_residual = y.to_vec();
+    for (l, &wl) in w_hat.iter().enumerate() {
+        for (r, gv) in fit_residual.iter_mut().zip(&g[l * n..(l + 1) * n]) {
+            *r -= gv * wl;
         }
     }
-    linalg::solve_lower_transpose(&lm, m, &mut q, m);
-    // Now q = L_m⁻ᵀ X; Q = q L_m⁻¹, i.e. Qᵀ = L_m⁻ᵀ qᵀ.
-    let mut qt = vec![0.0; m * m];
-    for j in 0..m {
-        for i in 0..m {
-            qt[j * m + i] = q[i * m + j];
-        }
-    }
-    linalg::solve_lower_transpose(&lm, m, &mut qt, m);
-    let mut r = vec![0.0; m * m];
-    let mut jitter = 0.0;
-    loop {
-        for j in 0..m {
-            for i in j..m {
-                r[j * m + i] = 0.5 * (qt[j * m + i] + qt[i * m + j]);
-            }
-            r[j * m + j] += jitter;
-        }
-        if linalg::cholesky_in_place(&mut r, m) {
-            break;
-        }
-        jitter = if jitter == 0.0 { 1e-12 } else { jitter * 10.0 };
-        if jitter > max_jitter.max(1e-12) {
-            return Err(Error::NotPositiveDefinite {
-                what: "sparse gp variance matrix",
-                jitter,
-            });
-        }
-    }
-    // Negative VFE bound: −log N(y | 0, GGᵀ + σ²I) + tr(K − GGᵀ)/(2σ²).
-    let yy: f64 = y.iter().map(|v| v * v).sum();
-    let cc: f64 = c.iter().map(|v| v * v).sum();
-    let quad = (yy - cc) / sigma2;
+    let quad = fit_residual.iter().map(|v| v * v).sum::<f64>() / sigma2
+        + w_hat.iter().map(|v| v * v).sum::<f64>();
     let log_det = n as f64 * sigma2.ln() + 2.0 * linalg::half_log_det(&lb, m);
     let trace: f64 = residual.iter().sum::<f64>() / sigma2;
     let loss = 0.5 * (quad + log_det + n as f64 * (2.0 * std::f64::consts::PI).ln() + trace);
@@ -295,7 +267,8 @@ fn fit_output(
         inducing,
         indices,
         weights: w,
-        r,
+        lm,
+        lb,
         loss: loss / n as f64,
     })
 }
@@ -338,12 +311,11 @@ impl Model for SparseGaussianProcess {
             iterations = its;
         }
         let m = self.config.inducing_points;
-        let max_jitter = gp.max_jitter;
         let fitted_outputs: Vec<SparseOutput> = self
             .hyper
             .par_iter()
             .zip(y.par_chunks(n))
-            .map(|(h, yj)| fit_output(h, &x, yj, m, max_jitter))
+            .map(|(h, yj)| fit_output(h, &x, yj, m))
             .collect::<Result<_>>()?;
         let loss = fitted_outputs.iter().map(|o| o.loss).sum();
         self.fitted = Some(Fitted {
@@ -410,14 +382,21 @@ impl SparseGaussianProcess {
                     if !with_std {
                         continue;
                     }
-                    rk.resize(m * c, 0.0);
-                    linalg::matmul_lower_transpose(&o.r, &km, &mut rk, m, c);
+                    // var = (k − ‖g‖²) + ‖L_B⁻¹ g‖² with g = L_m⁻¹ k_m: the Nyström residual
+                    // plus the posterior's share, both non-negative. Forming
+                    // Q = L_m⁻ᵀ(I − B⁻¹)L_m⁻¹ instead squares L_m's conditioning and loses
+                    // the variance entirely on near-noise-free data.
+                    linalg::solve_lower(&o.lm, m, &mut km, c);
+                    rk.clear();
+                    rk.extend_from_slice(&km);
+                    linalg::solve_lower(&o.lb, m, &mut rk, c);
                     let prior = h.kernel.diag();
                     let noise_std = h.noise_variance.sqrt();
                     for i in 0..c {
-                        let rcol = &rk[i * m..(i + 1) * m];
-                        let explained = simd::dot(rcol, rcol);
-                        ep[i * outputs + j] = (prior - explained).max(0.0).sqrt();
+                        let g = &km[i * m..(i + 1) * m];
+                        let b = &rk[i * m..(i + 1) * m];
+                        let nystrom = (prior - simd::dot(g, g)).max(0.0);
+                        ep[i * outputs + j] = (nystrom + simd::dot(b, b)).sqrt();
                         al[i * outputs + j] = noise_std;
                     }
                 }
@@ -448,7 +427,7 @@ mod tests {
             .map(|i| ((i * 17 % 23) as f64 / 11.0) - 1.0)
             .collect();
         let s = kernel.scale_inputs(&x);
-        let (chosen, g, residual) = pivoted_cholesky(&kernel, &s, 20);
+        let (chosen, g, residual) = pivoted_cholesky(&kernel, &s, 20, 1e-2);
         // It stops once every residual is below 1e-10 σ_f², possibly before 20 points.
         let m = chosen.len();
         assert!(m > 10);
