@@ -4,9 +4,12 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::explore::{
+    EpisodeMetrics, EvaluationSet, Event, Explorer, ExplorerConfig, ModelKind, SigmaMap, ZeroShot,
+};
 use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
 use rfx_core::record::Recorder;
+use rfx_core::{Model, System};
 use rfx_sim::EnvKind;
 
 use crate::error::Result;
@@ -70,10 +73,38 @@ pub fn preset(
     config
 }
 
+/// What a run explores: a system with the sets its uncertainty is measured on, its zero-shot
+/// tasks and, optionally, the grid of its uncertainty picture.
+pub struct Target {
+    /// The system's name, as results and logs show it.
+    pub name: String,
+    /// The system.
+    pub system: Box<dyn System>,
+    /// Where the uncertainty is measured after each episode (may be empty).
+    pub sets: Vec<EvaluationSet>,
+    /// Downstream tasks solved zero-shot (may be empty).
+    pub zero_shot: Vec<ZeroShot>,
+    /// The `/sigma_map` grid of the run log.
+    pub sigma_map: Option<SigmaMap>,
+}
+
+impl Target {
+    /// A built-in system with its evaluation sets (drawn from `seed`), tasks and σ map.
+    pub fn builtin(env: EnvKind, seed: u64) -> Result<Self> {
+        Ok(Target {
+            name: env.name().to_string(),
+            system: env.make()?,
+            sets: env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77)),
+            zero_shot: env.zero_shot()?,
+            sigma_map: Some(env.sigma_map()),
+        })
+    }
+}
+
 /// A finished run.
 pub struct RunResult {
     /// The system's name.
-    pub env: EnvKind,
+    pub env: String,
     /// The configuration.
     pub config: ExplorerConfig,
     /// Per-episode metrics.
@@ -84,6 +115,8 @@ pub struct RunResult {
     pub log: Option<PathBuf>,
     /// Seconds spent writing the log (serialising, compressing, flushing).
     pub log_seconds: f64,
+    /// The model as fitted after the last episode.
+    pub model: Box<dyn Model>,
 }
 
 /// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
@@ -95,59 +128,99 @@ pub fn run(
     log: Option<&Path>,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> Result<RunResult> {
-    drive(env, config, log, |event| {
+    let target = Target::builtin(env, config.seed)?;
+    run_target(target, config, log, |event| {
         if let Event::Episode(m) = event {
             on_episode(m);
         }
+        Ok(())
     })
 }
 
-/// [`run`] with a progress bar on stderr (hidden when stderr is not a terminal) and one line
-/// per episode above it.
+/// [`run`] with a [`Progress`] bar on stderr.
 pub fn run_with_progress(
     env: EnvKind,
     config: ExplorerConfig,
     log: Option<&Path>,
 ) -> Result<RunResult> {
-    let total = (config.episodes * config.steps) as u64;
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    let steps = config.steps as u64;
-    let result = drive(env, config, log, |event| match event {
-        Event::Step { episode, step, .. } => {
-            bar.set_position(*episode as u64 * steps + *step as u64 + 1)
-        }
-        Event::Episode(m) => {
-            bar.set_position((m.episode as u64 + 1) * steps);
-            if let Some((_, max, _)) = m.uncertainty.first() {
-                bar.set_message(format!("max σ {max:.4}"));
-            }
-            if bar.is_hidden() {
-                eprintln!("{}", episode_line(m));
-            } else {
-                bar.println(episode_line(m));
-            }
-        }
-        Event::Fitted { .. } => {}
+    let progress = Progress::new(&config);
+    let target = Target::builtin(env, config.seed)?;
+    let result = run_target(target, config, log, |event| {
+        progress.show(event);
+        Ok(())
     });
-    bar.finish_and_clear();
+    progress.finish();
     result
 }
 
-fn drive(
-    env: EnvKind,
+/// A progress bar on stderr for a run (hidden when stderr is not a terminal) with one line
+/// per episode above it.
+pub struct Progress {
+    bar: indicatif::ProgressBar,
+    steps: u64,
+}
+
+impl Progress {
+    /// A bar over the run's `episodes × steps` steps.
+    pub fn new(config: &ExplorerConfig) -> Self {
+        let bar = indicatif::ProgressBar::new((config.episodes * config.steps) as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Progress {
+            bar,
+            steps: config.steps as u64,
+        }
+    }
+
+    /// Advances the bar; prints a line at each episode's end.
+    pub fn show(&self, event: &Event<'_>) {
+        match event {
+            Event::Step { episode, step, .. } => self
+                .bar
+                .set_position(*episode as u64 * self.steps + *step as u64 + 1),
+            Event::Episode(m) => {
+                self.bar.set_position((m.episode as u64 + 1) * self.steps);
+                if let Some((_, max, _)) = m.uncertainty.first() {
+                    self.bar.set_message(format!("max σ {max:.4}"));
+                }
+                if self.bar.is_hidden() {
+                    eprintln!("{}", episode_line(m));
+                } else {
+                    self.bar.println(episode_line(m));
+                }
+            }
+            Event::Fitted { .. } => {}
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+/// Runs `config` on `target`, logging to `log` when given, and calling `on_event` after each
+/// event is logged; an error from `on_event` (an interrupt, say) stops the run, and the log is
+/// finished with it. [`run`] and [`run_with_progress`] are this on a built-in system.
+pub fn run_target(
+    target: Target,
     config: ExplorerConfig,
     log: Option<&Path>,
-    mut on_event: impl FnMut(&Event<'_>),
+    mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<RunResult> {
     let start = std::time::Instant::now();
-    let sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(config.seed, 77));
-    let mut explorer = Explorer::new(config.clone(), env.make()?, sets, env.zero_shot()?)?;
+    let Target {
+        name,
+        system,
+        sets,
+        zero_shot,
+        sigma_map,
+    } = target;
+    let mut explorer = Explorer::new(config.clone(), system, sets, zero_shot)?;
     let mut recorder = match log {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -157,7 +230,11 @@ fn drive(
                     detail: format!("cannot create the directory {}: {e}", dir.display()),
                 })?;
             }
-            Some(Recorder::create(path, &explorer)?.with_sigma_map(env.sigma_map()))
+            let recorder = Recorder::create(path, &explorer)?;
+            Some(match sigma_map {
+                Some(map) => recorder.with_sigma_map(map),
+                None => recorder,
+            })
         }
         None => None,
     };
@@ -170,8 +247,7 @@ fn drive(
             r.record(&event)?;
             log_seconds += t.elapsed().as_secs_f64();
         }
-        on_event(&event);
-        Ok(())
+        on_event(&event)
     });
     let t = std::time::Instant::now();
     let log = match recorder {
@@ -179,13 +255,15 @@ fn drive(
         None => None,
     };
     log_seconds += t.elapsed().as_secs_f64();
+    let episodes = outcome?;
     Ok(RunResult {
-        env,
+        env: name,
         config,
-        episodes: outcome?,
+        episodes,
         seconds: start.elapsed().as_secs_f64(),
         log,
         log_seconds,
+        model: explorer.into_model(),
     })
 }
 
@@ -381,7 +459,7 @@ pub fn write(path: &Path, results: &[RunResult]) -> Result<()> {
             .iter()
             .map(|r| {
                 serde_json::json!({
-                    "env": r.env.name(),
+                    "env": r.env,
                     "config": r.config,
                     "seconds": r.seconds,
                     "episodes": r.episodes,

@@ -62,6 +62,20 @@ fn same_seed_same_bits() {
 }
 
 #[test]
+fn an_episode_does_not_depend_on_how_the_last_one_ended() {
+    // Default settings: nothing is redrawn at reset, so only a fresh start can make the
+    // second episode equal the first.
+    let mut pendulum = Pendulum::new(PendulumConfig::default()).unwrap();
+    let first = trace(&mut pendulum, 5, 100);
+    trace(&mut pendulum, 6, 37);
+    assert_eq!(first, trace(&mut pendulum, 5, 100));
+    let mut cart = CartPole::new(CartPoleConfig::default()).unwrap();
+    let first = trace(&mut cart, 5, 100);
+    trace(&mut cart, 6, 37);
+    assert_eq!(first, trace(&mut cart, 5, 100));
+}
+
+#[test]
 fn different_seeds_differ() {
     let a = trace(&mut noisy_random_pendulum(), 1, 50);
     let b = trace(&mut noisy_random_pendulum(), 2, 50);

@@ -392,6 +392,11 @@ impl Explorer {
         self.model.as_ref()
     }
 
+    /// The model as last fitted, taking it out of the finished explorer.
+    pub fn into_model(self) -> Box<dyn Model> {
+        self.model
+    }
+
     /// The training transitions.
     pub fn dataset(&self) -> &Dataset {
         &self.train

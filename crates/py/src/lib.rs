@@ -1,9 +1,19 @@
 //! The native module `rfx._rfx` behind the Python package `rfx`.
 //!
 //! This crate only converts between Python and the Rust engine; everything it exposes is
-//! implemented in `rfx-core` and `rfx-sim`.
+//! implemented in `rfx-core`, `rfx-sim` and the `rfx` facade. Array conversions live in
+//! [`conv`], the mapping of errors to `rfx.errors` in [`errors`]. Long work (fitting,
+//! planning, whole runs) releases the GIL.
 
 use pyo3::prelude::*;
+
+mod conv;
+mod env;
+mod errors;
+mod explore;
+mod model;
+mod settings;
+mod system;
 
 /// Names of the built-in environments, as `rfx` CLI and Python functions accept them.
 #[pyfunction]
@@ -16,5 +26,11 @@ fn environments() -> Vec<&'static str> {
 fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(environments, m)?)?;
+    m.add_function(wrap_pyfunction!(explore::explorer_config, m)?)?;
+    m.add_function(wrap_pyfunction!(explore::explore_builtin, m)?)?;
+    m.add_function(wrap_pyfunction!(explore::explore_python, m)?)?;
+    m.add_class::<env::Env>()?;
+    m.add_class::<model::Model>()?;
+    m.add_class::<explore::Run>()?;
     Ok(())
 }

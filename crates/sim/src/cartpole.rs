@@ -276,8 +276,11 @@ impl CartPole {
                 cart_friction: nominal.cart_friction * draw.friction,
                 ..nominal
             };
-            self.chain = build(&self.params, self.config.substeps)?;
         }
+        // A fresh world every episode: moving the old one to the start state goes through
+        // f32 displacements and solver caches, which would make an episode depend (in its
+        // last bits) on how the previous one ended.
+        self.chain = build(&self.params, self.config.substeps)?;
         let state = match self.config.start {
             CartPoleStart::Hanging => [0.0, 0.0, PI, 0.0],
             CartPoleStart::Upright => {

@@ -200,8 +200,11 @@ impl Pendulum {
                 damping: nominal.damping * draw.damping,
                 ..nominal
             };
-            self.chain = build(&self.params, self.config.substeps)?;
         }
+        // A fresh world every episode: moving the old one to the start state goes through
+        // f32 displacements and solver caches, which would make an episode depend (in its
+        // last bits) on how the previous one ended.
+        self.chain = build(&self.params, self.config.substeps)?;
         let (theta, theta_dot) = match self.config.start {
             PendulumStart::Down => (PI, 0.0),
             PendulumStart::Up => (0.0, 0.0),

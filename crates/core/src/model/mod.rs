@@ -283,8 +283,9 @@ pub struct FitReport {
 /// A learned model of `z ↦ Δs` with epistemic and aleatoric uncertainty.
 ///
 /// Implementations are `Send + Sync`: prediction takes `&self`, so rollouts may query one model
-/// from many threads.
-pub trait Model: Send + Sync {
+/// from many threads. They are also `Any`, so a `&dyn Model` the explorer hands back can be
+/// turned into its concrete type (to save or pickle it).
+pub trait Model: std::any::Any + Send + Sync {
     /// A short name (`"gp"`, `"sparse-gp"`, `"ensemble"`).
     fn name(&self) -> &'static str;
 

@@ -1,8 +1,45 @@
 """rfx: reward-free exploration of dynamical systems.
 
-The engine is written in Rust (``rfx._rfx``); this package is its Python face.
+The engine is written in Rust (``rfx._rfx``); this package is its Python face:
+
+- :func:`explore` and :func:`compare` run exploration on a built-in system or any Gymnasium
+  environment with a continuous action space;
+- :mod:`rfx.envs` has the built-in simulators as Gymnasium environments
+  (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``);
+- :mod:`rfx.models` the models on numpy arrays;
+- :mod:`rfx.logs` reads run logs, :mod:`rfx.plot` draws them (needs matplotlib).
 """
 
 from rfx._rfx import __version__, environments
+from rfx.errors import (
+    ConfigError,
+    DataError,
+    Interrupted,
+    LogError,
+    ModelError,
+    PlanError,
+    RfxError,
+    SimError,
+)
+from rfx import envs, models
+from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
 
-__all__ = ["__version__", "environments"]
+__all__ = [
+    "__version__",
+    "environments",
+    "explore",
+    "compare",
+    "explorer_config",
+    "ExploreResult",
+    "Comparison",
+    "envs",
+    "models",
+    "RfxError",
+    "ConfigError",
+    "DataError",
+    "ModelError",
+    "PlanError",
+    "SimError",
+    "LogError",
+    "Interrupted",
+]

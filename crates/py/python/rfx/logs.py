@@ -18,13 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rfx.errors import LogError
+
 SCHEMA_VERSION = 1
 
 __all__ = ["Run", "LogError", "load"]
-
-
-class LogError(Exception):
-    """A run log that cannot be read: not MCAP, truncated, corrupt or from a newer rfx."""
 
 
 @dataclass

@@ -1,0 +1,54 @@
+"""The exceptions rfx raises.
+
+Every error of the engine is an :class:`RfxError`. Errors about values the caller passed are
+also :class:`ValueError` (``ConfigError``, ``DataError``), so generic handlers keep working.
+Bad arrays (wrong shape, NaN, non-numeric) raise plain ``ValueError`` / ``TypeError`` naming
+the expected shape and dtype. An exception raised inside a Python environment during a run
+comes back unchanged, not wrapped.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "RfxError",
+    "ConfigError",
+    "DataError",
+    "ModelError",
+    "PlanError",
+    "SimError",
+    "LogError",
+    "Interrupted",
+]
+
+
+class RfxError(Exception):
+    """Base class of every rfx error."""
+
+
+class ConfigError(RfxError, ValueError):
+    """An invalid setting or an unknown name (the message lists the valid choices)."""
+
+
+class DataError(RfxError, ValueError):
+    """Data of the wrong size, non-finite values or no data at all."""
+
+
+class ModelError(RfxError):
+    """A model that is not fitted or whose numerics failed."""
+
+
+class PlanError(RfxError):
+    """The planner could not produce an action (every candidate's value was NaN)."""
+
+
+class SimError(RfxError):
+    """A simulator failed, or was stepped after its episode ended."""
+
+
+class LogError(RfxError):
+    """A run log that cannot be created, written or read: not MCAP, truncated, corrupt or
+    from a newer rfx."""
+
+
+class Interrupted(RfxError):
+    """A run was stopped by its caller; what it collected so far is saved in its log."""

@@ -1,0 +1,343 @@
+"""Exploration runs from Python: ``rfx.explore`` and ``rfx.compare``.
+
+    result = rfx.explore(env="pendulum", strategy="opax", episodes=10, seed=0, log="run.mcap")
+    result.max_sigma("reference")      # per episode, max Σ_j σ_ep on the reference set
+    result.returns("swing-up")         # per episode, NaN where the task was not evaluated
+    result.model.predict(X)            # the fitted model
+    result.to_pandas()                 # one row per episode and evaluation set
+
+``env`` is a built-in name (``"pendulum"``, ``"cartpole"``), an ``rfx.envs`` environment
+(with its settings), a Gymnasium id (``"Pendulum-v1"``) or any Gymnasium environment with a
+bounded continuous ``Box`` action space. Settings not given as arguments come from the preset
+of ``rfx explore``; ``config`` (a dict, or a TOML file as ``rfx explore --config`` reads) and
+``**options`` (the same keys, e.g. ``mpc={"icem": {"horizon": 10}}``) override it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tomllib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from rfx import _rfx
+from rfx.models import Model
+
+__all__ = ["explore", "compare", "ExploreResult", "Comparison", "explorer_config"]
+
+EVAL_POINTS = 2000
+
+
+@dataclass
+class ExploreResult:
+    """What a run learned, episode by episode, and the model it ended with."""
+
+    env: str
+    config: dict
+    episodes: list[dict]
+    seconds: float
+    log: Path | None
+    model: Model | None = field(repr=False, default=None)
+
+    @property
+    def strategy(self) -> str:
+        return self.config["strategy"]
+
+    @property
+    def seed(self) -> int:
+        return int(self.config["seed"])
+
+    def episode(self) -> np.ndarray:
+        return np.array([m["episode"] for m in self.episodes], dtype=int)
+
+    def train_size(self) -> np.ndarray:
+        return np.array([m["train_size"] for m in self.episodes], dtype=int)
+
+    def set_names(self) -> list[str]:
+        return [u[0] for u in self.episodes[0]["uncertainty"]] if self.episodes else []
+
+    def task_names(self) -> list[str]:
+        names: list[str] = []
+        for m in self.episodes:
+            for name, _ in m["zero_shot"]:
+                if name not in names:
+                    names.append(name)
+        return names
+
+    def max_sigma(self, evaluation_set: str = "reference") -> np.ndarray:
+        """Per episode, the max over the set of ``Σ_j σ_ep,j``."""
+        return self._sigma(evaluation_set, 1)
+
+    def mean_sigma(self, evaluation_set: str = "reference") -> np.ndarray:
+        """Per episode, the mean over the set of ``Σ_j σ_ep,j``."""
+        return self._sigma(evaluation_set, 2)
+
+    def _sigma(self, name: str, k: int) -> np.ndarray:
+        if name not in self.set_names():
+            raise KeyError(f"no evaluation set '{name}'; this run has {self.set_names()}")
+        return np.array(
+            [next(u[k] for u in m["uncertainty"] if u[0] == name) for m in self.episodes]
+        )
+
+    def returns(self, task: str) -> np.ndarray:
+        """Per episode, the zero-shot return of ``task``; NaN where it was not evaluated."""
+        if task not in self.task_names():
+            raise KeyError(f"no task '{task}' was evaluated; this run has {self.task_names()}")
+        return np.array(
+            [dict(m["zero_shot"]).get(task, np.nan) for m in self.episodes], dtype=float
+        )
+
+    def alpha(self) -> np.ndarray:
+        """Per episode, the calibration scale per output dimension."""
+        return np.array([m["alpha"] for m in self.episodes])
+
+    def timings(self) -> dict[str, np.ndarray]:
+        keys = ("plan_seconds", "fit_seconds", "zero_shot_seconds")
+        return {k: np.array([m[k] for m in self.episodes]) for k in keys}
+
+    def to_pandas(self):
+        """One row per episode and evaluation set (the CLI's CSV columns, tasks by name)."""
+        import pandas as pd
+
+        rows = []
+        for m in self.episodes:
+            tasks = dict(m["zero_shot"])
+            for name, mx, mean in m["uncertainty"] or [("", np.nan, np.nan)]:
+                row = {
+                    "env": self.env,
+                    "strategy": self.strategy,
+                    "model": self.config["model"]["kind"],
+                    "seed": self.seed,
+                    "episode": m["episode"],
+                    "train_size": m["train_size"],
+                    "set": name,
+                    "max_sigma": mx,
+                    "mean_sigma": mean,
+                    "information_gain": m["information_gain"],
+                    "plan_seconds": m["plan_seconds"],
+                    "fit_seconds": m["fit_seconds"],
+                    "zero_shot_seconds": m["zero_shot_seconds"],
+                }
+                for t in self.task_names():
+                    row[t] = tasks.get(t, np.nan)
+                rows.append(row)
+        return pd.DataFrame(rows)
+
+    def summary(self) -> str:
+        last = self.episodes[-1] if self.episodes else None
+        if last is None:
+            return f"{self.env} {self.strategy}: no episodes"
+        parts = [f"{self.env} {self.strategy} seed {self.seed}: {len(self.episodes)} episodes"]
+        for name, mx, _ in last["uncertainty"]:
+            parts.append(f"{name} max σ {mx:.4f}")
+        for name, ret in last["zero_shot"]:
+            parts.append(f"{name} {ret:.1f}")
+        parts.append(f"{self.seconds:.1f} s")
+        return ", ".join(parts)
+
+
+@dataclass
+class Comparison:
+    """Several runs (strategies × seeds)."""
+
+    results: list[ExploreResult]
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.concat([r.to_pandas() for r in self.results], ignore_index=True)
+
+    def by_strategy(self) -> dict[str, list[ExploreResult]]:
+        out: dict[str, list[ExploreResult]] = {}
+        for r in self.results:
+            out.setdefault(r.strategy, []).append(r)
+        return out
+
+
+def explorer_config(env: str = "pendulum", **options: Any) -> dict:
+    """The settings a run would use: the preset with ``options`` merged over it."""
+    return json.loads(_rfx.explorer_config(env, json.dumps(options)))
+
+
+def explore(
+    *,
+    env: Any = "pendulum",
+    strategy: str = "opax",
+    model: str = "ensemble",
+    episodes: int = 10,
+    steps: int | None = None,
+    seed: int = 0,
+    log: str | os.PathLike | None = None,
+    progress: bool = True,
+    config: dict | str | os.PathLike | None = None,
+    eval_inputs: Any = None,
+    **options: Any,
+) -> ExploreResult:
+    """Runs reward-free exploration and returns its per-episode metrics and final model.
+
+    ``log`` writes the run's MCAP log there (``rfx inspect``, ``rfx.logs.load``).
+    ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
+    log keeps what was done) and raises ``KeyboardInterrupt``. For a Gymnasium environment,
+    ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
+    uniform points of its observation and action boxes when both are bounded.
+    """
+    settings = _settings(config, options)
+    settings.update(strategy=strategy, episodes=episodes, seed=seed)
+    settings.setdefault("model", {})["kind"] = model
+    if steps is not None:
+        settings["steps"] = steps
+    text = json.dumps(settings)
+    log_path = None if log is None else str(log)
+
+    native_env = _builtin(env)
+    if native_env is not None:
+        run = _rfx.explore_builtin(native_env, text, log_path, progress)
+    else:
+        gym_env = _gym(env)
+        obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
+        if eval_inputs is None:
+            eval_inputs = _uniform_inputs(obs_low, obs_high, act_low, act_high, seed)
+        run = _rfx.explore_python(
+            gym_env,
+            _gym_name(gym_env),
+            (obs_low.tolist(), obs_high.tolist()),
+            (act_low.tolist(), act_high.tolist()),
+            _dt(gym_env),
+            text,
+            eval_inputs,
+            log_path,
+            progress,
+        )
+    native_model = run.model()
+    return ExploreResult(
+        env=run.env,
+        config=json.loads(run.config_json),
+        episodes=json.loads(run.metrics_json),
+        seconds=run.seconds,
+        log=None if run.log is None else Path(run.log),
+        model=None if native_model is None else Model._wrap(native_model),
+    )
+
+
+def compare(
+    *,
+    env: str = "pendulum",
+    strategies: Sequence[str] = ("opax", "orx", "mean", "pets", "random"),
+    seeds: int | Iterable[int] = 3,
+    processes: int | None = None,
+    log_dir: str | os.PathLike | None = None,
+    **kwargs: Any,
+) -> Comparison:
+    """Runs every strategy on every seed, in parallel over ``processes`` worker processes
+    (default: the CPU count), with the other arguments of :func:`explore`. ``env`` must be a
+    name (built-in or Gymnasium id) so workers can build it. Results come back in
+    strategy-then-seed order whatever the scheduling; each run is deterministic.
+    """
+    if not isinstance(env, str):
+        raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    jobs = []
+    for strategy in strategies:
+        for seed in seed_list:
+            job = dict(kwargs, env=env, strategy=strategy, seed=seed, progress=False)
+            if log_dir is not None:
+                job["log"] = str(Path(log_dir) / f"{env}_{strategy}_s{seed}.mcap")
+            jobs.append(job)
+    workers = processes or os.cpu_count() or 1
+    if workers <= 1 or len(jobs) <= 1:
+        return Comparison([explore(**job) for job in jobs])
+    # Spawned, not forked: the engine's thread pool must not be copied mid-flight.
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        return Comparison(list(pool.map(_explore_job, jobs)))
+
+
+def _explore_job(job: dict) -> ExploreResult:
+    return explore(**job)
+
+
+def _settings(config: Any, options: dict) -> dict:
+    if config is None:
+        settings: dict = {}
+    elif isinstance(config, dict):
+        settings = json.loads(json.dumps(config))
+    else:
+        settings = tomllib.loads(Path(config).read_text())
+    _deep_merge(settings, options)
+    return settings
+
+
+def _deep_merge(base: dict, over: dict) -> None:
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            _deep_merge(base[k], v)
+        else:
+            base[k] = v
+
+
+def _builtin(env: Any):
+    from rfx.envs import _RfxEnv
+
+    if isinstance(env, str) and env.lower() in _rfx.environments() + ["cart-pole"]:
+        return _rfx.Env(env)
+    base = getattr(env, "unwrapped", env)
+    if isinstance(base, _RfxEnv):
+        return _rfx.Env(base.kind, base.native.config_json())
+    return None
+
+
+def _gym(env: Any):
+    import gymnasium as gym
+
+    if isinstance(env, str):
+        return gym.make(env)
+    if not hasattr(env, "step") or not hasattr(env, "action_space"):
+        raise TypeError(
+            "env: expected a built-in name, a Gymnasium id or a Gymnasium environment, "
+            f"got {type(env).__name__}"
+        )
+    return env
+
+
+def _box_bounds(env):
+    import gymnasium as gym
+
+    obs, act = env.observation_space, env.action_space
+    for what, space in (("observation", obs), ("action", act)):
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise TypeError(f"env: the {what} space must be a 1-D Box, got {space}")
+    if not (np.all(np.isfinite(act.low)) and np.all(np.isfinite(act.high))):
+        from rfx.errors import ConfigError
+
+        raise ConfigError(f"env: the action space must be bounded, got {act}")
+    as64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731
+    return as64(obs.low), as64(obs.high), as64(act.low), as64(act.high)
+
+
+def _uniform_inputs(obs_low, obs_high, act_low, act_high, seed: int):
+    low = np.concatenate([obs_low, act_low])
+    high = np.concatenate([obs_high, act_high])
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        return None
+    rng = np.random.default_rng(seed)
+    return rng.uniform(low, high, size=(EVAL_POINTS, low.size))
+
+
+def _dt(env) -> float:
+    base = env.unwrapped
+    for attr in ("dt", "tau"):
+        value = getattr(base, attr, None)
+        if isinstance(value, (int, float)) and value > 0:
+            return float(value)
+    fps = env.metadata.get("render_fps")
+    return 1.0 / fps if fps else 1.0
+
+
+def _gym_name(env) -> str:
+    spec = getattr(env, "spec", None)
+    return spec.id if spec is not None else type(env.unwrapped).__name__

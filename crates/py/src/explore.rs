@@ -1,0 +1,170 @@
+//! `explore`: an exploration run on a built-in or a Python environment, without the GIL.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use rfx::explore::{Progress, RunResult, Target, preset};
+use rfx_core::explore::{EvaluationSet, ExplorerConfig, ModelKind};
+use rfx_core::plan::Strategy;
+use rfx_core::{Bounds, System};
+use rfx_sim::EnvKind;
+
+use crate::env::Env;
+use crate::model::{AnyModel, Model};
+use crate::system::{PySystem, Raised};
+use crate::{conv, errors, settings};
+
+/// A finished run: the metrics and settings as JSON, the log's path and the fitted model.
+#[pyclass(module = "rfx._rfx", name = "Run")]
+pub struct Run {
+    #[pyo3(get)]
+    env: String,
+    #[pyo3(get)]
+    metrics_json: String,
+    #[pyo3(get)]
+    config_json: String,
+    #[pyo3(get)]
+    seconds: f64,
+    #[pyo3(get)]
+    log: Option<PathBuf>,
+    #[pyo3(get)]
+    log_seconds: f64,
+    model: Option<AnyModel>,
+}
+
+#[pymethods]
+impl Run {
+    /// The model as fitted after the last episode.
+    fn model(&self) -> Option<Model> {
+        self.model.clone().map(|inner| Model { inner })
+    }
+}
+
+/// The explorer settings: the preset of `env` with `config` (JSON) merged over it.
+#[pyfunction]
+#[pyo3(signature = (env = "pendulum", config = "{}"))]
+pub fn explorer_config(env: &str, config: &str) -> PyResult<String> {
+    let c = config_for(env.parse().map_err(errors::core)?, config)?;
+    settings::to_json("explorer config", &c)
+}
+
+fn config_for(env: EnvKind, config: &str) -> PyResult<ExplorerConfig> {
+    let base = preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+    let c: ExplorerConfig = settings::merged("config", &base, config)?;
+    c.validate().map_err(errors::core)?;
+    Ok(c)
+}
+
+/// Explores a built-in system (`env`, configured as an `rfx._rfx.Env`).
+#[pyfunction]
+#[pyo3(signature = (env, config = "{}", log = None, progress = true))]
+pub fn explore_builtin(
+    py: Python<'_>,
+    env: &Env,
+    config: &str,
+    log: Option<PathBuf>,
+    progress: bool,
+) -> PyResult<Run> {
+    let config = config_for(env.kind, config)?;
+    let mut target = Target::builtin(env.kind, config.seed).map_err(errors::facade)?;
+    target.system = env.config.build()?;
+    run(py, target, config, log, progress, Raised::default())
+}
+
+/// Explores a Python environment with Gymnasium's `reset`/`step`. Its spaces come as bounds;
+/// `eval_inputs` (`n × (d_s + d_a)`), when given, is the set the uncertainty is measured on.
+#[pyfunction]
+#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, config = "{}", eval_inputs = None, log = None, progress = true))]
+#[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
+pub fn explore_python(
+    py: Python<'_>,
+    env: Py<PyAny>,
+    name: String,
+    observation_bounds: (Vec<f64>, Vec<f64>),
+    action_bounds: (Vec<f64>, Vec<f64>),
+    dt: f64,
+    config: &str,
+    eval_inputs: Option<&Bound<'_, PyAny>>,
+    log: Option<PathBuf>,
+    progress: bool,
+) -> PyResult<Run> {
+    let config = config_for(EnvKind::Pendulum, config)?;
+    let observation =
+        Bounds::new(observation_bounds.0, observation_bounds.1).map_err(errors::core)?;
+    let action = Bounds::new(action_bounds.0, action_bounds.1).map_err(errors::core)?;
+    if action
+        .low()
+        .iter()
+        .chain(action.high())
+        .any(|v| !v.is_finite())
+    {
+        return Err(errors::core(rfx_core::Error::invalid(
+            "action space",
+            format!("{:?} to {:?}", action.low(), action.high()),
+            "a bounded Box (finite low and high)",
+        )));
+    }
+    let width = observation.dim() + action.dim();
+    let sets = match eval_inputs {
+        Some(x) => {
+            let m = conv::matrix(x, "eval_inputs", Some(width))?;
+            vec![EvaluationSet {
+                name: "eval".into(),
+                inputs: m.values()?.to_vec(),
+            }]
+        }
+        None => Vec::new(),
+    };
+    let raised = Raised::default();
+    let system = PySystem::new(env, name.clone(), observation, action, dt, raised.clone());
+    let target = Target {
+        name,
+        system: Box::new(system) as Box<dyn System>,
+        sets,
+        zero_shot: Vec::new(),
+        sigma_map: None,
+    };
+    run(py, target, config, log, progress, raised)
+}
+
+fn run(
+    py: Python<'_>,
+    target: Target,
+    config: ExplorerConfig,
+    log: Option<PathBuf>,
+    progress: bool,
+    raised: Raised,
+) -> PyResult<Run> {
+    let bar = progress.then(|| Progress::new(&config));
+    let interrupt = raised.clone();
+    let outcome: rfx::Result<RunResult> = py.detach(|| {
+        let result = rfx::explore::run_target(target, config, log.as_deref(), |event| {
+            if let Some(b) = &bar {
+                b.show(event);
+            }
+            // Ctrl-C lands between steps: the run stops and its log keeps what was done.
+            Python::attach(|py| py.check_signals())
+                .map_err(|e| interrupt.keep("signal", e))
+                .map_err(|_| rfx_core::Error::Interrupted {
+                    reason: "a signal (Ctrl-C) arrived".into(),
+                })
+        });
+        if let Some(b) = &bar {
+            b.finish();
+        }
+        result
+    });
+    if let Some(original) = raised.take() {
+        return Err(original);
+    }
+    let r = outcome.map_err(errors::facade)?;
+    Ok(Run {
+        env: r.env.clone(),
+        metrics_json: settings::to_json("metrics", &r.episodes)?,
+        config_json: settings::to_json("config", &r.config)?,
+        seconds: r.seconds,
+        log: r.log.clone(),
+        log_seconds: r.log_seconds,
+        model: AnyModel::from_dyn(r.model.as_ref()),
+    })
+}

@@ -1,0 +1,134 @@
+//! A Python environment (Gymnasium's API) as an engine [`System`].
+//!
+//! The explorer runs without the GIL; each `reset`/`step` re-acquires it to call Python. An
+//! exception raised there is kept in [`Raised`] and the run stops with a system error; the
+//! caller re-raises the original exception, unchanged.
+
+use std::sync::{Arc, Mutex};
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use rfx_core::{Bounds, Step, System};
+
+use crate::conv;
+
+/// The first Python exception of a run, shared between the run and its caller.
+#[derive(Clone, Default)]
+pub struct Raised(Arc<Mutex<Option<PyErr>>>);
+
+impl Raised {
+    /// Keeps `err` unless an earlier one is kept; returns the engine error to stop with.
+    pub fn keep(&self, system: &str, err: PyErr) -> rfx_core::Error {
+        let message = err.to_string();
+        if let Ok(mut slot) = self.0.lock()
+            && slot.is_none()
+        {
+            *slot = Some(err);
+        }
+        rfx_core::Error::System {
+            system: system.to_string(),
+            source: message.into(),
+        }
+    }
+
+    /// The kept exception, if any.
+    pub fn take(&self) -> Option<PyErr> {
+        self.0.lock().ok().and_then(|mut slot| slot.take())
+    }
+}
+
+/// A Gymnasium-style environment: `reset(seed=) -> (obs, info)` and
+/// `step(action) -> (obs, reward, terminated, truncated, info)`.
+pub struct PySystem {
+    env: Py<PyAny>,
+    name: String,
+    observation: Bounds,
+    action: Bounds,
+    dt: f64,
+    raised: Raised,
+}
+
+impl PySystem {
+    /// Wraps `env` with the dimensions and bounds of its spaces.
+    pub fn new(
+        env: Py<PyAny>,
+        name: String,
+        observation: Bounds,
+        action: Bounds,
+        dt: f64,
+        raised: Raised,
+    ) -> Self {
+        PySystem {
+            env,
+            name,
+            observation,
+            action,
+            dt,
+            raised,
+        }
+    }
+
+    fn observation_from(&self, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        conv::vector(
+            obj,
+            "observation returned by the environment",
+            self.observation.dim(),
+        )
+    }
+}
+
+impl System for PySystem {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn observation_dim(&self) -> usize {
+        self.observation.dim()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.action.dim()
+    }
+
+    fn action_bounds(&self) -> Bounds {
+        self.action.clone()
+    }
+
+    fn observation_bounds(&self) -> Bounds {
+        self.observation.clone()
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn reset(&mut self, seed: u64) -> rfx_core::Result<Vec<f64>> {
+        Python::attach(|py| {
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("seed", seed)?;
+            let out = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
+            let out = out.cast_into::<PyTuple>()?;
+            self.observation_from(&out.get_item(0)?)
+        })
+        .map_err(|e| self.raised.keep(&self.name, e))
+    }
+
+    fn step(&mut self, action: &[f64]) -> rfx_core::Result<Step> {
+        let mut clipped = vec![0.0; self.action.dim()];
+        self.action.clip_into("action", action, &mut clipped)?;
+        Python::attach(|py| {
+            let a = PyArray1::from_vec(py, clipped);
+            let out = self.env.bind(py).call_method1("step", (a,))?;
+            let out = out.cast_into::<PyTuple>()?;
+            let observation = self.observation_from(&out.get_item(0)?)?;
+            let terminated: bool = out.get_item(2)?.is_truthy()?;
+            let truncated: bool = out.get_item(3)?.is_truthy()?;
+            Ok(Step {
+                observation,
+                terminated: terminated || truncated,
+            })
+        })
+        .map_err(|e| self.raised.keep(&self.name, e))
+    }
+}
