@@ -43,13 +43,15 @@ pub fn matrix<'py>(
     };
     if shape.len() != 2 {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected a 2-D array of shape {expected}, got shape {shape:?}"
+            "{name}: expected a 2-D array of shape {expected}, got shape {}",
+            py_shape(&shape)
         )));
     }
     let (rows, width) = (shape[0], shape[1]);
     if rows == 0 || width == 0 {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected a non-empty array of shape {expected}, got shape {shape:?}"
+            "{name}: expected a non-empty array of shape {expected}, got shape {}",
+            py_shape(&shape)
         )));
     }
     if let Some(c) = cols
@@ -83,7 +85,8 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<Vec<f6
         || shape.len() > 1 && shape[..shape.len() - 1].iter().any(|&s| s != 1)
     {
         return Err(PyValueError::new_err(format!(
-            "{name}: expected shape ({len},), got shape {shape:?}"
+            "{name}: expected shape ({len},), got shape {}",
+            py_shape(&shape)
         )));
     }
     let values = array
@@ -129,6 +132,21 @@ fn float64_array<'py>(
             type_name(obj)
         ))
     })
+}
+
+/// A shape as Python prints it: `(5,)`, `(5, 4)`.
+fn py_shape(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
 }
 
 fn type_name(obj: &Bound<'_, PyAny>) -> String {

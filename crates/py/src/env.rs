@@ -20,6 +20,7 @@ pub struct Env {
     // `Sync` for Python's threads; `&mut self` methods already hold the only borrow.
     system: Mutex<Box<dyn System>>,
     tasks: Vec<Box<dyn Task>>,
+    observation: Option<Vec<f64>>,
 }
 
 /// The simulator's configuration, by kind.
@@ -39,6 +40,16 @@ impl Config {
 }
 
 impl Env {
+    fn task(&self, name: &str) -> PyResult<usize> {
+        self.tasks
+            .iter()
+            .position(|t| t.name() == name)
+            .ok_or_else(|| {
+                let valid: Vec<&str> = self.tasks.iter().map(|t| t.name()).collect();
+                errors::core(rfx_core::Error::unknown("task", name, &valid))
+            })
+    }
+
     fn system(&self) -> PyResult<std::sync::MutexGuard<'_, Box<dyn System>>> {
         self.system
             .lock()
@@ -71,6 +82,7 @@ impl Env {
             config,
             system,
             tasks: kind.tasks(),
+            observation: None,
         })
     }
 
@@ -123,19 +135,41 @@ impl Env {
     /// Starts an episode; every random draw of it is a function of `seed`.
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyAny>> {
         let obs = self.system()?.reset(seed).map_err(errors::core)?;
+        self.observation = Some(obs.clone());
         Ok(conv::to_vector(py, obs))
     }
 
-    /// One step: `(observation, terminated)`.
+    /// One step: `(observation, terminated, reward)`, the reward being `task`'s at the
+    /// observation before the step and the action as applied (clipped to its bounds).
+    #[pyo3(signature = (action, task = None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyAny>, bool)> {
+        task: Option<&str>,
+    ) -> PyResult<(Bound<'py, PyAny>, bool, Option<f64>)> {
+        let task = task.map(|t| self.task(t)).transpose()?;
         let mut system = self.system()?;
-        let action = conv::vector(action, "action", system.action_dim())?;
-        let step = system.step(&action).map_err(errors::core)?;
-        Ok((conv::to_vector(py, step.observation), step.terminated))
+        let raw = conv::vector(action, "action", system.action_dim())?;
+        let mut clipped = raw.clone();
+        system
+            .action_bounds()
+            .clip_into("action", &raw, &mut clipped)
+            .map_err(errors::core)?;
+        let reward = match (task, &self.observation) {
+            (Some(t), Some(obs)) => {
+                Some(self.tasks[t].reward(obs, &clipped).map_err(errors::core)?)
+            }
+            _ => None,
+        };
+        let step = system.step(&clipped).map_err(errors::core)?;
+        drop(system);
+        self.observation = Some(step.observation.clone());
+        Ok((
+            conv::to_vector(py, step.observation),
+            step.terminated,
+            reward,
+        ))
     }
 
     /// The reward of task `task` at (observation, action).
@@ -145,26 +179,15 @@ impl Env {
         observation: &Bound<'_, PyAny>,
         action: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
-        let names = self.task_names();
-        let t = self
-            .tasks
-            .iter()
-            .find(|t| t.name() == task)
-            .ok_or_else(|| {
-                let valid: Vec<&str> = names.iter().map(String::as_str).collect();
-                errors::core(rfx_core::Error::unknown("task", task, &valid))
-            })?;
+        let t = self.task(task)?;
         let system = self.system()?;
         let obs = conv::vector(observation, "observation", system.observation_dim())?;
         let act = conv::vector(action, "action", system.action_dim())?;
-        t.reward(&obs, &act).map_err(errors::core)
+        self.tasks[t].reward(&obs, &act).map_err(errors::core)
     }
 
     /// The bodies at `observation`: `(name, x, z, angle, width, height)` per body, metres.
-    fn bodies(
-        &self,
-        observation: &Bound<'_, PyAny>,
-    ) -> PyResult<Vec<BodyTuple>> {
+    fn bodies(&self, observation: &Bound<'_, PyAny>) -> PyResult<Vec<BodyTuple>> {
         let system = self.system()?;
         let obs = conv::vector(observation, "observation", system.observation_dim())?;
         Ok(system

@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from rfx import _rfx
+from rfx.errors import ConfigError
 
 __all__ = ["Pendulum", "CartPole"]
 
@@ -48,7 +49,9 @@ class _RfxEnv(gym.Env):
         self.native = _rfx.Env(self.kind, json.dumps(merged))
         self.task = task or self.default_task
         if self.task not in self.native.task_names():
-            raise _unknown_task(self.task, self.native.task_names())
+            raise ConfigError(
+                f"unknown task '{self.task}'; valid choices: {', '.join(self.native.task_names())}"
+            )
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
@@ -76,9 +79,7 @@ class _RfxEnv(gym.Env):
     def step(self, action):
         if self._obs is None:
             raise gym.error.ResetNeeded("call reset before step")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        reward = self.native.reward(self.task, self._obs, a)
-        obs, terminated = self.native.step(a)
+        obs, terminated, reward = self.native.step(action, self.task)
         self._obs = obs
         return obs.copy(), float(reward), bool(terminated), False, {}
 
@@ -102,12 +103,6 @@ class CartPole(_RfxEnv):
     kind = "cartpole"
     default_task = "swing-up"
     view_half_width = 3.0
-
-
-def _unknown_task(task: str, valid: list[str]) -> Exception:
-    from rfx.errors import ConfigError
-
-    return ConfigError(f"unknown task '{task}'; valid choices: {', '.join(valid)}")
 
 
 def _draw(bodies, half_width: float, size: int = 400) -> np.ndarray:

@@ -295,7 +295,15 @@ def _gym(env: Any):
     import gymnasium as gym
 
     if isinstance(env, str):
-        return gym.make(env)
+        try:
+            return gym.make(env)
+        except gym.error.Error as e:
+            from rfx.errors import ConfigError
+
+            raise ConfigError(
+                f"unknown environment '{env}': not built in ({', '.join(_rfx.environments())}) "
+                f"and not a Gymnasium id ({e})"
+            ) from e
     if not hasattr(env, "step") or not hasattr(env, "action_space"):
         raise TypeError(
             "env: expected a built-in name, a Gymnasium id or a Gymnasium environment, "

@@ -32,9 +32,22 @@ def _pyplot():
 
 
 def _runs(runs) -> list[Run]:
-    if isinstance(runs, (Run, str, Path)):
+    """Logs, paths, or results of ``rfx.explore``/``rfx.compare`` (read from their logs)."""
+    if hasattr(runs, "results"):
+        runs = runs.results
+    if isinstance(runs, (Run, str, Path)) or hasattr(runs, "log"):
         runs = [runs]
-    return [r if isinstance(r, Run) else load(r) for r in runs]
+    out = []
+    for r in runs:
+        if isinstance(r, Run):
+            out.append(r)
+        elif hasattr(r, "log"):
+            if r.log is None:
+                raise ValueError("a result without a run log: pass log= to rfx.explore")
+            out.append(load(r.log))
+        else:
+            out.append(load(r))
+    return out
 
 
 def _by_strategy(runs: Iterable[Run]) -> dict[str, list[Run]]:

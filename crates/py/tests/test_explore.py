@@ -1,0 +1,168 @@
+import _thread
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rfx
+
+# Small runs: a short planner and few steps keep each under a few seconds.
+QUICK = dict(
+    episodes=3,
+    steps=40,
+    zero_shot_every=0,
+    progress=False,
+    mpc={"icem": {"horizon": 5, "population": 20, "elites": 4, "iterations": 1}},
+)
+
+
+def test_explore_returns_metrics_and_the_fitted_model(tmp_path):
+    log = tmp_path / "run.mcap"
+    r = rfx.explore(env="pendulum", strategy="opax", seed=1, log=log, **QUICK)
+    assert r.env == "pendulum" and r.strategy == "opax" and r.seed == 1
+    assert list(r.episode()) == [0, 1, 2]
+    assert list(r.train_size()) == [32, 64, 96]
+    assert set(r.set_names()) == {"reference", "wide"}
+    sigma = r.max_sigma("reference")
+    assert sigma.shape == (3,) and np.all(sigma > 0)
+    assert np.all(r.mean_sigma("reference") <= sigma)
+    assert r.alpha().shape == (3, 3)
+    assert r.log == log and log.exists()
+    # The fitted model predicts Δs from (observation, action).
+    pred = r.model.predict(np.zeros((4, 4)))
+    assert pred.mean.shape == (4, 3)
+    # The log agrees with the in-memory metrics.
+    run = rfx.logs.load(log)
+    np.testing.assert_array_equal(run.max_sigma("reference"), sigma)
+    df = r.to_pandas()
+    assert len(df) == 6 and set(df["set"]) == {"reference", "wide"}
+    assert "seed 1: 3 episodes" in r.summary()
+
+
+def test_same_seed_same_result():
+    a = rfx.explore(env="pendulum", strategy="orx", seed=4, **QUICK)
+    b = rfx.explore(env="pendulum", strategy="orx", seed=4, **QUICK)
+    np.testing.assert_array_equal(a.max_sigma(), b.max_sigma())
+    q = np.random.default_rng(0).uniform(-1, 1, (10, 4))
+    np.testing.assert_array_equal(a.model.predict(q).mean, b.model.predict(q).mean)
+
+
+def test_zero_shot_returns_and_configured_envs():
+    r = rfx.explore(
+        env=rfx.envs.Pendulum(mass=1.2),
+        strategy="random",
+        **dict(QUICK, episodes=1, zero_shot_every=1, zero_shot_steps=20),
+    )
+    assert r.config["zero_shot_steps"] == 20
+    assert r.task_names() == ["swing-up", "keep-down"]
+    assert np.isfinite(r.returns("swing-up")).all()
+    with pytest.raises(KeyError, match="balance"):
+        r.returns("balance")
+
+
+def test_settings_errors_name_the_setting():
+    with pytest.raises(rfx.ConfigError, match="horizn.*valid.*horizon"):
+        rfx.explore(env="pendulum", mpc={"icem": {"horizn": 3}}, progress=False)
+    with pytest.raises(rfx.ConfigError, match="opx.*opax"):
+        rfx.explore(env="pendulum", strategy="opx", progress=False)
+    with pytest.raises(rfx.ConfigError, match="unknown environment|valid"):
+        rfx.explore(env="nope", progress=False)
+
+
+def test_gymnasium_pendulum_through_the_adapter(tmp_path):
+    log = tmp_path / "gym.mcap"
+    r = rfx.explore(env="Pendulum-v1", strategy="opax", log=log, **QUICK)
+    assert r.env == "Pendulum-v1"
+    assert r.set_names() == ["eval"] and np.all(r.max_sigma("eval") > 0)
+    assert list(r.train_size()) == [32, 64, 96]
+    run = rfx.logs.load(log)
+    assert len(run.messages("/trajectory")) == 3 * 40
+    assert run.header["system"]["name"] == "Pendulum-v1"
+    # Any Gymnasium environment object works too, here with its own continuous actions.
+    car = rfx.explore(env=gym.make("MountainCarContinuous-v0"), strategy="orx", **QUICK)
+    assert car.model.predict(np.zeros((1, 3))).mean.shape == (1, 2)
+
+
+class Exploding(gym.Env):
+    """Raises its own exception on the 15th step."""
+
+    def __init__(self):
+        self.observation_space = gym.spaces.Box(-10.0, 10.0, (2,), np.float64)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float64)
+        self.t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.s = np.zeros(2)
+        return self.s.copy(), {}
+
+    def step(self, action):
+        self.t += 1
+        if self.t == 15:
+            raise ZeroDivisionError("boom at step 15")
+        self.s = np.clip(self.s + [0.1 * action[0], -0.05 * self.s[0]], -10, 10)
+        return self.s.copy(), 0.0, False, False, {}
+
+
+def test_python_exceptions_come_back_unchanged(tmp_path):
+    log = tmp_path / "boom.mcap"
+    with pytest.raises(ZeroDivisionError, match="boom at step 15"):
+        rfx.explore(env=Exploding(), log=log, **QUICK)
+    # The run log is finished, with the failure recorded.
+    run = rfx.logs.load(log)
+    assert run.messages("/run/end")[0]["status"] == "failed"
+    assert len(run.messages("/trajectory")) == 14
+
+
+def test_the_gil_is_released_during_a_run():
+    ticks = []
+    stop = threading.Event()
+
+    def tick():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=tick)
+    thread.start()
+    try:
+        start = time.perf_counter()
+        rfx.explore(env="pendulum", **dict(QUICK, episodes=2, steps=60))
+        end = time.perf_counter()
+    finally:
+        stop.set()
+        thread.join()
+    during = [t for t in ticks if start < t < end]
+    # A thread starved of the GIL would tick a handful of times; a free one ticks about
+    # once a millisecond throughout the run.
+    assert len(during) > 0.2 * (end - start) / 0.001, (len(during), end - start)
+
+
+def test_ctrl_c_stops_between_steps_and_keeps_the_log(tmp_path):
+    log = tmp_path / "interrupted.mcap"
+    timer = threading.Timer(1.5, _thread.interrupt_main)
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            rfx.explore(env="pendulum", log=log, **dict(QUICK, episodes=200))
+    finally:
+        timer.cancel()
+    run = rfx.logs.load(log)
+    end = run.messages("/run/end")[0]
+    assert end["status"] == "failed" and "interrupted" in end["error"]
+    assert 0 < len(run.messages("/trajectory")) < 200 * 40
+
+
+def test_compare_runs_strategies_and_seeds_in_processes():
+    c = rfx.compare(env="pendulum", strategies=["orx", "random"], seeds=2, processes=2, **QUICK)
+    assert [(r.strategy, r.seed) for r in c.results] == [
+        ("orx", 0),
+        ("orx", 1),
+        ("random", 0),
+        ("random", 1),
+    ]
+    alone = rfx.explore(env="pendulum", strategy="random", seed=1, **QUICK)
+    np.testing.assert_array_equal(c.results[3].max_sigma(), alone.max_sigma())
+    assert len(c.to_pandas()) == 4 * 3 * 2
