@@ -168,11 +168,11 @@ def explorer_config(env: str = "pendulum", **options: Any) -> dict:
 def explore(
     *,
     env: Any = "pendulum",
-    strategy: str = "opax",
-    model: str = "ensemble",
-    episodes: int = 10,
+    strategy: str | None = None,
+    model: str | None = None,
+    episodes: int | None = None,
     steps: int | None = None,
-    seed: int = 0,
+    seed: int | None = None,
     log: str | os.PathLike | None = None,
     progress: bool = True,
     config: dict | str | os.PathLike | None = None,
@@ -181,17 +181,23 @@ def explore(
 ) -> ExploreResult:
     """Runs reward-free exploration and returns its per-episode metrics and final model.
 
-    ``log`` writes the run's MCAP log there (``rfx inspect``, ``rfx.logs.load``).
+    ``strategy`` (``opax``, ``orx``, ``mean``, ``pets``, ``random``, ``hucrl``), ``model``
+    (``ensemble``, ``gp``, ``sparse-gp``), ``episodes``, ``steps`` and ``seed`` override
+    ``config`` when given. ``log`` writes the run's MCAP log there (``rfx inspect``, ``rfx.logs.load``).
     ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
     log keeps what was done) and raises ``KeyboardInterrupt``. For a Gymnasium environment,
     ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
     uniform points of its observation and action boxes when both are bounded.
     """
     settings = _settings(config, options)
-    settings.update(strategy=strategy, episodes=episodes, seed=seed)
-    settings.setdefault("model", {})["kind"] = model
-    if steps is not None:
-        settings["steps"] = steps
+    # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
+    # 10 episodes of 200 steps, seed 0).
+    for key, value in (("strategy", strategy), ("episodes", episodes), ("steps", steps),
+                       ("seed", seed)):
+        if value is not None:
+            settings[key] = value
+    if model is not None:
+        settings.setdefault("model", {})["kind"] = model
     text = json.dumps(settings)
     log_path = None if log is None else str(log)
 
@@ -202,7 +208,9 @@ def explore(
         gym_env = _gym(env)
         obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
         if eval_inputs is None:
-            eval_inputs = _uniform_inputs(obs_low, obs_high, act_low, act_high, seed)
+            eval_inputs = _uniform_inputs(
+                obs_low, obs_high, act_low, act_high, int(settings.get("seed", 0))
+            )
         run = _rfx.explore_python(
             gym_env,
             _gym_name(gym_env),

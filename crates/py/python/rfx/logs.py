@@ -6,8 +6,7 @@
     run.messages("/trajectory")     # list of dicts, in file order
 
 A crashed run leaves ``NAME.mcap.part``; ``load(..., recover=True)`` reads every complete
-chunk of it (pass either name). This module needs only ``mcap`` and ``numpy``, not the native
-extension.
+chunk of it (pass either name). Reading uses only ``mcap`` and ``numpy``, never the engine.
 """
 
 from __future__ import annotations
