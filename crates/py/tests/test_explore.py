@@ -36,6 +36,9 @@ def test_explore_returns_metrics_and_the_fitted_model(tmp_path):
     # The log agrees with the in-memory metrics.
     run = rfx.logs.load(log)
     np.testing.assert_array_equal(run.max_sigma("reference"), sigma)
+    traj = run.arrays("/trajectory")
+    assert traj["observation"].shape == (3 * 40, 3) and traj["action"].shape == (3 * 40, 1)
+    assert list(np.unique(traj["episode"])) == [0, 1, 2]
     df = r.to_pandas()
     assert len(df) == 6 and set(df["set"]) == {"reference", "wide"}
     assert "seed 1: 3 episodes" in r.summary()

@@ -115,3 +115,30 @@ def test_bad_arrays_raise_the_documented_exceptions():
     with pytest.raises(rfx.ConfigError):
         SparseGaussianProcess(inducing_points=0)
     assert issubclass(rfx.ConfigError, ValueError) and issubclass(rfx.ConfigError, rfx.RfxError)
+
+
+@pytest.mark.parametrize("model", ["gp", "ensemble"])
+def test_python_predictions_equal_the_ones_the_rust_explorer_logged(tmp_path, model):
+    # By determinism, the model a 2-episode run ends with is the one a 3-episode run plans
+    # its last episode with; that run's log holds the Rust prediction at every visited point.
+    quick = dict(
+        env="pendulum",
+        model=model,
+        steps=30,
+        zero_shot_every=0,
+        progress=False,
+        mpc={"icem": {"horizon": 4, "population": 12, "elites": 3, "iterations": 1}},
+    )
+    fitted = rfx.explore(episodes=2, **quick).model
+    log = tmp_path / "run.mcap"
+    rfx.explore(episodes=3, log=log, **quick)
+    run = rfx.logs.load(log)
+    steps = [m for m in run.messages("/trajectory") if m["episode"] == 2]
+    logged = [m for m in run.messages("/uncertainty") if m["episode"] == 2]
+    assert len(steps) == len(logged) == 30
+    for step, rust in zip(steps, logged):
+        x = np.array([step["observation"] + step["action"]])
+        p = fitted.predict(x)
+        assert p.mean[0].tolist() == rust["predicted_delta"]
+        assert p.epistemic_std[0].tolist() == rust["epistemic_std"]
+        assert p.aleatoric_std[0].tolist() == rust["aleatoric_std"]

@@ -21,7 +21,7 @@ from rfx.errors import (
     RfxError,
     SimError,
 )
-from rfx import envs, models
+from rfx import envs, logs, models
 from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "Comparison",
     "envs",
     "models",
+    "logs",
     "RfxError",
     "ConfigError",
     "DataError",

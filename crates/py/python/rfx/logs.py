@@ -4,6 +4,7 @@
     run.max_sigma("reference")      # numpy array, one value per episode
     run.returns("swing-up")         # (episodes, returns) where the task was evaluated
     run.messages("/trajectory")     # list of dicts, in file order
+    run.arrays("/trajectory")       # the same as numpy columns: {"observation": (n, d), ...}
 
 A crashed run leaves ``NAME.mcap.part``; ``load(..., recover=True)`` reads every complete
 chunk of it (pass either name). Reading uses only ``mcap`` and ``numpy``, never the engine.
@@ -47,6 +48,20 @@ class Run:
 
     def messages(self, topic: str) -> list[dict]:
         return self.channels.get(topic, [])
+
+    def arrays(self, topic: str) -> dict[str, np.ndarray]:
+        """A channel as columns: one numpy array per numeric field (vectors become rows of a
+        2-D array), e.g. ``run.arrays("/trajectory")["observation"]`` of shape (steps, d)."""
+        rows = self.messages(topic)
+        out: dict[str, np.ndarray] = {}
+        for key in rows[0] if rows else {}:
+            values = [r.get(key) for r in rows]
+            if all(isinstance(v, (int, float, bool)) for v in values):
+                out[key] = np.array(values)
+            elif all(isinstance(v, list) and all(isinstance(x, (int, float)) for x in v)
+                     for v in values) and len({len(v) for v in values}) == 1:
+                out[key] = np.array(values, dtype=float)
+        return out
 
     def episodes(self) -> np.ndarray:
         return np.array([m["episode"] for m in self.messages("/metrics")], dtype=int)
