@@ -317,6 +317,47 @@ pub trait Model: std::any::Any + Send + Sync {
         Ok(out)
     }
 
+    /// Jacobian of the mean with respect to the input at every row of `inputs`, into `out`:
+    /// `rows × d_out × d_in`, row-major, `∂μ_j/∂x_k` of row `r` at
+    /// `(r · d_out + j) · d_in + k`. What a linearising planner needs (convex MPC).
+    ///
+    /// The default takes central differences of [`Model::predict_mean_into`] with a step of
+    /// `1e-5 · max(1, |x_k|)`; the built-in models override it with their analytic
+    /// derivative.
+    fn mean_jacobian_into(&self, inputs: &[f64], out: &mut Vec<f64>) -> Result<()> {
+        let (rows, d_in) = batch_rows(self.name(), self.input_dim(), inputs)?;
+        let d_out = self.output_dim().ok_or(Error::NotFitted { model: self.name() })?;
+        // All 2·d_in shifted copies of every row in one batch.
+        let mut shifted = Vec::with_capacity(rows * 2 * d_in * d_in);
+        let mut steps = Vec::with_capacity(rows * d_in);
+        for row in inputs.chunks_exact(d_in) {
+            for k in 0..d_in {
+                let h = 1e-5 * row[k].abs().max(1.0);
+                steps.push(h);
+                for sign in [1.0, -1.0] {
+                    let start = shifted.len();
+                    shifted.extend_from_slice(row);
+                    shifted[start + k] += sign * h;
+                }
+            }
+        }
+        let mut p = Prediction::default();
+        self.predict_mean_into(&shifted, &mut p)?;
+        out.clear();
+        out.resize(rows * d_out * d_in, 0.0);
+        for r in 0..rows {
+            for k in 0..d_in {
+                let h = steps[r * d_in + k];
+                let plus = &p.mean[((r * d_in + k) * 2) * d_out..][..d_out];
+                let minus = &p.mean[((r * d_in + k) * 2 + 1) * d_out..][..d_out];
+                for j in 0..d_out {
+                    out[(r * d_out + j) * d_in + k] = (plus[j] - minus[j]) / (2.0 * h);
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Number of members for PETS-style sampling (1 for a single model).
     fn members(&self) -> usize {
         1
