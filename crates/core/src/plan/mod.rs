@@ -1,8 +1,10 @@
 //! Planning: iCEM over box-bounded sequences and model-predictive control through a learned
-//! model for every exploration strategy.
+//! model for every exploration strategy; convex MPC (sequential QPs) for constrained tasks.
 
+pub mod convex;
 pub mod icem;
 pub mod mpc;
 
+pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, StateConstraint, Tracking};
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
 pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy, information_gain};
