@@ -61,7 +61,10 @@ fn lqr_first_action(s0: [f64; 2], q: [f64; 2], r: f64, w: f64, h: usize) -> f64 
             [p[0][0] + weight * q[0], p[0][1]],
             [p[1][0], p[1][1] + weight * q[1]],
         ];
-        let mb = [m[0][0] * B[0] + m[0][1] * B[1], m[1][0] * B[0] + m[1][1] * B[1]];
+        let mb = [
+            m[0][0] * B[0] + m[0][1] * B[1],
+            m[1][0] * B[0] + m[1][1] * B[1],
+        ];
         let denom = r + B[0] * mb[0] + B[1] * mb[1];
         let ma = mul(m, A);
         // K = (r + BᵀMB)⁻¹ BᵀMA
@@ -114,14 +117,18 @@ fn active_constraints_hold_to_solver_tolerance() {
     let mut mpc = ConvexMpc::new(ConvexMpcConfig::default()).unwrap();
     // The LQR action from s = (1, 0) is far below −0.2: the box is active.
     let tight = Bounds::new(vec![-0.2], vec![0.2]).unwrap();
-    let plan = mpc.plan(&Linear, &[1.0, 0.0], &tracking(), &[], &tight).unwrap();
+    let plan = mpc
+        .plan(&Linear, &[1.0, 0.0], &tracking(), &[], &tight)
+        .unwrap();
     assert!((plan.action[0] + 0.2).abs() < 1e-6, "{}", plan.action[0]);
     assert!(plan.actions.iter().all(|u| u.abs() <= 0.2 + 1e-9));
 
     // A speed limit v ≥ −0.3 the unconstrained plan would break.
     let mut free = ConvexMpc::new(ConvexMpcConfig::default()).unwrap();
     let wide = Bounds::new(vec![-5.0], vec![5.0]).unwrap();
-    let unconstrained = free.plan(&Linear, &[1.0, 0.0], &tracking(), &[], &wide).unwrap();
+    let unconstrained = free
+        .plan(&Linear, &[1.0, 0.0], &tracking(), &[], &wide)
+        .unwrap();
     let min_speed = |states: &[f64]| states.chunks(2).map(|s| s[1]).fold(f64::MAX, f64::min);
     assert!(min_speed(&unconstrained.states) < -0.35);
     let limit = StateConstraint::lower(2, 1, -0.3);
@@ -142,10 +149,20 @@ fn an_infeasible_start_gets_the_fastest_way_back() {
     let mut mpc = ConvexMpc::new(ConvexMpcConfig::default()).unwrap();
     let bounds = Bounds::symmetric_unit(1);
     let plan = mpc
-        .plan(&Linear, &[0.0, -1.0], &tracking(), &[limit.clone()], &bounds)
+        .plan(
+            &Linear,
+            &[0.0, -1.0],
+            &tracking(),
+            &[limit.clone()],
+            &bounds,
+        )
         .unwrap();
     assert!(plan.max_violation > 0.5, "{}", plan.max_violation);
-    assert!((plan.action[0] - 1.0).abs() < 1e-6, "full push back: {}", plan.action[0]);
+    assert!(
+        (plan.action[0] - 1.0).abs() < 1e-6,
+        "full push back: {}",
+        plan.action[0]
+    );
     // Speed recovers as fast as the action bound allows: 0.1 per step.
     let speeds: Vec<f64> = plan.states.chunks(2).map(|s| s[1]).collect();
     assert!((speeds[1] - (-0.9)).abs() < 1e-6 && (speeds[7] + 0.3).abs() < 1e-6);
@@ -155,9 +172,13 @@ fn an_infeasible_start_gets_the_fastest_way_back() {
 fn the_warm_start_is_the_previous_plan_shifted() {
     let mut mpc = ConvexMpc::new(ConvexMpcConfig::default()).unwrap();
     let bounds = Bounds::symmetric_unit(1);
-    let first = mpc.plan(&Linear, &[0.5, 0.0], &tracking(), &[], &bounds).unwrap();
+    let first = mpc
+        .plan(&Linear, &[0.5, 0.0], &tracking(), &[], &bounds)
+        .unwrap();
     let next_state = [first.states[2], first.states[3]];
-    let second = mpc.plan(&Linear, &next_state, &tracking(), &[], &bounds).unwrap();
+    let second = mpc
+        .plan(&Linear, &next_state, &tracking(), &[], &bounds)
+        .unwrap();
     // Principle of optimality on a linear model: the rest of the first plan is (nearly) the
     // second plan, so its warm start converges in fewer iterations.
     assert!((second.action[0] - first.actions[1]).abs() < 0.02);
@@ -192,10 +213,19 @@ fn bad_settings_are_typed_errors() {
         Err(Error::Dimension { .. })
     ));
     // NaN state, unbounded actions, a constraint of the wrong width.
-    assert!(mpc.plan(&Linear, &[f64::NAN, 0.0], &tracking(), &[], &bounds).is_err());
     assert!(
-        mpc.plan(&Linear, &[0.0, 0.0], &tracking(), &[], &Bounds::unbounded(1))
+        mpc.plan(&Linear, &[f64::NAN, 0.0], &tracking(), &[], &bounds)
             .is_err()
+    );
+    assert!(
+        mpc.plan(
+            &Linear,
+            &[0.0, 0.0],
+            &tracking(),
+            &[],
+            &Bounds::unbounded(1)
+        )
+        .is_err()
     );
     let wrong = StateConstraint::upper(3, 0, 1.0);
     assert!(matches!(

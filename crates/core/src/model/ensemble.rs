@@ -688,6 +688,57 @@ impl Model for Ensemble {
         out.check_finite("ensemble")
     }
 
+    /// Analytic: the average of the members' mean-head Jacobians (each in f32, as their
+    /// forward pass), summed in f64 as the predicted mean is.
+    fn mean_jacobian_into(&self, inputs: &[f64], out: &mut Vec<f64>) -> Result<()> {
+        let (rows, din) = batch_rows("ensemble", self.input_dim(), inputs)?;
+        let fitted = self.fitted()?;
+        let dout = fitted.targets.dim();
+        let Some(first) = self.members.first() else {
+            return Err(Error::NotFitted { model: "ensemble" });
+        };
+        out.clear();
+        out.resize(rows * dout * din, 0.0);
+        if rows == 0 {
+            return Ok(());
+        }
+        let k = self.members.len();
+        let (x_scale, y_scale) = (fitted.inputs.scale(), fitted.targets.scale());
+        let block = dout * din;
+        inputs
+            .par_chunks(PREDICT_CHUNK * din)
+            .zip(out.par_chunks_mut(PREDICT_CHUNK * block))
+            .for_each_init(
+                || {
+                    let pooled = Pooled {
+                        pool: &self.scratch,
+                        scratch: Some(self.scratch.take(&first.net, k)),
+                    };
+                    (pooled, vec![0.0f32; PREDICT_CHUNK * block])
+                },
+                |(pooled, member_jac), (x, jac)| {
+                    let Some(scratch) = pooled.scratch.as_mut() else {
+                        return;
+                    };
+                    let member_jac = &mut member_jac[..jac.len()];
+                    scratch.normalise(&fitted.inputs, x);
+                    for member in &self.members {
+                        let net = &member.net;
+                        net.mean_jacobian(&scratch.x, x.len() / din, &mut scratch.ws, member_jac);
+                        for (acc, g) in jac.iter_mut().zip(member_jac.iter()) {
+                            *acc += *g as f64;
+                        }
+                    }
+                    // μ = (1/K) Σ μ̃ₖ(x̃) σ_y + m_y with x̃ = (x − m_x) / σ_x.
+                    for (i, g) in jac.iter_mut().enumerate() {
+                        let (j, kk) = ((i / din) % dout, i % din);
+                        *g = *g / k as f64 * y_scale[j] / x_scale[kk];
+                    }
+                },
+            );
+        super::gp::check_jacobian("ensemble", out)
+    }
+
     fn members(&self) -> usize {
         self.config.members
     }

@@ -123,6 +123,41 @@ impl Kernel {
         }
     }
 
+    /// Gradient of `Σ_p w_p k(s, t_p)` with respect to the scaled point `s` (one row), for
+    /// scaled points `t` given dimension-major (`d × n`), into `grad` (`d` values); `r2` is
+    /// scratch. `∇ₛ k(s, t) = −g(r) (s − t)` with the same `g` as the lengthscale derivative
+    /// (both are `−2 dk/dr²` times a squared or plain coordinate difference), so Matérn needs
+    /// no division by `r` and stays smooth at `r = 0`.
+    pub(crate) fn weighted_gradient(
+        &self,
+        t: &[f64],
+        weights: &[f64],
+        s: &[f64],
+        r2: &mut Vec<f64>,
+        grad: &mut [f64],
+    ) {
+        let n = weights.len();
+        r2.clear();
+        r2.resize(n, 0.0);
+        for (dd, &sv) in s.iter().enumerate() {
+            for (r, tv) in r2.iter_mut().zip(&t[dd * n..(dd + 1) * n]) {
+                *r += (sv - tv) * (sv - tv);
+            }
+        }
+        // r2 now holds w_p g(r_p): each point's pull on the gradient.
+        for (r, w) in r2.iter_mut().zip(weights) {
+            *r = w * self.lengthscale_factor(*r, self.of_r2(*r));
+        }
+        for (dd, (&sv, g)) in s.iter().zip(grad.iter_mut()).enumerate() {
+            // Σ_p w_p g_p (t_p − s) directly: `s Σ w g − Σ w g t` cancels far from the data.
+            *g = r2
+                .iter()
+                .zip(&t[dd * n..(dd + 1) * n])
+                .map(|(wg, tv)| wg * (tv - sv))
+                .sum();
+        }
+    }
+
     /// Inputs divided by the lengthscales, row-major, so that distances need no division.
     pub(crate) fn scale_inputs(&self, inputs: &[f64]) -> Vec<f64> {
         let mut out = inputs.to_vec();
@@ -209,6 +244,38 @@ mod tests {
                     "{kind} d{d}: {fd} vs {}",
                     g * rd2
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn weighted_gradient_jacobian_matches_finite_differences() {
+        let t_rows = [0.3, -0.7, 1.1, 0.2, -0.5, 0.5];
+        let t = simd::transpose(&t_rows, 2);
+        let w = [0.7, -1.3, 0.4];
+        // The second query sits on a training point, where Matérn's r is 0.
+        for s in [[0.1, 0.4], [1.1, 0.2]] {
+            for kind in [KernelKind::Rbf, KernelKind::Matern52] {
+                let k = Kernel::new(kind, vec![1.0, 1.0], 1.3).unwrap();
+                let f = |s: &[f64]| -> f64 {
+                    (0..3)
+                        .map(|p| w[p] * k.of_r2(sq_dist(s, &t_rows[2 * p..2 * p + 2])))
+                        .sum()
+                };
+                let mut grad = [0.0; 2];
+                k.weighted_gradient(&t, &w, &s, &mut Vec::new(), &mut grad);
+                for d in 0..2 {
+                    let h = 1e-6;
+                    let (mut up, mut down) = (s, s);
+                    up[d] += h;
+                    down[d] -= h;
+                    let fd = (f(&up) - f(&down)) / (2.0 * h);
+                    assert!(
+                        (fd - grad[d]).abs() < 1e-8,
+                        "{kind} d{d}: {fd} vs {}",
+                        grad[d]
+                    );
+                }
             }
         }
     }

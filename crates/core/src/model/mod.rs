@@ -326,7 +326,9 @@ pub trait Model: std::any::Any + Send + Sync {
     /// derivative.
     fn mean_jacobian_into(&self, inputs: &[f64], out: &mut Vec<f64>) -> Result<()> {
         let (rows, d_in) = batch_rows(self.name(), self.input_dim(), inputs)?;
-        let d_out = self.output_dim().ok_or(Error::NotFitted { model: self.name() })?;
+        let d_out = self
+            .output_dim()
+            .ok_or(Error::NotFitted { model: self.name() })?;
         // All 2·d_in shifted copies of every row in one batch.
         let mut shifted = Vec::with_capacity(rows * 2 * d_in * d_in);
         let mut steps = Vec::with_capacity(rows * d_in);

@@ -382,6 +382,57 @@ impl Mlp {
         }
     }
 
+    /// Jacobian of the mean head with respect to the input at the first `rows` rows of `x`,
+    /// into `out` (`rows × output_dim × input_dim`, `∂μ_j/∂x_k` of row `r` at
+    /// `(r · output_dim + j) · input_dim + k`). One forward pass keeps the pre-activations,
+    /// then one reverse pass per output dimension (inputs usually outnumber outputs, and the
+    /// backward buffers of `ws` already have the right shapes). Overwrites `ws`.
+    pub fn mean_jacobian(&self, x: &[f32], rows: usize, ws: &mut Workspace, out: &mut [f32]) {
+        debug_assert!(out.len() >= rows * self.output_dim * self.input_dim);
+        self.forward(x, rows, ws, true);
+        let (d, din) = (self.output_dim, self.input_dim);
+        let last = self.layers.len() - 1;
+        let top = self.layers[last];
+        let top_weights = &self.params[top.weights..top.biases];
+        for j in 0..d {
+            // ∂μ_j/∂(last hidden activation): column j of the output weights, on every row.
+            let mut current = 0;
+            for row in ws.delta[0][..rows * top.inputs].chunks_exact_mut(top.inputs) {
+                for (i, g) in row.iter_mut().enumerate() {
+                    *g = top_weights[i * top.outputs + j];
+                }
+            }
+            for l in (0..last).rev() {
+                let layer = self.layers[l];
+                let (k, n) = (layer.inputs, layer.outputs);
+                let [first, second] = &mut ws.delta;
+                let (da, dprev) = if current == 0 {
+                    (first, second)
+                } else {
+                    (second, first)
+                };
+                let da = &mut da[..rows * n];
+                // swish'(z) = σ(z) (1 + z (1 − σ(z))), as in the backward pass.
+                let (z, s) = (&ws.pre[l][..rows * n], &ws.sig[l][..rows * n]);
+                for ((g, z), s) in da.iter_mut().zip(z).zip(s) {
+                    *g *= s * (1.0 + z * (1.0 - s));
+                }
+                gemm(
+                    &mut dprev[..rows * k],
+                    Accum::Replace,
+                    MatRef::from_row_major_slice(da, rows, n),
+                    MatRef::from_row_major_slice(&self.params[layer.weights..layer.biases], k, n)
+                        .transpose(),
+                );
+                current = 1 - current;
+            }
+            let grad = &ws.delta[current][..rows * din];
+            for (r, g) in grad.chunks_exact(din).enumerate() {
+                out[(r * d + j) * din..][..din].copy_from_slice(g);
+            }
+        }
+    }
+
     /// `true` when every parameter is finite.
     pub fn is_finite(&self) -> bool {
         self.params.iter().all(|p| p.is_finite())
@@ -732,6 +783,61 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences_with_softplus_std() {
         check_gradient(VarianceHead::Softplus);
+    }
+
+    /// The mean head by plain f64 loops, for the Jacobian test.
+    fn mean_f64(net: &Mlp, x: &[f64]) -> Vec<f64> {
+        let p = net.params();
+        let mut a = x.to_vec();
+        for (l, layer) in net.layers().iter().enumerate() {
+            let z: Vec<f64> = (0..layer.outputs)
+                .map(|o| {
+                    let w = |i: usize| p[layer.weights + i * layer.outputs + o] as f64;
+                    p[layer.biases + o] as f64
+                        + a.iter().enumerate().map(|(i, v)| v * w(i)).sum::<f64>()
+                })
+                .collect();
+            a = if l + 1 < net.layers().len() {
+                z.iter().map(|v| v / (1.0 + (-v).exp())).collect()
+            } else {
+                z
+            };
+        }
+        a.truncate(net.output_dim());
+        a
+    }
+
+    #[test]
+    fn mean_jacobian_matches_finite_differences() {
+        let mut rng = StdRng::seed_from_u64(4);
+        let mut net = Mlp::new(3, &[7, 5], 2, VarianceHead::default(), &mut rng).unwrap();
+        let dense = net.dense_len();
+        for p in &mut net.params_mut()[..dense] {
+            *p += rng.random_range(-0.3f32..0.3);
+        }
+        let rows = 6;
+        let x: Vec<f32> = (0..rows * 3).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let mut ws = Workspace::new(&net, rows);
+        let mut jac = vec![0.0f32; rows * 2 * 3];
+        net.mean_jacobian(&x, rows, &mut ws, &mut jac);
+        let h = 1e-5;
+        for r in 0..rows {
+            let row: Vec<f64> = x[r * 3..(r + 1) * 3].iter().map(|&v| v as f64).collect();
+            for k in 0..3 {
+                let (mut up, mut down) = (row.clone(), row.clone());
+                up[k] += h;
+                down[k] -= h;
+                let (fu, fd) = (mean_f64(&net, &up), mean_f64(&net, &down));
+                for j in 0..2 {
+                    let numeric = (fu[j] - fd[j]) / (2.0 * h);
+                    let analytic = jac[(r * 2 + j) * 3 + k] as f64;
+                    assert!(
+                        (numeric - analytic).abs() < 1e-4 * (1.0 + numeric.abs()),
+                        "row {r} ∂μ{j}/∂x{k}: {numeric} vs {analytic}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -37,8 +37,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::gp::{
-    CHUNK, GpConfig, Hyperparameters, hyperparameters_for, optimize_outputs,
-    validate_hyperparameters,
+    CHUNK, GpConfig, Hyperparameters, MeanTerms, hyperparameters_for, mean_jacobian,
+    optimize_outputs, validate_hyperparameters,
 };
 use super::kernel::Kernel;
 use super::{FitReport, Model, Prediction, Samples, batch_rows};
@@ -344,6 +344,28 @@ impl Model for SparseGaussianProcess {
 
     fn predict_mean_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
         self.predict_impl(inputs, out, false)
+    }
+
+    /// Analytic: the mean is `k_m(x)ᵀ w` over the inducing points, per output.
+    fn mean_jacobian_into(&self, inputs: &[f64], out: &mut Vec<f64>) -> Result<()> {
+        let f = self
+            .fitted
+            .as_ref()
+            .ok_or(Error::NotFitted { model: "sparse-gp" })?;
+        let terms: Vec<MeanTerms<'_>> = self
+            .hyper
+            .iter()
+            .zip(&f.outputs)
+            .map(|(h, o)| (&h.kernel, &o.inducing[..], &o.weights[..]))
+            .collect();
+        mean_jacobian(
+            "sparse-gp",
+            &f.input_norm,
+            &f.target_norm,
+            &terms,
+            inputs,
+            out,
+        )
     }
 }
 
