@@ -153,7 +153,7 @@ fn an_infeasible_start_gets_the_fastest_way_back() {
             &Linear,
             &[0.0, -1.0],
             &tracking(),
-            &[limit.clone()],
+            std::slice::from_ref(&limit),
             &bounds,
         )
         .unwrap();
