@@ -62,7 +62,10 @@ fn run(
         ret += task.reward(&obs, &action)?;
         let next = system.step(&action)?;
         steps += 1;
-        if constraints.iter().any(|c| c.violation(&next.observation) > 0.0) {
+        if constraints
+            .iter()
+            .any(|c| c.violation(&next.observation) > 0.0)
+        {
             violations += 1;
         }
         obs = next.observation;
@@ -89,7 +92,13 @@ fn icem(horizon: usize, obs_dim: usize) -> rfx::Result<Mpc> {
         },
         ..Default::default()
     };
-    Ok(Mpc::new(Strategy::Mean, config, obs_dim, Bounds::symmetric_unit(1), 0)?)
+    Ok(Mpc::new(
+        Strategy::Mean,
+        config,
+        obs_dim,
+        Bounds::symmetric_unit(1),
+        0,
+    )?)
 }
 
 fn print(system: &str, name: &str, o: &Outcome) {

@@ -398,6 +398,9 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
     for (name, ret) in &m.zero_shot {
         let _ = write!(s, "  {name} {ret:.1}");
     }
+    if let Some(v) = m.violations {
+        let _ = write!(s, "  violations {v}");
+    }
     let _ = write!(
         s,
         "  α {}  plan {:.1}s fit {:.1}s zero-shot {:.1}s",
@@ -416,7 +419,7 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
 /// CSV rows, one per (run, episode); `label` columns come first.
 pub fn csv(results: &[RunResult]) -> String {
     let mut out = String::from(
-        "env,strategy,model,seed,episode,train_size,set,max_sigma,mean_sigma,swing_or_balance,second_task,information_gain,plan_seconds,fit_seconds,zero_shot_seconds\n",
+        "env,strategy,model,seed,episode,train_size,set,max_sigma,mean_sigma,swing_or_balance,second_task,information_gain,plan_seconds,fit_seconds,zero_shot_seconds,violations\n",
     );
     for r in results {
         for m in &r.episodes {
@@ -429,7 +432,7 @@ pub fn csv(results: &[RunResult]) -> String {
                 };
                 let _ = writeln!(
                     out,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                     r.env,
                     r.config.strategy,
                     r.config.model.kind,
@@ -444,7 +447,8 @@ pub fn csv(results: &[RunResult]) -> String {
                     m.information_gain,
                     m.plan_seconds,
                     m.fit_seconds,
-                    m.zero_shot_seconds
+                    m.zero_shot_seconds,
+                    m.violations.map(|v| v.to_string()).unwrap_or_default()
                 );
             }
         }

@@ -266,6 +266,9 @@ pub struct EpisodeMetrics {
     pub zero_shot: Vec<(String, f64)>,
     /// Sum of the information-gain reward over the episode's real steps.
     pub information_gain: f64,
+    /// Real steps whose observation broke a constraint of `mpc.safety` (`None` without one).
+    #[serde(default)]
+    pub violations: Option<usize>,
     /// Seconds planning the episode's actions.
     pub plan_seconds: f64,
     /// Seconds fitting and calibrating.
@@ -338,6 +341,9 @@ impl Explorer {
     ) -> Result<Self> {
         config.validate()?;
         let (ds, da) = (system.observation_dim(), system.action_dim());
+        if let Some(safety) = &config.mpc.safety {
+            safety.validate(Some(ds))?;
+        }
         for set in &sets {
             if set.inputs.is_empty() || !set.inputs.len().is_multiple_of(ds + da) {
                 return Err(Error::invalid(
@@ -461,6 +467,7 @@ impl Explorer {
         let mut visited = Prediction::default();
         let mut input = Vec::new();
         let mut rewards = vec![0.0; self.zero_shot.len()];
+        let mut violations = c.mpc.safety.as_ref().map(|_| 0);
         let dt = self.system.dt();
         for step in 0..c.steps {
             let decision = mpc.act(
@@ -485,6 +492,11 @@ impl Explorer {
             }
             let next = self.system.step(&decision.action)?;
             self.steps_taken += 1;
+            if let (Some(safety), Some(count)) = (&c.mpc.safety, violations.as_mut())
+                && safety.violated(&next.observation)
+            {
+                *count += 1;
+            }
             let held_out = c.holdout_every > 0 && (step + 1).is_multiple_of(c.holdout_every);
             let target = if held_out {
                 &mut self.holdout
@@ -574,6 +586,7 @@ impl Explorer {
             uncertainty,
             zero_shot,
             information_gain,
+            violations,
             plan_seconds,
             fit_seconds,
             zero_shot_seconds: zs_start.elapsed().as_secs_f64(),

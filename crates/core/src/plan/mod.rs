@@ -7,4 +7,6 @@ pub mod mpc;
 
 pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, StateConstraint, Tracking};
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
-pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy, information_gain};
+pub use mpc::{
+    Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Safety, Strategy, information_gain,
+};

@@ -137,6 +137,96 @@ pub struct MpcConfig {
     /// Off by default: one mean-propagated particle (REFERENCE §3's point about its ten nearly
     /// identical particles).
     pub sample_aleatoric: bool,
+    /// State constraints to respect while planning (safe exploration); none by default.
+    pub safety: Option<Safety>,
+}
+
+/// Safe planning: linear state constraints `c · s ≤ b`, checked pessimistically along every
+/// candidate's rollout.
+///
+/// At predicted step `t` the constraint must hold over the box `ŝ_t ± beta · α ∘ w_t`, with
+/// `w_t = Σ_{τ<t} σ_ep(ŝ_τ, a_τ)` the epistemic stds summed along the rollout: errors of
+/// successive steps add up (at worst linearly), so the box widens with the horizon and with
+/// distance from the data. The worst case is `c · ŝ_t + beta Σ_j |c_j| α_j w_t,j`. A
+/// candidate loses `penalty · (1 + v)` per step whose worst case exceeds the bound by `v`,
+/// so any safe candidate beats every unsafe one once `penalty` dwarfs the objective, and
+/// among unsafe ones the least unsafe wins. The box is centred on the rolled-out state (for
+/// OpAX the hallucinated one), which the planner may already have pushed by up to the same
+/// width: conservative by design. Summed stds ignore how the dynamics stretch or shrink
+/// earlier errors; a Lipschitz factor would make the bound rigorous and much wider.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct Safety {
+    /// The constraints, on observations.
+    pub constraints: Vec<crate::plan::StateConstraint>,
+    /// Confidence scale on the calibrated epistemic std.
+    pub beta: f64,
+    /// Score lost per possibly violating step.
+    pub penalty: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Safety {
+            constraints: Vec::new(),
+            beta: 2.0,
+            penalty: 1e4,
+        }
+    }
+}
+
+impl Safety {
+    /// `|s_index| ≤ limit`, the usual box limit, as two constraints.
+    pub fn symmetric_limit(dim: usize, index: usize, limit: f64) -> Self {
+        Safety {
+            constraints: vec![
+                crate::plan::StateConstraint::upper(dim, index, limit),
+                crate::plan::StateConstraint::lower(dim, index, -limit),
+            ],
+            ..Default::default()
+        }
+    }
+
+    /// Checks every field against the observation dimension.
+    pub fn validate(&self, obs_dim: Option<usize>) -> Result<()> {
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return Err(Error::invalid("safety beta", self.beta, "finite and >= 0"));
+        }
+        if !(self.penalty.is_finite() && self.penalty > 0.0) {
+            return Err(Error::invalid(
+                "safety penalty",
+                self.penalty,
+                "finite and > 0",
+            ));
+        }
+        for c in &self.constraints {
+            crate::error::check_finite("safety constraint", &c.coefficients, c.coefficients.len())?;
+            if c.bound.is_nan() {
+                return Err(Error::invalid(
+                    "safety constraint bound",
+                    c.bound,
+                    "not NaN",
+                ));
+            }
+            if let Some(d) = obs_dim
+                && c.coefficients.len() != d
+            {
+                return Err(Error::Dimension {
+                    what: "safety constraint coefficients",
+                    expected: d,
+                    got: c.coefficients.len(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether the observation breaks any constraint.
+    pub fn violated(&self, observation: &[f64]) -> bool {
+        self.constraints
+            .iter()
+            .any(|c| c.violation(observation) > 0.0)
+    }
 }
 
 impl Default for MpcConfig {
@@ -147,6 +237,7 @@ impl Default for MpcConfig {
             noise_floor: 1e-3,
             particles: 1,
             sample_aleatoric: false,
+            safety: None,
         }
     }
 }
@@ -171,6 +262,9 @@ impl MpcConfig {
         }
         if self.particles == 0 {
             return Err(Error::invalid("mpc particles", 0, "at least 1"));
+        }
+        if let Some(safety) = &self.safety {
+            safety.validate(None)?;
         }
         Ok(())
     }
@@ -346,6 +440,8 @@ struct Rollout<'a> {
     actions: Vec<f64>,
     rewards: Vec<f64>,
     row_scores: Vec<f64>,
+    /// Summed epistemic stds per row and dimension (the safety box).
+    widths: Vec<f64>,
     prediction: Prediction,
     members: MemberPredictions,
 }
@@ -369,6 +465,7 @@ impl<'a> Rollout<'a> {
             actions: Vec::new(),
             rewards: Vec::new(),
             row_scores: Vec::new(),
+            widths: Vec::new(),
             prediction: Prediction::default(),
             members: MemberPredictions::default(),
         }
@@ -401,6 +498,8 @@ impl<'a> Rollout<'a> {
         }
         self.row_scores.clear();
         self.row_scores.resize(rows, 0.0);
+        self.widths.clear();
+        self.widths.resize(rows * ds, 0.0);
         self.inputs.resize(rows * (ds + da), 0.0);
         self.actions.resize(rows * da, 0.0);
         self.rewards.resize(rows, 0.0);
@@ -472,6 +571,28 @@ impl<'a> Rollout<'a> {
                 for (s, sd) in self.states.iter_mut().zip(&p.aleatoric_std) {
                     let e: f64 = StandardNormal.sample(rng);
                     *s += sd * e;
+                }
+            }
+            if let Some(safety) = &self.config.safety {
+                // Mean-only rollouts have no std: their box is the point itself.
+                if !mean_only {
+                    for (w, sd) in self.widths.iter_mut().zip(&p.epistemic_std) {
+                        *w += sd;
+                    }
+                }
+                for (r, score) in self.row_scores.iter_mut().enumerate() {
+                    let state = &self.states[r * ds..(r + 1) * ds];
+                    let width = &self.widths[r * ds..(r + 1) * ds];
+                    for c in &safety.constraints {
+                        let mut worst = -c.bound;
+                        for (j, a) in c.coefficients.iter().enumerate() {
+                            worst +=
+                                a * state[j] + safety.beta * a.abs() * self.scale[j] * width[j];
+                        }
+                        if worst > 0.0 {
+                            *score -= safety.penalty * (1.0 + worst);
+                        }
+                    }
                 }
             }
             if let Some(k) = self.states.iter().position(|v| !v.is_finite()) {

@@ -298,6 +298,11 @@ fn episodes(
             plan_seconds: number(path, &m["plan_seconds"], "/metrics plan_seconds")?,
             fit_seconds: number(path, &model["fit_seconds"], "/model fit_seconds")?,
             zero_shot_seconds: number(path, &m["zero_shot_seconds"], "/metrics zero_shot_seconds")?,
+            // Absent from logs written before safe exploration existed.
+            violations: match m.get("violations") {
+                Some(Value::Null) | None => None,
+                Some(v) => Some(index(path, v, "/metrics violations")?),
+            },
         });
     }
     Ok(out)
