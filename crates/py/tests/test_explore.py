@@ -65,6 +65,19 @@ def test_zero_shot_returns_and_configured_envs():
         r.returns("balance")
 
 
+def test_safety_constraints_count_violations():
+    limit = {"constraints": [{"coefficients": [0.0, 0.0, 1.0], "bound": 0.5},
+                             {"coefficients": [0.0, 0.0, -1.0], "bound": 0.5}]}
+    r = rfx.explore(env="pendulum", strategy="opax", mpc={**QUICK["mpc"], "safety": limit},
+                    **{k: v for k, v in QUICK.items() if k != "mpc"})
+    v = r.violations()
+    assert v.shape == (3,) and v.dtype.kind == "i" and np.all(v >= 0)
+    assert rfx.explore(env="pendulum", **QUICK).violations() is None
+    with pytest.raises(rfx.ConfigError, match="safety"):
+        rfx.explore(env="pendulum", mpc={"safety": {"beta": -1.0, "constraints": []}},
+                    progress=False, episodes=1, steps=5)
+
+
 def test_settings_errors_name_the_setting():
     with pytest.raises(rfx.ConfigError, match="horizn.*valid.*horizon"):
         rfx.explore(env="pendulum", mpc={"icem": {"horizn": 3}}, progress=False)

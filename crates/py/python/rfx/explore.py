@@ -93,6 +93,13 @@ class ExploreResult:
             [dict(m["zero_shot"]).get(task, np.nan) for m in self.episodes], dtype=float
         )
 
+    def violations(self) -> np.ndarray | None:
+        """Per episode, the real steps that broke a ``mpc.safety`` constraint; ``None`` for a
+        run without one."""
+        if not self.episodes or self.episodes[0].get("violations") is None:
+            return None
+        return np.array([m["violations"] for m in self.episodes], dtype=int)
+
     def alpha(self) -> np.ndarray:
         """Per episode, the calibration scale per output dimension."""
         return np.array([m["alpha"] for m in self.episodes])
