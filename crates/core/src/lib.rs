@@ -48,6 +48,7 @@ pub mod model;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
+pub mod robust;
 pub mod seed;
 pub mod system;
 pub mod task;

@@ -1,0 +1,92 @@
+//! Parametric policies as flat parameter vectors, so searchers can treat them as points.
+
+use crate::error::{Error, Result};
+
+/// A policy family; the parameters live in a flat vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// `a = clip(W s + b, −1, 1)`: `d_a × d_s` weights (row-major) then `d_a` biases.
+    Linear,
+    /// One tanh hidden layer of `hidden` units and a tanh output: `W₁, b₁, W₂, b₂`.
+    Mlp {
+        /// Hidden units.
+        hidden: usize,
+    },
+}
+
+impl PolicyKind {
+    /// Number of parameters for `ds` observations and `da` actions.
+    pub fn params(self, ds: usize, da: usize) -> Result<usize> {
+        if ds == 0 || da == 0 {
+            return Err(Error::invalid(
+                "policy dimensions",
+                format!("{ds} observations, {da} actions"),
+                "both at least 1",
+            ));
+        }
+        match self {
+            PolicyKind::Linear => Ok(da * ds + da),
+            PolicyKind::Mlp { hidden: 0 } => {
+                Err(Error::invalid("mlp policy hidden units", 0, "at least 1"))
+            }
+            PolicyKind::Mlp { hidden } => Ok(hidden * ds + hidden + da * hidden + da),
+        }
+    }
+
+    /// Writes the action for `obs` into `out` (`d_a` values, each in [−1, 1]).
+    pub fn act(self, params: &[f64], ds: usize, obs: &[f64], out: &mut [f64]) -> Result<()> {
+        let da = out.len();
+        let n = self.params(ds, da)?;
+        if params.len() != n || obs.len() != ds {
+            return Err(Error::Dimension {
+                what: "policy parameters and observation",
+                expected: n + ds,
+                got: params.len() + obs.len(),
+            });
+        }
+        match self {
+            PolicyKind::Linear => {
+                let (w, b) = params.split_at(da * ds);
+                for (i, o) in out.iter_mut().enumerate() {
+                    let z: f64 = w[i * ds..(i + 1) * ds]
+                        .iter()
+                        .zip(obs)
+                        .map(|(w, s)| w * s)
+                        .sum();
+                    *o = (z + b[i]).clamp(-1.0, 1.0);
+                }
+            }
+            PolicyKind::Mlp { hidden } => {
+                let (w1, rest) = params.split_at(hidden * ds);
+                let (b1, rest) = rest.split_at(hidden);
+                let (w2, b2) = rest.split_at(da * hidden);
+                let h: Vec<f64> = (0..hidden)
+                    .map(|k| {
+                        let z: f64 = w1[k * ds..(k + 1) * ds]
+                            .iter()
+                            .zip(obs)
+                            .map(|(w, s)| w * s)
+                            .sum();
+                        (z + b1[k]).tanh()
+                    })
+                    .collect();
+                for (i, o) in out.iter_mut().enumerate() {
+                    let z: f64 = w2[i * hidden..(i + 1) * hidden]
+                        .iter()
+                        .zip(&h)
+                        .map(|(w, x)| w * x)
+                        .sum();
+                    *o = (z + b2[i]).tanh();
+                }
+            }
+        }
+        if out.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Numerical {
+                what: "policy",
+                reason: "the action is not finite (parameters or observation too large)".into(),
+            });
+        }
+        Ok(())
+    }
+}

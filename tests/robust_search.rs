@@ -1,0 +1,149 @@
+//! Derivative-free policy search: every method balances the cart-pole with a linear policy
+//! within the stated budget, deterministically whatever the thread count; bad settings are
+//! typed errors.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use rfx::core::robust::{PolicyKind, SearchConfig, SearchMethod, episode_return, search};
+use rfx::core::{Error, System};
+use rfx::sim::{CartPole, CartPoleBalance, CartPoleConfig};
+
+fn cartpole() -> rfx::core::Result<Box<dyn System>> {
+    Ok(Box::new(CartPole::new(CartPoleConfig::balance()).map_err(
+        |e| rfx::core::Error::System {
+            system: "cartpole".into(),
+            source: Box::new(e),
+        },
+    )?))
+}
+
+/// The budget: 30 iterations of 16 candidates (ARS: 16 directions at ±), 2 episodes of 200
+/// steps each, at most 30 × 33 × 2 = 1980 rollouts.
+fn config(method: SearchMethod) -> SearchConfig {
+    SearchConfig {
+        method,
+        iterations: 30,
+        population: 16,
+        elites: 4,
+        episodes: 2,
+        steps: 200,
+        seed: 1,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn every_method_balances_the_cartpole_with_a_linear_policy() {
+    let task = CartPoleBalance::default();
+    for method in [SearchMethod::Ars, SearchMethod::Cem, SearchMethod::Ga] {
+        let found = search(&cartpole, &task, PolicyKind::Linear, &config(method)).unwrap();
+        assert!(
+            found.rollouts <= 1980,
+            "{method}: {} rollouts",
+            found.rollouts
+        );
+        // Judged on start states the search never saw.
+        let fresh: Vec<f64> = (1000..1010)
+            .map(|s| episode_return(&cartpole, &task, PolicyKind::Linear, &found.params, 200, s))
+            .collect::<Result<_, _>>()
+            .unwrap();
+        let mean = fresh.iter().sum::<f64>() / fresh.len() as f64;
+        eprintln!(
+            "{method}: {} rollouts, fresh-start mean return {mean:.1}",
+            found.rollouts
+        );
+        assert!(mean >= 190.0, "{method} reached only {mean} ({fresh:?})");
+        assert!(found.history.windows(2).all(|w| w[1] >= w[0]));
+    }
+}
+
+#[test]
+fn the_result_does_not_depend_on_the_thread_count() {
+    let task = CartPoleBalance::default();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let c = SearchConfig {
+                    iterations: 4,
+                    alpha_r: 0.5,
+                    alpha_pi: 0.5,
+                    ..config(SearchMethod::Cem)
+                };
+                search(&cartpole, &task, PolicyKind::Mlp { hidden: 4 }, &c).unwrap()
+            })
+    };
+    assert_eq!(run(1), run(2));
+}
+
+#[test]
+fn the_robust_objective_charges_spread() {
+    let task = CartPoleBalance::default();
+    let plain = search(
+        &cartpole,
+        &task,
+        PolicyKind::Linear,
+        &SearchConfig {
+            iterations: 3,
+            ..config(SearchMethod::Cem)
+        },
+    )
+    .unwrap();
+    assert_eq!(plain.score, plain.mean_return);
+    let robust = search(
+        &cartpole,
+        &task,
+        PolicyKind::Linear,
+        &SearchConfig {
+            iterations: 3,
+            alpha_r: 1.0,
+            alpha_pi: 1.0,
+            ..config(SearchMethod::Cem)
+        },
+    )
+    .unwrap();
+    assert!(robust.score <= robust.mean_return);
+}
+
+#[test]
+fn bad_settings_are_typed_errors() {
+    let task = CartPoleBalance::default();
+    let bad = |c: SearchConfig| search(&cartpole, &task, PolicyKind::Linear, &c).unwrap_err();
+    assert!(matches!(
+        bad(SearchConfig {
+            elites: 20,
+            population: 10,
+            ..Default::default()
+        }),
+        Error::InvalidOption { .. }
+    ));
+    assert!(matches!(
+        bad(SearchConfig {
+            noise_std: -1.0,
+            ..Default::default()
+        }),
+        Error::InvalidOption { .. }
+    ));
+    assert!(matches!(
+        bad(SearchConfig {
+            alpha_pi: 1.0,
+            perturbations: 1,
+            ..Default::default()
+        }),
+        Error::InvalidOption { .. }
+    ));
+    assert!(matches!(
+        search(
+            &cartpole,
+            &task,
+            PolicyKind::Mlp { hidden: 0 },
+            &SearchConfig::default()
+        ),
+        Err(Error::InvalidOption { .. })
+    ));
+    let unknown: Result<SearchMethod, _> = "hill-climb".parse();
+    assert!(matches!(unknown, Err(Error::UnknownName { .. })));
+    assert_eq!("CEM".parse::<SearchMethod>().unwrap(), SearchMethod::Cem);
+}
