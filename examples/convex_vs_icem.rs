@@ -108,6 +108,43 @@ fn print(system: &str, name: &str, o: &Outcome) {
     );
 }
 
+/// Runs iCEM (on the task's reward) and then convex MPC (tracking under `constraints`) from
+/// the same start, on the same model; the constraint is `|s[index]| <= limit`.
+#[allow(clippy::too_many_arguments)] // one experiment's settings
+fn compare<S: System>(
+    sim: &mut S,
+    start: impl Fn(&mut S) -> rfx::Result<Vec<f64>>,
+    model: &dyn Model,
+    task: &dyn Task,
+    (index, limit): (usize, f64),
+    icem_horizon: usize,
+    convex: ConvexMpcConfig,
+    tracking: Tracking,
+) -> rfx::Result<(Outcome, Outcome)> {
+    let ds = tracking.target().len();
+    let constraints = [
+        StateConstraint::upper(ds, index, limit),
+        StateConstraint::lower(ds, index, -limit),
+    ];
+    let mut planner = icem(icem_horizon, ds)?;
+    let scale = vec![1.0; ds];
+    let s0 = start(sim)?;
+    let sampled = run(sim, s0, task, &constraints, |obs| {
+        Ok(planner
+            .act(model, &scale, obs, Objective::Task(task))?
+            .action)
+    })?;
+    let mut convex = ConvexMpc::new(convex)?;
+    let bounds = Bounds::symmetric_unit(1);
+    let s0 = start(sim)?;
+    let planned = run(sim, s0, task, &constraints, |obs| {
+        Ok(convex
+            .plan(model, obs, &tracking, &constraints, &bounds)?
+            .action)
+    })?;
+    Ok((sampled, planned))
+}
+
 fn pendulum() -> rfx::Result<(Outcome, Outcome)> {
     let mut sim = Pendulum::new(PendulumConfig::default())?;
     let mut rng = StdRng::seed_from_u64(1);
@@ -122,34 +159,20 @@ fn pendulum() -> rfx::Result<(Outcome, Outcome)> {
         data.push(&[theta.cos(), theta.sin(), speed], &[u], &next.observation)?;
     }
     let model = fit(&data, 200)?;
-    let task = PendulumSwingUp::default();
-    let limit = 0.25;
-    let constraints = [
-        StateConstraint::upper(3, 2, limit),
-        StateConstraint::lower(3, 2, -limit),
-    ];
-    let start = |sim: &mut Pendulum| -> rfx::Result<Vec<f64>> {
-        sim.reset(0)?;
-        sim.set_state(0.3, 0.0)?;
-        Ok(vec![0.3f64.cos(), 0.3f64.sin(), 0.0])
-    };
-    let mut planner = icem(20, 3)?;
-    let s0 = start(&mut sim)?;
-    let sampled = run(&mut sim, s0, &task, &constraints, |obs| {
-        Ok(planner
-            .act(&model, &[1.0; 3], obs, Objective::Task(&task))?
-            .action)
-    })?;
-    let mut convex = ConvexMpc::new(ConvexMpcConfig::default())?;
-    let tracking = Tracking::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0, 0.1], vec![0.01])?;
-    let bounds = Bounds::symmetric_unit(1);
-    let s0 = start(&mut sim)?;
-    let convex_run = run(&mut sim, s0, &task, &constraints, |obs| {
-        Ok(convex
-            .plan(&model, obs, &tracking, &constraints, &bounds)?
-            .action)
-    })?;
-    Ok((sampled, convex_run))
+    compare(
+        &mut sim,
+        |sim: &mut Pendulum| {
+            sim.reset(0)?;
+            sim.set_state(0.3, 0.0)?;
+            Ok(vec![0.3f64.cos(), 0.3f64.sin(), 0.0])
+        },
+        &model,
+        &PendulumSwingUp::default(),
+        (2, 0.25),
+        20,
+        ConvexMpcConfig::default(),
+        Tracking::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0, 0.1], vec![0.01])?,
+    )
 }
 
 fn cartpole() -> rfx::Result<(Outcome, Outcome)> {
@@ -173,42 +196,27 @@ fn cartpole() -> rfx::Result<(Outcome, Outcome)> {
         data.push(&obs, &[u], &next.observation)?;
     }
     let model = fit(&data, 300)?;
-    let task = CartPoleBalance::default();
-    let limit = 0.3;
-    let constraints = [
-        StateConstraint::upper(5, 0, limit),
-        StateConstraint::lower(5, 0, -limit),
-    ];
-    let start = |sim: &mut CartPole| -> rfx::Result<Vec<f64>> {
-        sim.reset(0)?;
-        let s = [0.0, 0.0, 0.15, 0.0];
-        sim.set_state(s)?;
-        Ok(vec![0.0, 0.0, 0.15f64.cos(), 0.15f64.sin(), 0.0])
-    };
-    let mut planner = icem(50, 5)?;
-    let s0 = start(&mut sim)?;
-    let sampled = run(&mut sim, s0, &task, &constraints, |obs| {
-        Ok(planner
-            .act(&model, &[1.0; 5], obs, Objective::Task(&task))?
-            .action)
-    })?;
-    let mut convex = ConvexMpc::new(ConvexMpcConfig {
-        horizon: 30,
-        ..Default::default()
-    })?;
-    let tracking = Tracking::new(
-        vec![0.0, 0.0, 1.0, 0.0, 0.0],
-        vec![1.0, 0.1, 10.0, 10.0, 0.1],
-        vec![0.01],
-    )?;
-    let bounds = Bounds::symmetric_unit(1);
-    let s0 = start(&mut sim)?;
-    let convex_run = run(&mut sim, s0, &task, &constraints, |obs| {
-        Ok(convex
-            .plan(&model, obs, &tracking, &constraints, &bounds)?
-            .action)
-    })?;
-    Ok((sampled, convex_run))
+    compare(
+        &mut sim,
+        |sim: &mut CartPole| {
+            sim.reset(0)?;
+            sim.set_state([0.0, 0.0, 0.15, 0.0])?;
+            Ok(vec![0.0, 0.0, 0.15f64.cos(), 0.15f64.sin(), 0.0])
+        },
+        &model,
+        &CartPoleBalance::default(),
+        (0, 0.3),
+        50,
+        ConvexMpcConfig {
+            horizon: 30,
+            ..Default::default()
+        },
+        Tracking::new(
+            vec![0.0, 0.0, 1.0, 0.0, 0.0],
+            vec![1.0, 0.1, 10.0, 10.0, 0.1],
+            vec![0.01],
+        )?,
+    )
 }
 
 fn main() -> rfx::Result<()> {

@@ -91,9 +91,15 @@ pub struct Target {
 impl Target {
     /// A built-in system with its evaluation sets (drawn from `seed`), tasks and σ map.
     pub fn builtin(env: EnvKind, seed: u64) -> Result<Self> {
+        Self::builtin_with(env, env.make()?, seed)
+    }
+
+    /// [`Target::builtin`] with `system` (the same kind, other settings) explored instead
+    /// of the default one.
+    pub fn builtin_with(env: EnvKind, system: Box<dyn System>, seed: u64) -> Result<Self> {
         Ok(Target {
             name: env.name().to_string(),
-            system: env.make()?,
+            system,
             sets: env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77)),
             zero_shot: env.zero_shot()?,
             sigma_map: Some(env.sigma_map()),

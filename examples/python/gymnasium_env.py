@@ -40,7 +40,8 @@ def main() -> None:
         **options,
     )
     seconds = time.perf_counter() - start
-    steps = int(result.train_size()[-1] * 1.25)  # every 5th transition is held out
+    last = result.episodes[-1]
+    steps = last["train_size"] + last["holdout_size"]
     for episode, sigma in zip(result.episode(), result.max_sigma("eval")):
         print(f"episode {episode:3d}: max sigma {sigma:.4f}")
     print(

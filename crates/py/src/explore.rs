@@ -66,8 +66,8 @@ pub fn explore_builtin(
     progress: bool,
 ) -> PyResult<Run> {
     let config = config_for(env.kind, config)?;
-    let mut target = Target::builtin(env.kind, config.seed).map_err(errors::facade)?;
-    target.system = env.config.build()?;
+    let target =
+        Target::builtin_with(env.kind, env.config.build()?, config.seed).map_err(errors::facade)?;
     run(py, target, config, log, progress, Raised::default())
 }
 

@@ -173,6 +173,11 @@ impl Tracking {
         Ok(Tracking { target, q, r })
     }
 
+    /// The target state.
+    pub fn target(&self) -> &[f64] {
+        &self.target
+    }
+
     fn stage(&self, state: &[f64], action: &[f64], weight: f64) -> f64 {
         let s: f64 = state
             .iter()

@@ -498,8 +498,10 @@ impl<'a> Rollout<'a> {
         }
         self.row_scores.clear();
         self.row_scores.resize(rows, 0.0);
-        self.widths.clear();
-        self.widths.resize(rows * ds, 0.0);
+        if self.config.safety.is_some() {
+            self.widths.clear();
+            self.widths.resize(rows * ds, 0.0);
+        }
         self.inputs.resize(rows * (ds + da), 0.0);
         self.actions.resize(rows * da, 0.0);
         self.rewards.resize(rows, 0.0);
