@@ -407,6 +407,9 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
     if let Some(v) = m.violations {
         let _ = write!(s, "  violations {v}");
     }
+    if let Some(v) = m.interventions {
+        let _ = write!(s, "  filtered {v}");
+    }
     let _ = write!(
         s,
         "  α {}  plan {:.1}s fit {:.1}s zero-shot {:.1}s",

@@ -22,7 +22,7 @@ use crate::model::{
     Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model, Prediction, Samples,
     SparseGaussianProcess, SparseGpConfig,
 };
-use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy};
+use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, SafetyFilter, Strategy};
 use crate::seed;
 use crate::system::System;
 use crate::task::Task;
@@ -269,6 +269,9 @@ pub struct EpisodeMetrics {
     /// Real steps whose observation broke a constraint of `mpc.safety` (`None` without one).
     #[serde(default)]
     pub violations: Option<usize>,
+    /// Steps whose action the safety filter changed (`None` without a filter, and in the
+    /// random first episode, which has no model to filter with).
+    pub interventions: Option<usize>,
     /// Seconds planning the episode's actions.
     pub plan_seconds: f64,
     /// Seconds fitting and calibrating.
@@ -468,14 +471,40 @@ impl Explorer {
         let mut input = Vec::new();
         let mut rewards = vec![0.0; self.zero_shot.len()];
         let mut violations = c.mpc.safety.as_ref().map(|_| 0);
+        // The filter needs a model: the random first episode runs unfiltered.
+        let mut filter = match c.mpc.safety.as_ref().and_then(|s| s.filter.as_ref()) {
+            Some(f) if self.fitted => Some(SafetyFilter::new(f.clone())?),
+            _ => None,
+        };
+        let mut interventions = filter.as_ref().map(|_| 0);
         let dt = self.system.dt();
+        let bounds = self.system.action_bounds();
         for step in 0..c.steps {
-            let decision = mpc.act(
+            let mut decision = mpc.act(
                 self.model.as_ref(),
                 &self.alpha,
                 &obs,
                 Objective::InformationGain,
             )?;
+            if let (Some(f), Some(safety), Some(count)) =
+                (filter.as_mut(), &c.mpc.safety, interventions.as_mut())
+            {
+                let start = Instant::now();
+                let out = f.project(
+                    self.model.as_ref(),
+                    &self.alpha,
+                    &obs,
+                    &decision.action,
+                    &safety.constraints,
+                    safety.beta,
+                    &bounds,
+                )?;
+                if out.intervened {
+                    *count += 1;
+                    decision.action = out.action;
+                }
+                decision.seconds += start.elapsed().as_secs_f64();
+            }
             plan_seconds += decision.seconds;
             let mut gain = None;
             if self.fitted {
@@ -587,6 +616,7 @@ impl Explorer {
             zero_shot,
             information_gain,
             violations,
+            interventions,
             plan_seconds,
             fit_seconds,
             zero_shot_seconds: zs_start.elapsed().as_secs_f64(),

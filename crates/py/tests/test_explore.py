@@ -78,6 +78,22 @@ def test_safety_constraints_count_violations():
                     progress=False, episodes=1, steps=5)
 
 
+def test_the_safety_filter_reports_its_interventions():
+    # |θ̇| ≤ 0.5 on the pendulum: a limit random actions break and the filter must defend.
+    limit = {"constraints": [{"coefficients": [0.0, 0.0, 1.0], "bound": 0.5},
+                             {"coefficients": [0.0, 0.0, -1.0], "bound": 0.5}],
+             "filter": {"horizon": 10}}
+    r = rfx.explore(env="pendulum", strategy="opax", mpc={**QUICK["mpc"], "safety": limit},
+                    **{k: v for k, v in QUICK.items() if k != "mpc"})
+    n = r.interventions()
+    assert n.shape == (3,) and n[0] == -1 and np.all(n[1:] >= 0) and n[1:].sum() > 0
+    assert rfx.explore(env="pendulum", **QUICK).interventions() is None
+    with pytest.raises(rfx.ConfigError, match="safety filter horizon"):
+        rfx.explore(env="pendulum",
+                    mpc={"safety": {"constraints": [], "filter": {"horizon": 0}}},
+                    progress=False, episodes=1, steps=5)
+
+
 def test_settings_errors_name_the_setting():
     with pytest.raises(rfx.ConfigError, match="horizn.*valid.*horizon"):
         rfx.explore(env="pendulum", mpc={"icem": {"horizn": 3}}, progress=False)

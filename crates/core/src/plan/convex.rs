@@ -135,6 +135,8 @@ pub struct Tracking {
     target: Vec<f64>,
     q: Vec<f64>,
     r: Vec<f64>,
+    /// `(u_ref, w)`: adds `w ‖u_0 − u_ref‖²` (the safety filter's distance to a proposal).
+    first: Option<(Vec<f64>, f64)>,
 }
 
 impl Tracking {
@@ -170,7 +172,31 @@ impl Tracking {
                 "finite and > 0",
             ));
         }
-        Ok(Tracking { target, q, r })
+        Ok(Tracking {
+            target,
+            q,
+            r,
+            first: None,
+        })
+    }
+
+    /// Adds `weight · ‖u_0 − reference‖²` to the cost of the first action.
+    pub(crate) fn with_first_action(mut self, reference: Vec<f64>, weight: f64) -> Self {
+        self.first = Some((reference, weight));
+        self
+    }
+
+    fn first_cost(&self, action: &[f64]) -> f64 {
+        match &self.first {
+            Some((reference, w)) => {
+                w * action
+                    .iter()
+                    .zip(reference)
+                    .map(|(u, r)| (u - r) * (u - r))
+                    .sum::<f64>()
+            }
+            None => 0.0,
+        }
     }
 
     /// The target state.
@@ -292,6 +318,11 @@ impl ConvexMpc {
         self.nominal.clear();
     }
 
+    /// Replaces the warm start (the safety filter's accepted sequence).
+    pub(crate) fn set_nominal(&mut self, u: Vec<f64>) {
+        self.nominal = u;
+    }
+
     /// Plans from `state` with `model`, which predicts `Δs` from `(s, a)`.
     pub fn plan(
         &mut self,
@@ -301,9 +332,26 @@ impl ConvexMpc {
         constraints: &[StateConstraint],
         action_bounds: &Bounds,
     ) -> Result<ConvexPlan> {
+        let limits = Limits {
+            path: constraints,
+            ..Limits::default()
+        };
+        self.check(model, state, tracking, &limits, action_bounds)?;
+        let u = self.warm_start(action_bounds);
+        self.solve(model, state, u, tracking, &limits, action_bounds)
+    }
+
+    /// Checks the problem's dimensions and values before any solve.
+    pub(crate) fn check(
+        &self,
+        model: &dyn Model,
+        state: &[f64],
+        tracking: &Tracking,
+        limits: &Limits<'_>,
+        action_bounds: &Bounds,
+    ) -> Result<()> {
         let ds = state.len();
         let da = action_bounds.dim();
-        let h = self.config.horizon;
         crate::error::check_finite("convex mpc state", state, ds)?;
         if model.input_dim() != Some(ds + da) || model.output_dim() != Some(ds) {
             return Err(Error::Dimension {
@@ -319,18 +367,8 @@ impl ConvexMpc {
                 got: tracking.target.len() + tracking.r.len(),
             });
         }
-        for c in constraints {
-            if c.coefficients.len() != ds {
-                return Err(Error::Dimension {
-                    what: "state constraint coefficients",
-                    expected: ds,
-                    got: c.coefficients.len(),
-                });
-            }
-            crate::error::check_finite("state constraint", &c.coefficients, ds)?;
-            if c.bound.is_nan() {
-                return Err(Error::invalid("state constraint bound", c.bound, "not NaN"));
-            }
+        for c in limits.path.iter().chain(limits.terminal) {
+            validate_constraint(c, ds)?;
         }
         let (low, high) = (action_bounds.low(), action_bounds.high());
         if low.iter().chain(high).any(|v| !v.is_finite()) {
@@ -340,21 +378,41 @@ impl ConvexMpc {
                 "finite",
             ));
         }
+        Ok(())
+    }
 
-        // Warm start: the previous plan shifted by one step, clipped into the bounds.
+    /// The previous plan shifted by one step (its last action repeated), clipped into the
+    /// bounds; zeros (clipped) without one.
+    pub(crate) fn warm_start(&self, action_bounds: &Bounds) -> Vec<f64> {
+        let da = action_bounds.dim();
+        let h = self.config.horizon;
         let mut u = vec![0.0; h * da];
         if self.nominal.len() == h * da {
             u[..(h - 1) * da].copy_from_slice(&self.nominal[da..]);
             u[(h - 1) * da..].copy_from_slice(&self.nominal[(h - 1) * da..]);
         }
-        for row in u.chunks_exact_mut(da) {
-            for ((v, l), hi) in row.iter_mut().zip(low).zip(high) {
-                *v = v.clamp(*l, *hi);
-            }
-        }
+        clip_rows(&mut u, action_bounds);
+        u
+    }
+
+    /// Sequential convex programming from the nominal sequence `u` (`horizon × da`, inside
+    /// the bounds); the problem was checked by [`Self::check`].
+    pub(crate) fn solve(
+        &mut self,
+        model: &dyn Model,
+        state: &[f64],
+        mut u: Vec<f64>,
+        tracking: &Tracking,
+        limits: &Limits<'_>,
+        action_bounds: &Bounds,
+    ) -> Result<ConvexPlan> {
+        let ds = state.len();
+        let da = action_bounds.dim();
+        let h = self.config.horizon;
+        let (low, high) = (action_bounds.low(), action_bounds.high());
         let mut scratch = Prediction::default();
         let mut s = rollout(model, state, &u, da, &mut scratch)?;
-        let mut cost = self.cost(tracking, constraints, &s, &u, ds, da);
+        let mut cost = self.cost(tracking, limits, &s, &u, ds, da);
         let mut radius = self.config.trust_region;
         let mut iterations = 0;
         let mut solver_iterations = 0;
@@ -371,18 +429,7 @@ impl ConvexMpc {
                 })
                 .collect();
             model.mean_jacobian_into(&inputs, &mut jac)?;
-            let qp = self.qp(
-                &jac,
-                &s,
-                &u,
-                tracking,
-                constraints,
-                low,
-                high,
-                radius,
-                ds,
-                da,
-            );
+            let qp = self.qp(&jac, &s, &u, tracking, limits, low, high, radius, ds, da);
             let (du, its, st) = qp.solve(self.config.solver_iterations)?;
             solver_iterations += its;
             status = st;
@@ -396,7 +443,7 @@ impl ConvexMpc {
             }
             let step = du.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             let s_new = rollout(model, state, &candidate, da, &mut scratch)?;
-            let new_cost = self.cost(tracking, constraints, &s_new, &candidate, ds, da);
+            let new_cost = self.cost(tracking, limits, &s_new, &candidate, ds, da);
             if new_cost <= cost {
                 u = candidate;
                 s = s_new;
@@ -412,7 +459,7 @@ impl ConvexMpc {
         let max_violation = (1..=h)
             .flat_map(|t| {
                 let st = &s[t * ds..(t + 1) * ds];
-                constraints.iter().map(move |c| c.violation(st))
+                limits.at(t, h).map(move |(c, m)| violation(c, m, st))
             })
             .fold(0.0, f64::max);
         self.nominal = u.clone();
@@ -432,7 +479,7 @@ impl ConvexMpc {
     fn cost(
         &self,
         tracking: &Tracking,
-        constraints: &[StateConstraint],
+        limits: &Limits<'_>,
         s: &[f64],
         u: &[f64],
         ds: usize,
@@ -440,7 +487,7 @@ impl ConvexMpc {
     ) -> f64 {
         let h = self.config.horizon;
         let rho = self.config.slack_penalty;
-        (0..h)
+        let stages: f64 = (0..h)
             .map(|t| {
                 let next = &s[(t + 1) * ds..(t + 2) * ds];
                 let w = if t + 1 == h {
@@ -448,16 +495,17 @@ impl ConvexMpc {
                 } else {
                     1.0
                 };
-                let penalty: f64 = constraints
-                    .iter()
-                    .map(|c| {
-                        let e = c.violation(next);
+                let penalty: f64 = limits
+                    .at(t + 1, h)
+                    .map(|(c, m)| {
+                        let e = violation(c, m, next);
                         rho * (e + e * e)
                     })
                     .sum();
                 tracking.stage(next, &u[t * da..(t + 1) * da], w) + penalty
             })
-            .sum()
+            .sum();
+        stages + tracking.first_cost(&u[..da])
     }
 
     /// The QP of one iteration around the nominal `(s, u)`.
@@ -468,7 +516,7 @@ impl ConvexMpc {
         s: &[f64],
         u: &[f64],
         tracking: &Tracking,
-        constraints: &[StateConstraint],
+        limits: &Limits<'_>,
         low: &[f64],
         high: &[f64],
         radius: f64,
@@ -476,7 +524,9 @@ impl ConvexMpc {
         da: usize,
     ) -> Qp {
         let h = self.config.horizon;
-        let nc = constraints.len();
+        // One slack per constraint slot and step; terminal slots are used at the last step only
+        // (elsewhere their slack sits at its optimum, 0).
+        let nc = limits.path.len() + limits.terminal.len();
         let din = ds + da;
         // Variables: δs_1..δs_H (H·ds), then δu_0..δu_{H−1} (H·da), then slacks (H·nc).
         let xs = |t: usize, i: usize| (t - 1) * ds + i;
@@ -506,6 +556,12 @@ impl ConvexMpc {
             for i in 0..da {
                 p[xu(t, i)] = 2.0 * tracking.r[i];
                 q[xu(t, i)] = 2.0 * tracking.r[i] * u[t * da + i];
+            }
+        }
+        if let Some((reference, w)) = &tracking.first {
+            for i in 0..da {
+                p[xu(0, i)] += 2.0 * w;
+                q[xu(0, i)] += 2.0 * w * (u[i] - reference[i]);
             }
         }
         // Constraint rows, gathered as triplets (row, column, value) and right-hand sides.
@@ -540,10 +596,10 @@ impl ConvexMpc {
                 b.push((now - low[i]).min(radius).max(0.0));
             }
         }
-        // Soft state constraints: a·δs_t − e ≤ b − a·s̄_t, and e ≥ 0.
+        // Soft state constraints: a·δs_t − e ≤ b − m − a·s̄_t, and e ≥ 0.
         for t in 1..=h {
             let st = &s[t * ds..(t + 1) * ds];
-            for (ci, c) in constraints.iter().enumerate() {
+            for (ci, (c, m)) in limits.slots(t, h) {
                 let r = b.len();
                 for (k, a) in c.coefficients.iter().enumerate() {
                     if *a != 0.0 {
@@ -552,7 +608,9 @@ impl ConvexMpc {
                 }
                 rows.push(r, xe(t, ci), -1.0);
                 let now: f64 = c.coefficients.iter().zip(st).map(|(a, v)| a * v).sum();
-                b.push(c.bound - now);
+                b.push(c.bound - m - now);
+            }
+            for ci in 0..nc {
                 rows.push(b.len(), xe(t, ci), -1.0);
                 b.push(0.0);
             }
@@ -565,6 +623,85 @@ impl ConvexMpc {
             equalities,
             n,
             actions: (h * ds, h * da),
+        }
+    }
+}
+
+/// The state constraints of one problem: `path` at every predicted step and `terminal` at
+/// the last, each optionally tightened by a margin (`a·s ≤ b − m`).
+#[derive(Default)]
+pub(crate) struct Limits<'a> {
+    /// Enforced at steps `1..=horizon`.
+    pub path: &'a [StateConstraint],
+    /// `horizon × path.len()` margins, or empty for none.
+    pub path_margins: &'a [f64],
+    /// Enforced at the last step only.
+    pub terminal: &'a [StateConstraint],
+    /// `terminal.len()` margins, or empty for none.
+    pub terminal_margins: &'a [f64],
+}
+
+impl<'a> Limits<'a> {
+    /// `(slot, (constraint, margin))` active at step `t` of `h`; slots index the slacks.
+    fn slots(
+        &self,
+        t: usize,
+        h: usize,
+    ) -> impl Iterator<Item = (usize, (&'a StateConstraint, f64))> {
+        let np = self.path.len();
+        let (pm, tm) = (self.path_margins, self.terminal_margins);
+        let path = self
+            .path
+            .iter()
+            .enumerate()
+            .map(move |(c, k)| (c, (k, pm.get((t - 1) * np + c).copied().unwrap_or(0.0))));
+        let terminal = self
+            .terminal
+            .iter()
+            .enumerate()
+            .filter(move |_| t == h)
+            .map(move |(c, k)| (np + c, (k, tm.get(c).copied().unwrap_or(0.0))));
+        path.chain(terminal)
+    }
+
+    /// `(constraint, margin)` active at step `t` of `h`.
+    pub(crate) fn at(
+        &self,
+        t: usize,
+        h: usize,
+    ) -> impl Iterator<Item = (&'a StateConstraint, f64)> {
+        self.slots(t, h).map(|(_, cm)| cm)
+    }
+}
+
+/// How far `state` is outside `a·s ≤ b − margin` (0 inside).
+fn violation(c: &StateConstraint, margin: f64, state: &[f64]) -> f64 {
+    let v: f64 = c.coefficients.iter().zip(state).map(|(a, s)| a * s).sum();
+    (v - c.bound + margin).max(0.0)
+}
+
+/// A constraint's shape and values against the state dimension.
+pub(crate) fn validate_constraint(c: &StateConstraint, ds: usize) -> Result<()> {
+    if c.coefficients.len() != ds {
+        return Err(Error::Dimension {
+            what: "state constraint coefficients",
+            expected: ds,
+            got: c.coefficients.len(),
+        });
+    }
+    crate::error::check_finite("state constraint", &c.coefficients, ds)?;
+    if c.bound.is_nan() {
+        return Err(Error::invalid("state constraint bound", c.bound, "not NaN"));
+    }
+    Ok(())
+}
+
+/// Clips every `da`-row of `u` into the bounds.
+pub(crate) fn clip_rows(u: &mut [f64], action_bounds: &Bounds) {
+    let (low, high) = (action_bounds.low(), action_bounds.high());
+    for row in u.chunks_exact_mut(action_bounds.dim()) {
+        for ((v, l), hi) in row.iter_mut().zip(low).zip(high) {
+            *v = v.clamp(*l, *hi);
         }
     }
 }

@@ -2,10 +2,12 @@
 //! model for every exploration strategy; convex MPC (sequential QPs) for constrained tasks.
 
 pub mod convex;
+pub mod filter;
 pub mod icem;
 pub mod mpc;
 
 pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, StateConstraint, Tracking};
+pub use filter::{FilterConfig, Filtered, SafetyFilter};
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
 pub use mpc::{
     Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Safety, Strategy, information_gain,

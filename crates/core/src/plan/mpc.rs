@@ -163,6 +163,9 @@ pub struct Safety {
     pub beta: f64,
     /// Score lost per possibly violating step.
     pub penalty: f64,
+    /// A convex-MPC safety filter on the planner's chosen action (see
+    /// [`crate::plan::filter`]), with the same constraints and `beta`; none by default.
+    pub filter: Option<crate::plan::FilterConfig>,
 }
 
 impl Default for Safety {
@@ -171,6 +174,7 @@ impl Default for Safety {
             constraints: Vec::new(),
             beta: 2.0,
             penalty: 1e4,
+            filter: None,
         }
     }
 }
@@ -198,6 +202,9 @@ impl Safety {
                 self.penalty,
                 "finite and > 0",
             ));
+        }
+        if let Some(filter) = &self.filter {
+            filter.validate(obs_dim)?;
         }
         for c in &self.constraints {
             crate::error::check_finite("safety constraint", &c.coefficients, c.coefficients.len())?;

@@ -357,6 +357,7 @@ impl Recorder {
                 "uncertainty": uncertainty, "zero_shot": zero_shot,
                 "information_gain": m.information_gain, "plan_seconds": m.plan_seconds,
                 "zero_shot_seconds": m.zero_shot_seconds, "violations": m.violations,
+                "interventions": m.interventions,
             }),
         )
     }

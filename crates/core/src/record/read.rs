@@ -303,6 +303,10 @@ fn episodes(
                 Some(Value::Null) | None => None,
                 Some(v) => Some(index(path, v, "/metrics violations")?),
             },
+            interventions: match m.get("interventions") {
+                Some(Value::Null) | None => None,
+                Some(v) => Some(index(path, v, "/metrics interventions")?),
+            },
         });
     }
     Ok(out)

@@ -186,7 +186,8 @@ pub(crate) fn channels() -> Vec<ChannelSpec> {
                     "information_gain": {"type": "number"},
                     "plan_seconds": {"type": "number"},
                     "zero_shot_seconds": {"type": "number"},
-                    "violations": {"type": ["integer", "null"], "minimum": 0}
+                    "violations": {"type": ["integer", "null"], "minimum": 0},
+                    "interventions": {"type": ["integer", "null"], "minimum": 0}
                 }),
             ),
         },

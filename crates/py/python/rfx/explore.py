@@ -100,6 +100,14 @@ class ExploreResult:
             return None
         return np.array([m["violations"] for m in self.episodes], dtype=int)
 
+    def interventions(self) -> np.ndarray | None:
+        """Per episode, the steps whose action the ``mpc.safety.filter`` changed (-1 for the
+        random first episode, which has no model to filter with); ``None`` without a filter."""
+        values = [m.get("interventions") for m in self.episodes]
+        if all(v is None for v in values):
+            return None
+        return np.array([-1 if v is None else v for v in values], dtype=int)
+
     def alpha(self) -> np.ndarray:
         """Per episode, the calibration scale per output dimension."""
         return np.array([m["alpha"] for m in self.episodes])
