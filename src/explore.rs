@@ -321,12 +321,48 @@ pub fn load_config(path: &Path, base: ExplorerConfig) -> Result<ExplorerConfig> 
         .map_err(|e: toml::de::Error| crate::Error::Config(format!("{}: {e}", path.display())))?;
     let mut merged =
         toml::Table::try_from(&base).map_err(|e| crate::Error::Config(e.to_string()))?;
-    merge(&mut merged, file);
+    merge(&mut merged, file.clone());
     let config: ExplorerConfig = merged
         .try_into()
         .map_err(|e: toml::de::Error| crate::Error::Config(format!("{}: {e}", path.display())))?;
+    // Serde skips keys it does not know; a misspelt `[mpc.safety.filter]` would silently
+    // explore without it. Every key the file sets must survive the round trip.
+    let known = toml::Table::try_from(&config).map_err(|e| crate::Error::Config(e.to_string()))?;
+    let mut unknown = Vec::new();
+    unknown_keys(&file, &known, "", &mut unknown);
+    if !unknown.is_empty() {
+        return Err(crate::Error::Config(format!(
+            "{}: unknown setting{} {}; `rfx explore --print-config` lists them all",
+            path.display(),
+            if unknown.len() == 1 { "" } else { "s" },
+            unknown.join(", ")
+        )));
+    }
     config.validate()?;
     Ok(config)
+}
+
+/// The dotted paths of `file`'s keys that `known` lacks.
+fn unknown_keys(file: &toml::Table, known: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in file {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (v, known.get(k)) {
+            (_, None) => out.push(path),
+            (toml::Value::Table(f), Some(toml::Value::Table(n))) => unknown_keys(f, n, &path, out),
+            (toml::Value::Array(f), Some(toml::Value::Array(n))) => {
+                for (i, (f, n)) in f.iter().zip(n).enumerate() {
+                    if let (toml::Value::Table(f), toml::Value::Table(n)) = (f, n) {
+                        unknown_keys(f, n, &format!("{path}[{i}]"), out);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {

@@ -122,6 +122,20 @@ fn bad_explore_settings_exit_with_a_message() {
     let out = rfx(&["explore", "--config", bad.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown variant `greedy`"));
+    // A misspelt key is refused, not skipped: here a safety filter that would silently be off.
+    std::fs::write(
+        &bad,
+        "[mpc.safety]\nbeta = 2.0\n[mpc.safety.filtr]\nhorizon = 30\n[[mpc.safety.constraints]]\n\
+         coefficients = [1.0, 0.0, 0.0]\nbound = 1.0\nbuond = 2.0\n",
+    )
+    .unwrap();
+    let out = rfx(&["explore", "--config", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("unknown settings mpc.safety.constraints[0].buond, mpc.safety.filtr"),
+        "{err}"
+    );
     let out = rfx(&["explore", "--strategy", "greedy"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("valid choices"));
@@ -135,4 +149,20 @@ fn bad_explore_settings_exit_with_a_message() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn every_shipped_config_loads() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/configs");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let base = rfx::core::explore::ExplorerConfig::default();
+            rfx::explore::load_config(&path, base)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "found {n} configs");
 }
