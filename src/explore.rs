@@ -328,18 +328,25 @@ pub fn load_config(path: &Path, base: ExplorerConfig) -> Result<ExplorerConfig> 
     // Serde skips keys it does not know; a misspelt `[mpc.safety.filter]` would silently
     // explore without it. Every key the file sets must survive the round trip.
     let known = toml::Table::try_from(&config).map_err(|e| crate::Error::Config(e.to_string()))?;
-    let mut unknown = Vec::new();
-    unknown_keys(&file, &known, "", &mut unknown);
-    if !unknown.is_empty() {
-        return Err(crate::Error::Config(format!(
-            "{}: unknown setting{} {}; `rfx explore --print-config` lists them all",
-            path.display(),
-            if unknown.len() == 1 { "" } else { "s" },
-            unknown.join(", ")
-        )));
-    }
+    refuse_unknown(path, &file, &known)?;
     config.validate()?;
     Ok(config)
+}
+
+/// An error naming every key of `file` (read from `path`) that `known`, the parsed settings
+/// written back, lacks.
+pub(crate) fn refuse_unknown(path: &Path, file: &toml::Table, known: &toml::Table) -> Result<()> {
+    let mut unknown = Vec::new();
+    unknown_keys(file, known, "", &mut unknown);
+    if unknown.is_empty() {
+        return Ok(());
+    }
+    Err(crate::Error::Config(format!(
+        "{}: unknown setting{} {}; `--print-config` lists them all",
+        path.display(),
+        if unknown.len() == 1 { "" } else { "s" },
+        unknown.join(", ")
+    )))
 }
 
 /// The dotted paths of `file`'s keys that `known` lacks.

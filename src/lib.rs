@@ -18,6 +18,7 @@
 
 pub mod error;
 pub mod explore;
+pub mod robust;
 pub mod simulate;
 
 pub use error::{Error, Result};

@@ -85,6 +85,28 @@ enum Command {
         #[arg(long, default_value = "compare.csv")]
         out: std::path::PathBuf,
     },
+    /// Robustness of policies found by derivative-free search on the balance cart-pole:
+    /// `noise` (the observation-noise table φ), `sweep` (return as the pole's length or mass
+    /// is scaled), `adversary` (average against worst-case return).
+    Robust {
+        /// The experiment: noise, sweep or adversary.
+        experiment: rfx::robust::Experiment,
+        /// Settings (TOML, any subset of the fields `--print-config` shows).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Comma-separated search methods: ars, cem, ga.
+        #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
+        methods: Vec<rfx::core::robust::SearchMethod>,
+        /// Seeds 0 … N−1.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// Where to write every result as JSON.
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Print the settings as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+    },
     /// Print a run log's outcome, settings, per-episode metrics and channel statistics.
     Inspect {
         /// The MCAP file (or, with --recover, a crashed run's NAME or NAME.part).
@@ -248,6 +270,32 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 results.len(),
                 out.display()
             );
+            Ok(())
+        }
+        Command::Robust {
+            experiment,
+            config,
+            methods,
+            seeds,
+            out,
+            print_config,
+        } => {
+            let config = match &config {
+                Some(path) => rfx::robust::load(path)?,
+                None => rfx::robust::RobustConfig::default(),
+            };
+            if print_config {
+                print!("{}", rfx::robust::config_toml(&config)?);
+                return Ok(());
+            }
+            let report = rfx::robust::run(experiment, &config, &methods, seeds, |line| {
+                eprintln!("{line}")
+            })?;
+            print!("{}", report.markdown);
+            if let Some(path) = out {
+                std::fs::write(&path, &report.json)?;
+                eprintln!("results written to {}", path.display());
+            }
             Ok(())
         }
         Command::Inspect { path, recover } => {

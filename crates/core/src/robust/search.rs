@@ -130,6 +130,10 @@ pub struct SearchConfig {
     pub alpha_pi: f64,
     /// Std of the parameter perturbations.
     pub perturbation_std: f64,
+    /// Score on the worst fraction of the episodes only (EPOpt's ε; 1 = all of them). With a
+    /// randomised system (other masses each episode) and many episodes this optimises the
+    /// lower tail of the parameter distribution rather than its average.
+    pub worst_fraction: f64,
     /// Perturbed copies per evaluation when `alpha_pi > 0`.
     pub perturbations: usize,
     /// The search's seed.
@@ -150,6 +154,7 @@ impl Default for SearchConfig {
             alpha_r: 0.0,
             alpha_pi: 0.0,
             perturbation_std: 0.05,
+            worst_fraction: 1.0,
             perturbations: 4,
             seed: 0,
         }
@@ -193,6 +198,13 @@ impl SearchConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::invalid(name, v, "finite and >= 0"));
             }
+        }
+        if !(self.worst_fraction > 0.0 && self.worst_fraction <= 1.0) {
+            return Err(Error::invalid(
+                "search worst_fraction",
+                self.worst_fraction,
+                "in (0, 1]",
+            ));
         }
         if self.alpha_pi > 0.0 && self.perturbations < 2 {
             return Err(Error::invalid(
@@ -267,10 +279,11 @@ pub fn episode_return(
     Ok(total)
 }
 
+/// One rollout's return of some parameters from a seed: what a search maximises.
+pub type Episode<'a> = dyn Fn(&[f64], u64) -> Result<f64> + Sync + 'a;
+
 struct Evaluator<'a> {
-    make: &'a SystemFactory<'a>,
-    task: &'a dyn Task,
-    policy: PolicyKind,
+    episode: &'a Episode<'a>,
     config: &'a SearchConfig,
 }
 
@@ -278,17 +291,14 @@ impl Evaluator<'_> {
     /// Rollouts of `params` with seeds from `key`: the mean return and its spread.
     fn returns(&self, params: &[f64], key: u64) -> Result<(f64, f64)> {
         let rets = (0..self.config.episodes)
-            .map(|e| {
-                episode_return(
-                    self.make,
-                    self.task,
-                    self.policy,
-                    params,
-                    self.config.steps,
-                    derive(key, e as u64),
-                )
-            })
+            .map(|e| (self.episode)(params, derive(key, e as u64)))
             .collect::<Result<Vec<_>>>()?;
+        if self.config.worst_fraction < 1.0 {
+            let mut sorted = rets;
+            sorted.sort_by(f64::total_cmp);
+            let k = ((self.config.worst_fraction * sorted.len() as f64).ceil() as usize).max(1);
+            return Ok(mean_std(&sorted[..k]));
+        }
         Ok(mean_std(&rets))
     }
 
@@ -356,12 +366,25 @@ pub fn search(
         });
     }
     let n = policy.params(ds, da)?;
-    let eval = Evaluator {
-        make,
-        task,
-        policy,
-        config,
-    };
+    let steps = config.steps;
+    let episode =
+        move |params: &[f64], seed: u64| episode_return(make, task, policy, params, steps, seed);
+    search_params(n, &episode, config)
+}
+
+/// The search itself, over `n` parameters scored by `episode` (one rollout's return from a
+/// seed), starting from zeros: [`search`] for anything that is not a policy on a system,
+/// such as an adversary against a fixed one.
+pub fn search_params(
+    n: usize,
+    episode: &Episode<'_>,
+    config: &SearchConfig,
+) -> Result<SearchResult> {
+    config.validate()?;
+    if n == 0 {
+        return Err(Error::invalid("search parameters", 0, "at least 1"));
+    }
+    let eval = Evaluator { episode, config };
     let mut rng = StdRng::seed_from_u64(derive(config.seed, 99));
     let gauss = |rng: &mut StdRng| -> f64 { StandardNormal.sample(rng) };
     let per_eval = config.episodes
