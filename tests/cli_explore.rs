@@ -166,3 +166,67 @@ fn every_shipped_config_loads() {
     }
     assert!(n >= 4, "found {n} configs");
 }
+
+#[test]
+fn robust_writes_tables_and_json_and_refuses_bad_settings() {
+    let dir = std::env::temp_dir().join(format!("rfx-cli-robust-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let tiny = dir.join("tiny.toml");
+    std::fs::write(
+        &tiny,
+        "eval_episodes = 2\nnoise_reference_episodes = 2\nnoise_levels = [0.0, 1.0]\n\
+         scales = [0.5, 1.0]\n[search]\niterations = 2\npopulation = 4\nelites = 2\nsteps = 50\n\
+         [adversary]\niterations = 2\npopulation = 4\nelites = 2\nsteps = 50\n",
+    )
+    .unwrap();
+    let json = dir.join("noise.json");
+    let out = rfx(&[
+        "robust",
+        "noise",
+        "--config",
+        tiny.to_str().unwrap(),
+        "--methods",
+        "ga",
+        "--seeds",
+        "1",
+        "--out",
+        json.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("| φ | 0 | 1 |"), "{stdout}");
+    let tables: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(tables[0]["phi"][1][1], 1.0);
+    for experiment in ["sweep", "adversary"] {
+        let out = rfx(&[
+            "robust",
+            experiment,
+            "--config",
+            tiny.to_str().unwrap(),
+            "--methods",
+            "ars",
+            "--seeds",
+            "1",
+        ]);
+        assert!(
+            out.status.success(),
+            "{experiment}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    std::fs::write(&tiny, "adversary_bound = -1.0\n").unwrap();
+    let out = rfx(&["robust", "adversary", "--config", tiny.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("adversary_bound"));
+    std::fs::write(&tiny, "noise_level = [0.0]\n").unwrap();
+    let out = rfx(&["robust", "noise", "--config", tiny.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown setting noise_level"));
+    let out = rfx(&["robust", "nois"]);
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(&dir).ok();
+}
