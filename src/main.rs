@@ -100,7 +100,7 @@ enum Command {
         /// Seeds 0 … N−1.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
-        /// Where to write every result as JSON.
+        /// Where to write every result: JSON, or CSV (one row per value) for a `.csv` path.
         #[arg(long)]
         out: Option<std::path::PathBuf>,
         /// Print the settings as TOML and exit.
@@ -293,7 +293,8 @@ fn run(cli: Cli) -> rfx::Result<()> {
             })?;
             print!("{}", report.markdown);
             if let Some(path) = out {
-                std::fs::write(&path, &report.json)?;
+                let csv = path.extension().is_some_and(|e| e == "csv");
+                std::fs::write(&path, if csv { &report.csv } else { &report.json })?;
                 eprintln!("results written to {}", path.display());
             }
             Ok(())

@@ -476,6 +476,8 @@ pub struct Report {
     pub markdown: String,
     /// Every result as JSON.
     pub json: String,
+    /// One row per measured value, as CSV.
+    pub csv: String,
 }
 
 fn mean_sd(values: &[f64]) -> (f64, f64) {
@@ -505,6 +507,12 @@ pub fn run(
     let json_err = |e: serde_json::Error| Error::Config(e.to_string());
     let levels: Vec<String> = config.noise_levels.iter().map(|b| format!("{b}")).collect();
     let mut markdown = String::new();
+    let mut csv = String::new();
+    let training = match config.training {
+        Training::Nominal => "nominal",
+        Training::Randomised { .. } => "randomised",
+        Training::Epopt { .. } => "epopt",
+    };
     let json = match experiment {
         Experiment::Noise => {
             let mut tables = Vec::new();
@@ -553,9 +561,21 @@ pub fn run(
                     1,
                 ));
             }
+            csv.push_str("method,seed,test_noise,train_noise,return,phi\n");
+            for t in &tables {
+                for (i, test) in t.levels.iter().enumerate() {
+                    for (j, train) in t.levels.iter().enumerate() {
+                        csv.push_str(&format!(
+                            "{},{},{test},{train},{},{}\n",
+                            t.method, t.seed, t.returns[i][j], t.phi[i][j]
+                        ));
+                    }
+                }
+            }
             serde_json::to_string_pretty(&tables).map_err(json_err)?
         }
         Experiment::Sweep => {
+            csv.push_str("method,seed,training,parameter,scale,mean_return,std_return\n");
             let mut runs = Vec::new();
             for &m in methods {
                 for seed in 0..seeds {
@@ -568,6 +588,12 @@ pub fn run(
                             .collect::<Vec<_>>()
                             .join(", ")
                     ));
+                    for p in &points {
+                        csv.push_str(&format!(
+                            "{m},{seed},{training},{:?},{},{},{}\n",
+                            config.parameter, p.scale, p.mean, p.std
+                        ));
+                    }
                     runs.push(serde_json::json!({"trained": trained, "points": points}));
                 }
             }
@@ -602,6 +628,7 @@ pub fn run(
             serde_json::to_string_pretty(&runs).map_err(json_err)?
         }
         Experiment::Adversary => {
+            csv.push_str("method,seed,training,adversary_bound,average_return,worst_case_return\n");
             let mut runs = Vec::new();
             let mut rows = Vec::new();
             for &m in methods {
@@ -612,6 +639,10 @@ pub fn run(
                     progress(format!(
                         "{m} seed {seed}: average {:.1}, worst case {:.1}",
                         wc.average, wc.worst
+                    ));
+                    csv.push_str(&format!(
+                        "{m},{seed},{training},{},{},{}\n",
+                        config.adversary_bound, wc.average, wc.worst
                     ));
                     avg.push(wc.average);
                     worst.push(wc.worst);
@@ -630,5 +661,9 @@ pub fn run(
             serde_json::to_string_pretty(&runs).map_err(json_err)?
         }
     };
-    Ok(Report { markdown, json })
+    Ok(Report {
+        markdown,
+        json,
+        csv,
+    })
 }

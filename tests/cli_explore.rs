@@ -219,6 +219,28 @@ fn robust_writes_tables_and_json_and_refuses_bad_settings() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+    let csv = dir.join("sweep.csv");
+    let out = rfx(&[
+        "robust",
+        "sweep",
+        "--config",
+        tiny.to_str().unwrap(),
+        "--methods",
+        "ars,ga",
+        "--seeds",
+        "2",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("method,seed,training,parameter,scale,mean_return,std_return\n"));
+    // 2 methods × 2 seeds × 2 scales.
+    assert_eq!(text.lines().count(), 1 + 8, "{text}");
     std::fs::write(&tiny, "adversary_bound = -1.0\n").unwrap();
     let out = rfx(&["robust", "adversary", "--config", tiny.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
