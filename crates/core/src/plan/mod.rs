@@ -5,6 +5,7 @@ pub mod convex;
 pub mod filter;
 pub mod icem;
 pub mod mpc;
+pub mod rhucrl;
 
 pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, StateConstraint, Tracking};
 pub use filter::{FilterConfig, Filtered, SafetyFilter};
@@ -12,3 +13,4 @@ pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
 pub use mpc::{
     Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Safety, Strategy, information_gain,
 };
+pub use rhucrl::{RobustMpc, RobustStrategy};

@@ -436,7 +436,7 @@ impl Mpc {
 }
 
 /// Buffers for rolling out a population; reused across iterations.
-struct Rollout<'a> {
+pub(crate) struct Rollout<'a> {
     strategy: Strategy,
     config: &'a MpcConfig,
     ds: usize,
@@ -454,7 +454,7 @@ struct Rollout<'a> {
 }
 
 impl<'a> Rollout<'a> {
-    fn new(
+    pub(crate) fn new(
         strategy: Strategy,
         config: &'a MpcConfig,
         ds: usize,
@@ -479,7 +479,7 @@ impl<'a> Rollout<'a> {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn evaluate(
+    pub(crate) fn evaluate(
         &mut self,
         model: &dyn Model,
         start: &[f64],

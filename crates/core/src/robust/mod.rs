@@ -1,5 +1,5 @@
 //! Robustness: policies that stay good when the world differs from the one they were
-//! trained on. [`search`] finds parametric policies by derivative-free search with a robust
+//! trained on. [`search()`] finds parametric policies by derivative-free search with a robust
 //! objective; [`eval`] measures how a policy holds up against other parameters
 //! ([`parameter_sweep`]), an adversary searched for against it ([`worst_case`]) and
 //! observation noise ([`robustness_ratios`]).

@@ -1,0 +1,385 @@
+//! RH-UCRL (Curi, Bogunovic & Krause, 2021) as receding-horizon control, and its ablations.
+//!
+//! The model is learned over the joint input `(s, a, d)`: the agent's action `a` and an
+//! adversary's bounded input `d` (a [`crate::Disturbable`] system's disturbance, explored like
+//! any other input). Under hallucinated dynamics `ŝ' = ŝ + μ(ŝ, a, d) + β α σ_ep ∘ η`, two iCEM
+//! problems alternate for `rounds` rounds at each step:
+//!
+//! - the **agent** plans `a` (and, optimistically, `η`) to maximise the task's worst return
+//!   over the adversary plans of `d` (with their `η`) found so far at this step;
+//! - the **adversary** plans `d` (and, pessimistically, `η`) to minimise it against the agent's
+//!   plan; the minimum is that agent plan's pessimistic value.
+//!
+//! The action applied is the first of the agent plan with the highest pessimistic value, the
+//! MPC counterpart of RH-UCRL's output rule (the policy with the largest pessimistic
+//! performance). Two choices differ from a plain alternation, both because a sampling
+//! adversary misses worst cases: the agent is scored against *every* adversary plan met at
+//! this step (a plan answering only the latest one is undone by the next), and that set
+//! starts with the warm start and the two constant corners of the adversary's box (all
+//! inputs at −1, all at +1), bang-bang pushes being the usual worst case. Without them the
+//! edge test in `tests/plan_rhucrl.rs` fails: RH-UCRL is pushed off like H-UCRL.
+//!
+//! The agent stays optimistic about the model, as in RH-UCRL, where the optimism drives
+//! exploration; a controller deployed on a model that is still uncertain should be judged
+//! by `Decision::value`, the pessimistic value, or be
+//! [`crate::plan::PessimisticMpc`] (max over actions of min over η).
+//!
+//! [`RobustStrategy`] names the variants that share this loop:
+//!
+//! | strategy | agent plans | adversary plans |
+//! |---|---|---|
+//! | `rh-ucrl` | `a`, optimistic `η` | `d`, pessimistic `η` |
+//! | `best-response` | `a`, optimistic `η` | `d` under the agent's `η` |
+//! | `maximin` | `a` on the mean model | `d` on the mean model |
+//! | `h-ucrl` | `a`, optimistic `η` | nothing: `d = 0` |
+//!
+//! Task rewards see the agent's action only.
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use crate::error::{Error, Result};
+use crate::model::Model;
+use crate::plan::icem::Icem;
+use crate::plan::mpc::{Decision, MpcConfig, Objective, Rollout, Strategy};
+use crate::system::Bounds;
+use crate::task::Task;
+
+/// How agent and adversary treat the model's uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobustStrategy {
+    /// Optimistic agent, pessimistic adversary.
+    RhUcrl,
+    /// Both optimistic: the adversary answers under the agent's hallucination.
+    BestResponse,
+    /// Both on the mean model.
+    Maximin,
+    /// No adversary: the optimistic agent alone.
+    Hucrl,
+}
+
+impl RobustStrategy {
+    /// Every strategy's name.
+    pub const NAMES: [&'static str; 4] = ["rh-ucrl", "best-response", "maximin", "h-ucrl"];
+
+    fn agent_eta(self) -> bool {
+        !matches!(self, RobustStrategy::Maximin)
+    }
+
+    fn adversary_eta(self) -> bool {
+        matches!(self, RobustStrategy::RhUcrl)
+    }
+
+    fn has_adversary(self) -> bool {
+        !matches!(self, RobustStrategy::Hucrl)
+    }
+}
+
+impl fmt::Display for RobustStrategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            RobustStrategy::RhUcrl => "rh-ucrl",
+            RobustStrategy::BestResponse => "best-response",
+            RobustStrategy::Maximin => "maximin",
+            RobustStrategy::Hucrl => "h-ucrl",
+        })
+    }
+}
+
+impl FromStr for RobustStrategy {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.trim().to_ascii_lowercase().replace('_', "-").as_str() {
+            "rh-ucrl" | "rhucrl" => Ok(RobustStrategy::RhUcrl),
+            "best-response" => Ok(RobustStrategy::BestResponse),
+            "maximin" => Ok(RobustStrategy::Maximin),
+            "h-ucrl" | "hucrl" => Ok(RobustStrategy::Hucrl),
+            _ => Err(Error::unknown("robust strategy", s, &Self::NAMES)),
+        }
+    }
+}
+
+/// A task on the joint input that rewards the agent's part only.
+struct AgentTask<'a> {
+    task: &'a dyn Task,
+    da: usize,
+    dd: usize,
+}
+
+impl Task for AgentTask<'_> {
+    fn name(&self) -> &str {
+        self.task.name()
+    }
+    fn observation_dim(&self) -> usize {
+        self.task.observation_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.da + self.dd
+    }
+    fn reward_batch(&self, observations: &[f64], actions: &[f64], out: &mut [f64]) -> Result<()> {
+        let mut agent = Vec::with_capacity(actions.len() / (self.da + self.dd) * self.da);
+        for row in actions.chunks_exact(self.da + self.dd) {
+            agent.extend_from_slice(&row[..self.da]);
+        }
+        self.task.reward_batch(observations, &agent, out)
+    }
+}
+
+/// RH-UCRL and its ablations as a receding-horizon controller.
+pub struct RobustMpc {
+    strategy: RobustStrategy,
+    config: MpcConfig,
+    ds: usize,
+    agent_bounds: Bounds,
+    dd: usize,
+    agent: Icem,
+    adversary: Icem,
+    rounds: usize,
+    /// The adversary's current plan, `horizon × (dd + ds)`: `d`, then its `η` (0 unless it
+    /// plans one).
+    adversary_plan: Vec<f64>,
+    rng: StdRng,
+}
+
+impl RobustMpc {
+    /// A controller for observations of `obs_dim`, agent actions in `agent_bounds` and
+    /// `disturbance_dim` adversary inputs in `[−1, 1]`; `rounds` alternations per step.
+    pub fn new(
+        strategy: RobustStrategy,
+        config: MpcConfig,
+        obs_dim: usize,
+        agent_bounds: Bounds,
+        disturbance_dim: usize,
+        rounds: usize,
+        seed: u64,
+    ) -> Result<Self> {
+        config.validate()?;
+        if rounds == 0 || obs_dim == 0 || disturbance_dim == 0 {
+            return Err(Error::invalid(
+                "robust mpc rounds/obs_dim/disturbance_dim",
+                format!("{rounds}/{obs_dim}/{disturbance_dim}"),
+                "each at least 1",
+            ));
+        }
+        let (ds, dd) = (obs_dim, disturbance_dim);
+        let mut low = agent_bounds.low().to_vec();
+        let mut high = agent_bounds.high().to_vec();
+        if low.iter().chain(&high).any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "robust mpc action bounds",
+                format!("{low:?} .. {high:?}"),
+                "finite bounds",
+            ));
+        }
+        if strategy.agent_eta() {
+            low.extend(std::iter::repeat_n(-1.0, ds));
+            high.extend(std::iter::repeat_n(1.0, ds));
+        }
+        let agent = Icem::new(
+            config.icem.clone(),
+            low,
+            high,
+            crate::seed::derive(seed, 31),
+        )?;
+        let width = dd + if strategy.adversary_eta() { ds } else { 0 };
+        let adversary = Icem::new(
+            config.icem.clone(),
+            vec![-1.0; width],
+            vec![1.0; width],
+            crate::seed::derive(seed, 32),
+        )?;
+        Ok(RobustMpc {
+            strategy,
+            adversary_plan: vec![0.0; config.icem.horizon * (dd + ds)],
+            config,
+            ds,
+            agent_bounds,
+            dd,
+            agent,
+            adversary,
+            rounds,
+            rng: StdRng::seed_from_u64(crate::seed::derive(seed, 33)),
+        })
+    }
+
+    /// The strategy.
+    pub fn strategy(&self) -> RobustStrategy {
+        self.strategy
+    }
+
+    /// Forgets the warm starts (at the start of an episode).
+    pub fn reset(&mut self) {
+        self.agent.reset();
+        self.adversary.reset();
+        self.adversary_plan.fill(0.0);
+    }
+
+    /// Plans from `observation` for `task` (on agent actions) with `model`, which predicts
+    /// `Δs` from `(s, a, d)`. `value` is the chosen plan's pessimistic return (for `h-ucrl`,
+    /// its optimistic one); `eta` is empty.
+    pub fn act(
+        &mut self,
+        model: &dyn Model,
+        scale: &[f64],
+        observation: &[f64],
+        task: &dyn Task,
+    ) -> Result<Decision> {
+        let start = Instant::now();
+        let (ds, da, dd) = (self.ds, self.agent_bounds.dim(), self.dd);
+        crate::error::check_finite("robust mpc observation", observation, ds)?;
+        crate::error::check_finite("robust mpc calibration scale", scale, ds)?;
+        if model.input_dim().is_some_and(|d| d != ds + da + dd) {
+            return Err(Error::Dimension {
+                what: "robust mpc model input (state + action + disturbance)",
+                expected: ds + da + dd,
+                got: model.input_dim().unwrap_or(0),
+            });
+        }
+        if task.observation_dim() != ds || task.action_dim() != da {
+            return Err(Error::Dimension {
+                what: "robust mpc task (observation + agent action)",
+                expected: ds + da,
+                got: task.observation_dim() + task.action_dim(),
+            });
+        }
+        let joint = AgentTask { task, da, dd };
+        let h = self.config.icem.horizon;
+        let strategy = self.strategy;
+        let agent_w = da + if strategy.agent_eta() { ds } else { 0 };
+        let adv_w = dd + if strategy.adversary_eta() { ds } else { 0 };
+        // The joint model's "action" is (a, d); η rides along as in H-UCRL's rollout.
+        let mut rollout = Rollout::new(Strategy::Hucrl, &self.config, ds, da + dd, scale);
+        let mut full = Vec::new();
+        let mut best: Option<(Vec<f64>, f64)> = None;
+        let (mut iterations, mut evaluated) = (0, 0);
+        let rng = &mut self.rng;
+        // The adversary plans met so far this step: the warm start, the corners below, then each round's best
+        // response. The agent scores a candidate by its worst return over all of them, so an
+        // answer to one adversary plan cannot be undone by the next (a double-oracle view of
+        // the max-min; planning against the latest plan alone oscillates).
+        // The box's two constant corners (every input at −1, every input at +1, no η) join
+        // from the start: bang-bang pushes are often the worst, and a sampling search that
+        // starts from last step's plan can miss them.
+        let mut adversaries: Vec<Vec<f64>> = vec![self.adversary_plan.clone()];
+        let corners: &[f64] = if strategy.has_adversary() {
+            &[-1.0, 1.0]
+        } else {
+            &[]
+        };
+        for &corner in corners {
+            let mut plan = vec![0.0; h * (dd + ds)];
+            for t in 0..h {
+                plan[t * (dd + ds)..t * (dd + ds) + dd].fill(corner);
+            }
+            adversaries.push(plan);
+        }
+        let mut worst = Vec::new();
+        for _ in 0..self.rounds {
+            let plan = self.agent.optimize(|cands, n, scores| {
+                worst.clear();
+                worst.resize(n, f64::INFINITY);
+                for adversary_plan in &adversaries {
+                    full.clear();
+                    for i in 0..n {
+                        for t in 0..h {
+                            let c = &cands[(i * h + t) * agent_w..(i * h + t + 1) * agent_w];
+                            let d = &adversary_plan[t * (dd + ds)..(t + 1) * (dd + ds)];
+                            full.extend_from_slice(&c[..da]);
+                            full.extend_from_slice(&d[..dd]);
+                            if strategy.agent_eta() {
+                                full.extend_from_slice(&c[da..]);
+                            } else {
+                                full.extend(std::iter::repeat_n(0.0, ds));
+                            }
+                        }
+                    }
+                    rollout.evaluate(
+                        model,
+                        observation,
+                        &full,
+                        n,
+                        Objective::Task(&joint),
+                        rng,
+                        scores,
+                    )?;
+                    for (w, s) in worst.iter_mut().zip(scores.iter()) {
+                        *w = w.min(*s);
+                    }
+                }
+                scores[..n].copy_from_slice(&worst[..n]);
+                Ok(())
+            })?;
+            iterations += plan.iterations;
+            evaluated += plan.evaluated * adversaries.len();
+            let agent_plan = plan.best;
+            if !strategy.has_adversary() {
+                best = Some((agent_plan, plan.value));
+                break;
+            }
+            let adv = self.adversary.optimize(|cands, n, scores| {
+                full.clear();
+                for i in 0..n {
+                    for t in 0..h {
+                        let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
+                        let a = &agent_plan[t * agent_w..(t + 1) * agent_w];
+                        full.extend_from_slice(&a[..da]);
+                        full.extend_from_slice(&c[..dd]);
+                        match strategy {
+                            RobustStrategy::RhUcrl => full.extend_from_slice(&c[dd..]),
+                            RobustStrategy::BestResponse => full.extend_from_slice(&a[da..]),
+                            _ => full.extend(std::iter::repeat_n(0.0, ds)),
+                        }
+                    }
+                }
+                rollout.evaluate(
+                    model,
+                    observation,
+                    &full,
+                    n,
+                    Objective::Task(&joint),
+                    rng,
+                    scores,
+                )?;
+                scores[..n].iter_mut().for_each(|s| *s = -*s);
+                Ok(())
+            })?;
+            iterations += adv.iterations;
+            evaluated += adv.evaluated;
+            // Worst over the adversary plans known (the agent's score) and the new answer.
+            let value = (-adv.value).min(plan.value);
+            for t in 0..h {
+                let c = &adv.best[t * adv_w..(t + 1) * adv_w];
+                let slot = &mut self.adversary_plan[t * (dd + ds)..(t + 1) * (dd + ds)];
+                slot[..dd].copy_from_slice(&c[..dd]);
+                if strategy.adversary_eta() {
+                    slot[dd..].copy_from_slice(&c[dd..]);
+                }
+            }
+            adversaries.push(self.adversary_plan.clone());
+            if best.as_ref().is_none_or(|(_, v)| value > *v) {
+                best = Some((agent_plan, value));
+            }
+        }
+        let (plan, value) = best.ok_or_else(|| Error::Numerical {
+            what: "robust mpc",
+            reason: "no round ran".into(),
+        })?;
+        self.agent.shift();
+        self.adversary.shift();
+        let len = self.adversary_plan.len();
+        self.adversary_plan.copy_within(dd + ds..len, 0);
+        Ok(Decision {
+            action: plan[..da].to_vec(),
+            eta: Vec::new(),
+            value,
+            iterations,
+            evaluated,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
