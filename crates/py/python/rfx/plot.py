@@ -1,11 +1,18 @@
-"""Figures of run logs (matplotlib): uncertainty per episode, zero-shot returns, sigma maps.
+"""Figures of run logs (matplotlib): uncertainty per episode, zero-shot returns, sigma maps;
+and of ``rfx robust`` results: the φ table, parameter sweeps, average against worst case.
 
 From the shell, one or several logs (several seeds and strategies are grouped by strategy,
 mean and a +/- one standard deviation band over seeds):
 
     python -m rfx.plot runs/*.mcap --out figures
 
-writes ``uncertainty.png``, ``returns.png`` and, per run, ``sigma_map_<run>.png``.
+writes ``uncertainty.png``, ``returns.png`` and, per run, ``sigma_map_<run>.png``. The JSON
+files ``rfx robust ... --out FILE.json`` writes can be given as well (alone or with logs):
+
+    python -m rfx.plot results/robust/*.json --out figures
+
+writes ``phi.png`` (noise), ``sweep.png`` (every sweep file, one line per file and method)
+and ``adversary.png``.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import numpy as np
 
 from rfx.logs import Run, load
 
-__all__ = ["uncertainty", "returns", "sigma_map", "main"]
+__all__ = ["uncertainty", "returns", "sigma_map", "phi", "sweep", "adversary", "main"]
 
 
 def _pyplot():
@@ -155,19 +162,131 @@ def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
     return fig
 
 
+def _robust(path) -> tuple[str, list]:
+    """Reads an ``rfx robust --out`` JSON file: its experiment and its records."""
+    import json
+
+    records = json.loads(Path(path).read_text())
+    if not isinstance(records, list) or not records:
+        raise ValueError(f"{path}: not an rfx robust result (expected a non-empty list)")
+    first = records[0]
+    for key, kind in (("phi", "noise"), ("points", "sweep"), ("worst_case", "adversary")):
+        if key in first:
+            return kind, records
+    raise ValueError(f"{path}: not an rfx robust result (no phi, points or worst_case)")
+
+
+def phi(path, *, out=None):
+    """Heat map of the robustness ratios φ (rows: test noise, columns: training noise),
+    averaged over the methods and seeds of one ``rfx robust noise`` result."""
+    kind, tables = _robust(path)
+    if kind != "noise":
+        raise ValueError(f"{path}: a {kind} result, not a noise table")
+    levels = tables[0]["levels"]
+    mean = np.mean([np.array(t["phi"]) for t in tables], axis=0)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.8, 4.0), constrained_layout=True)
+    image = ax.imshow(mean, cmap="viridis")
+    for i in range(len(levels)):
+        for j in range(len(levels)):
+            ax.text(j, i, f"{mean[i, j]:.2f}", ha="center", va="center", color="w")
+    ax.set_xticks(range(len(levels)), [str(b) for b in levels])
+    ax.set_yticks(range(len(levels)), [str(b) for b in levels])
+    ax.set_xlabel("training noise β")
+    ax.set_ylabel("test noise β")
+    ax.set_title(f"φ, mean over {len(tables)} method × seed tables")
+    fig.colorbar(image, ax=ax)
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def sweep(paths, *, out=None):
+    """Mean return against the parameter's multiplier, one line per file and method (mean and
+    a +/- one standard deviation band over seeds)."""
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    for path in paths:
+        kind, runs = _robust(path)
+        if kind != "sweep":
+            raise ValueError(f"{path}: a {kind} result, not a sweep")
+        groups: dict[str, list[np.ndarray]] = defaultdict(list)
+        for r in runs:
+            groups[r["trained"]["method"]].append(np.array([p["mean"] for p in r["points"]]))
+        scales = np.array([p["scale"] for p in runs[0]["points"]])
+        for method, values in groups.items():
+            _band(ax, scales, values, f"{Path(path).stem} {method}", log=False)
+    ax.set_xlabel("parameter multiplier")
+    ax.set_ylabel("mean return")
+    ax.legend(fontsize="small")
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def adversary(paths, *, out=None):
+    """Average and worst-case return per file and method, mean over seeds."""
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    labels, average, worst = [], [], []
+    for path in paths:
+        kind, runs = _robust(path)
+        if kind != "adversary":
+            raise ValueError(f"{path}: a {kind} result, not an adversary one")
+        groups: dict[str, list[tuple[float, float]]] = defaultdict(list)
+        for r in runs:
+            wc = r["worst_case"]
+            groups[r["trained"]["method"]].append((wc["average"], wc["worst"]))
+        for method, pairs in groups.items():
+            labels.append(f"{Path(path).stem}\n{method}")
+            average.append(np.mean([p[0] for p in pairs]))
+            worst.append(np.mean([p[1] for p in pairs]))
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.8 * len(labels)), 4.0), constrained_layout=True)
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, average, 0.4, label="average")
+    ax.bar(x + 0.2, worst, 0.4, label="worst case")
+    ax.set_xticks(x, labels, fontsize="small")
+    ax.set_ylabel("mean return")
+    ax.legend()
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rfx.plot", description=__doc__.splitlines()[0])
-    p.add_argument("logs", nargs="+", type=Path, help="run logs (.mcap)")
+    p.add_argument("logs", nargs="+", type=Path,
+                   help="run logs (.mcap) and/or rfx robust results (.json)")
     p.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
     p.add_argument("--set", default="reference", help="evaluation set for the uncertainty plot")
     p.add_argument("--episodes", default=None, help="episodes of the sigma maps, e.g. 0,5,24")
     p.add_argument("--recover", action="store_true", help="also read unfinished logs")
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    runs = [load(path, recover=a.recover) for path in a.logs]
-    written = [a.out / "uncertainty.png", a.out / "returns.png"]
-    uncertainty(runs, evaluation_set=a.set, out=written[0])
-    returns(runs, out=written[1])
+    results = [path for path in a.logs if path.suffix == ".json"]
+    logs = [path for path in a.logs if path.suffix != ".json"]
+    written = []
+    by_kind: dict[str, list[Path]] = defaultdict(list)
+    for path in results:
+        by_kind[_robust(path)[0]].append(path)
+    for path in by_kind["noise"]:
+        name = "phi.png" if len(by_kind["noise"]) == 1 else f"phi_{path.stem}.png"
+        phi(path, out=a.out / name)
+        written.append(a.out / name)
+    if by_kind["sweep"]:
+        sweep(by_kind["sweep"], out=a.out / "sweep.png")
+        written.append(a.out / "sweep.png")
+    if by_kind["adversary"]:
+        adversary(by_kind["adversary"], out=a.out / "adversary.png")
+        written.append(a.out / "adversary.png")
+    runs = [load(path, recover=a.recover) for path in logs]
+    if runs:
+        written += [a.out / "uncertainty.png", a.out / "returns.png"]
+        uncertainty(runs, evaluation_set=a.set, out=a.out / "uncertainty.png")
+        returns(runs, out=a.out / "returns.png")
     episodes = [int(e) for e in a.episodes.split(",")] if a.episodes else None
     for r in runs:
         if r.messages("/sigma_map"):

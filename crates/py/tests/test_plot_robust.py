@@ -1,0 +1,29 @@
+"""``rfx.plot`` on the committed ``rfx robust`` results: each experiment's figure is written,
+and files of the wrong kind are refused with a message naming them."""
+
+from pathlib import Path
+
+import pytest
+
+import rfx.plot
+
+RESULTS = Path(__file__).resolve().parents[3] / "results" / "robust"
+
+
+def test_robust_figures_are_written(tmp_path):
+    pytest.importorskip("matplotlib")
+    files = sorted(map(str, RESULTS.glob("*.json")))
+    assert len(files) == 7
+    assert rfx.plot.main([*files, "--out", str(tmp_path)]) == 0
+    for name in ["phi.png", "sweep.png", "adversary.png"]:
+        assert (tmp_path / name).stat().st_size > 10_000, name
+
+
+def test_a_result_of_the_wrong_kind_is_refused(tmp_path):
+    pytest.importorskip("matplotlib")
+    with pytest.raises(ValueError, match="sweep_nominal.json: a sweep result, not a noise table"):
+        rfx.plot.phi(RESULTS / "sweep_nominal.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"not": "a list"}')
+    with pytest.raises(ValueError, match="not an rfx robust result"):
+        rfx.plot.sweep(bad)
