@@ -62,5 +62,5 @@ pub use model::calibrate::{
 pub use model::{
     Ensemble, EnsembleConfig, FitReport, MemberPredictions, Model, Prediction, Samples,
 };
-pub use system::{Body, Bounds, Disturbable, Step, System};
+pub use system::{Body, Bounds, Disturbable, JointInputs, Step, System};
 pub use task::Task;

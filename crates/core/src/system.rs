@@ -187,6 +187,82 @@ pub trait Disturbable: System {
     fn step_disturbed(&mut self, action: &[f64], disturbance: &[f64]) -> Result<Step>;
 }
 
+/// A [`Disturbable`] system whose action is the pair `(a, d)`: the agent's action, then the
+/// disturbance in `[−1, 1]`. Explored like any system, it teaches a model `(s, a, d) → Δs`,
+/// the model [`crate::plan::RobustMpc`] plans with.
+pub struct JointInputs {
+    inner: Box<dyn Disturbable>,
+    name: String,
+    da: usize,
+}
+
+impl JointInputs {
+    /// Wraps `inner`; its disturbance becomes the last `disturbance_dim` action entries.
+    pub fn new(inner: Box<dyn Disturbable>) -> Result<Self> {
+        if inner.disturbance_dim() == 0 {
+            return Err(Error::invalid(
+                "joint inputs",
+                inner.name().to_string(),
+                "a system with a disturbance input",
+            ));
+        }
+        Ok(JointInputs {
+            name: format!("{}+disturbance", inner.name()),
+            da: inner.action_dim(),
+            inner,
+        })
+    }
+
+    /// Length of the agent's part of the action.
+    pub fn agent_dim(&self) -> usize {
+        self.da
+    }
+}
+
+impl System for JointInputs {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn observation_dim(&self) -> usize {
+        self.inner.observation_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.da + self.inner.disturbance_dim()
+    }
+    fn action_bounds(&self) -> Bounds {
+        let agent = self.inner.action_bounds();
+        let dd = self.inner.disturbance_dim();
+        let mut low = agent.low().to_vec();
+        let mut high = agent.high().to_vec();
+        low.extend(std::iter::repeat_n(-1.0, dd));
+        high.extend(std::iter::repeat_n(1.0, dd));
+        Bounds { low, high }
+    }
+    fn observation_bounds(&self) -> Bounds {
+        self.inner.observation_bounds()
+    }
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Vec<f64>> {
+        self.inner.reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<Step> {
+        if action.len() != self.action_dim() {
+            return Err(Error::Dimension {
+                what: "joint action (agent action + disturbance)",
+                expected: self.action_dim(),
+                got: action.len(),
+            });
+        }
+        let (a, d) = action.split_at(self.da);
+        self.inner.step_disturbed(a, d)
+    }
+    fn bodies(&self, observation: &[f64]) -> Vec<Body> {
+        self.inner.bodies(observation)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
