@@ -158,13 +158,17 @@ fn every_shipped_config_loads() {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
-            let base = rfx::core::explore::ExplorerConfig::default();
-            rfx::explore::load_config(&path, base)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if name.starts_with("robust_") {
+                rfx::robust::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            } else {
+                let base = rfx::core::explore::ExplorerConfig::default();
+                rfx::explore::load_config(&path, base).unwrap_or_else(|e| panic!("{name}: {e}"));
+            }
             n += 1;
         }
     }
-    assert!(n >= 4, "found {n} configs");
+    assert!(n >= 7, "found {n} configs");
 }
 
 #[test]
