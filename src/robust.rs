@@ -360,18 +360,20 @@ pub fn sweep(
     seed: u64,
 ) -> Result<(Trained, Vec<SweepPoint>)> {
     let trained = train(config, method, seed, None, &config.training)?;
-    let points = config
-        .scales
-        .iter()
-        .map(|&scale| {
-            let e = evaluate(config, &trained.params, None, scale, seed)?;
-            Ok(SweepPoint {
-                scale,
-                mean: e.mean,
-                std: e.std,
-            })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let parameter = config.parameter;
+    let make_at = move |scale: f64| -> rfx_core::Result<Box<dyn System>> {
+        Ok(Box::new(cartpole(scaled(parameter, scale))?))
+    };
+    let points = robust::parameter_sweep(
+        &make_at,
+        &config.scales,
+        &CartPoleBalance::default(),
+        config.policy,
+        &trained.params,
+        config.eval_episodes,
+        config.search.steps,
+        rfx_core::seed::derive(seed, 7000),
+    )?;
     Ok((trained, points))
 }
 
@@ -577,6 +579,7 @@ pub fn run(
         Experiment::Sweep => {
             csv.push_str("method,seed,training,parameter,scale,mean_return,std_return\n");
             let mut runs = Vec::new();
+            let mut means: Vec<Vec<f64>> = Vec::new();
             for &m in methods {
                 for seed in 0..seeds {
                     let (trained, points) = sweep(config, m, seed)?;
@@ -595,27 +598,20 @@ pub fn run(
                         ));
                     }
                     runs.push(serde_json::json!({"trained": trained, "points": points}));
+                    means.push(points.iter().map(|p| p.mean).collect::<Vec<f64>>());
                 }
             }
             let columns: Vec<String> = methods.iter().map(|m| m.to_string()).collect();
+            // `means` is method-major: method `mi`, seed `k` at `mi * seeds + k`.
+            let per_method: Vec<&[Vec<f64>]> = means.chunks(seeds as usize).collect();
             let rows: Vec<(String, Vec<f64>)> = config
                 .scales
                 .iter()
                 .enumerate()
                 .map(|(k, s)| {
-                    let row = methods
+                    let row = per_method
                         .iter()
-                        .enumerate()
-                        .map(|(mi, _)| {
-                            let vals: Vec<f64> = (0..seeds as usize)
-                                .map(|seed| {
-                                    runs[mi * seeds as usize + seed]["points"][k]["mean"]
-                                        .as_f64()
-                                        .unwrap_or(f64::NAN)
-                                })
-                                .collect();
-                            mean_sd(&vals).0
-                        })
+                        .map(|runs| mean_sd(&runs.iter().map(|r| r[k]).collect::<Vec<_>>()).0)
                         .collect();
                     (format!("×{s}"), row)
                 })

@@ -284,20 +284,12 @@ impl RobustMpc {
                 worst.clear();
                 worst.resize(n, f64::INFINITY);
                 for adversary_plan in &adversaries {
-                    full.clear();
-                    for i in 0..n {
-                        for t in 0..h {
-                            let c = &cands[(i * h + t) * agent_w..(i * h + t + 1) * agent_w];
-                            let d = &adversary_plan[t * (dd + ds)..(t + 1) * (dd + ds)];
-                            full.extend_from_slice(&c[..da]);
-                            full.extend_from_slice(&d[..dd]);
-                            if strategy.agent_eta() {
-                                full.extend_from_slice(&c[da..]);
-                            } else {
-                                full.extend(std::iter::repeat_n(0.0, ds));
-                            }
-                        }
-                    }
+                    assemble(&mut full, n, h, ds, |i, t| {
+                        let c = &cands[(i * h + t) * agent_w..(i * h + t + 1) * agent_w];
+                        let d = &adversary_plan[t * (dd + ds)..(t + 1) * (dd + ds)];
+                        let eta: &[f64] = if strategy.agent_eta() { &c[da..] } else { &[] };
+                        [&c[..da], &d[..dd], eta]
+                    });
                     rollout.evaluate(
                         model,
                         observation,
@@ -322,20 +314,16 @@ impl RobustMpc {
                 break;
             }
             let adv = self.adversary.optimize(|cands, n, scores| {
-                full.clear();
-                for i in 0..n {
-                    for t in 0..h {
-                        let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
-                        let a = &agent_plan[t * agent_w..(t + 1) * agent_w];
-                        full.extend_from_slice(&a[..da]);
-                        full.extend_from_slice(&c[..dd]);
-                        match strategy {
-                            RobustStrategy::RhUcrl => full.extend_from_slice(&c[dd..]),
-                            RobustStrategy::BestResponse => full.extend_from_slice(&a[da..]),
-                            _ => full.extend(std::iter::repeat_n(0.0, ds)),
-                        }
-                    }
-                }
+                assemble(&mut full, n, h, ds, |i, t| {
+                    let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
+                    let a = &agent_plan[t * agent_w..(t + 1) * agent_w];
+                    let eta: &[f64] = match strategy {
+                        RobustStrategy::RhUcrl => &c[dd..],
+                        RobustStrategy::BestResponse => &a[da..],
+                        _ => &[],
+                    };
+                    [&a[..da], &c[..dd], eta]
+                });
                 rollout.evaluate(
                     model,
                     observation,
@@ -381,5 +369,29 @@ impl RobustMpc {
             evaluated,
             seconds: start.elapsed().as_secs_f64(),
         })
+    }
+}
+
+/// Fills `full` with `n` joint candidates of `h` steps, each step `[a, d, η]` from
+/// `part(candidate, step)`; an empty η stands for `ds` zeros (no hallucination).
+fn assemble<'a>(
+    full: &mut Vec<f64>,
+    n: usize,
+    h: usize,
+    ds: usize,
+    part: impl Fn(usize, usize) -> [&'a [f64]; 3],
+) {
+    full.clear();
+    for i in 0..n {
+        for t in 0..h {
+            let [a, d, eta] = part(i, t);
+            full.extend_from_slice(a);
+            full.extend_from_slice(d);
+            if eta.is_empty() {
+                full.extend(std::iter::repeat_n(0.0, ds));
+            } else {
+                full.extend_from_slice(eta);
+            }
+        }
     }
 }

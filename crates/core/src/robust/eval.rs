@@ -66,11 +66,22 @@ pub fn evaluate(
     seed: u64,
 ) -> Result<Evaluation> {
     check_episodes(episodes, steps)?;
-    let returns = (0..episodes)
-        .into_par_iter()
-        .map(|e| episode_return(make, task, policy, params, steps, derive(seed, e as u64)))
-        .collect::<Result<Vec<_>>>()?;
+    let returns = per_episode(episodes, seed, |s| {
+        episode_return(make, task, policy, params, steps, s)
+    })?;
     Ok(Evaluation::from_returns(returns))
+}
+
+/// `rollout(derive(seed, e))` for `e < episodes`, in parallel, in episode order.
+fn per_episode(
+    episodes: usize,
+    seed: u64,
+    rollout: impl Fn(u64) -> Result<f64> + Sync,
+) -> Result<Vec<f64>> {
+    (0..episodes)
+        .into_par_iter()
+        .map(|e| rollout(derive(seed, e as u64)))
+        .collect()
 }
 
 /// The std of each observation dimension over the states a uniformly random policy visits
@@ -290,20 +301,9 @@ pub fn worst_case(
     };
     let found = search_params(n, &episode, adversary)?;
     let run = |adv: Option<&[f64]>| -> Result<f64> {
-        let rets = (0..episodes)
-            .into_par_iter()
-            .map(|e| {
-                disturbed_return(
-                    make,
-                    task,
-                    policy,
-                    params,
-                    adv,
-                    steps,
-                    derive(seed, e as u64),
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let rets = per_episode(episodes, seed, |s| {
+            disturbed_return(make, task, policy, params, adv, steps, s)
+        })?;
         Ok(mean_std(&rets).0)
     };
     Ok(WorstCase {
