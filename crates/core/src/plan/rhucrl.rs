@@ -32,15 +32,19 @@
 //! | `best-response` | `a`, optimistic `η` | `d` under the agent's `η` |
 //! | `maximin` | `a` on the mean model | `d` on the mean model |
 //! | `h-ucrl` | `a`, optimistic `η` | nothing: `d = 0` |
+//! | `domain-randomization` | `a` on the mean model, for the mean return over random constant `d` | nothing |
+//! | `epopt` | `a` on the mean model, for the mean of the worst returns over random constant `d` | nothing |
 //!
-//! Task rewards see the agent's action only.
+//! The random constant disturbances (`samples` of them, drawn once from the seed; see
+//! [`RobustMpc::with_randomization`]) stand in for other physical parameters, a constant push
+//! being what a heavier cart or a slope does. Task rewards see the agent's action only.
 
 use std::fmt;
 use std::str::FromStr;
 use std::time::Instant;
 
-use rand::SeedableRng;
 use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
 
 use crate::error::{Error, Result};
 use crate::model::Model;
@@ -61,22 +65,65 @@ pub enum RobustStrategy {
     Maximin,
     /// No adversary: the optimistic agent alone.
     Hucrl,
+    /// The mean return over random constant disturbances, on the mean model.
+    DomainRandomization,
+    /// EPOpt: the mean of the worst fraction of the returns over random constant
+    /// disturbances, on the mean model.
+    Epopt,
 }
 
 impl RobustStrategy {
     /// Every strategy's name.
-    pub const NAMES: [&'static str; 4] = ["rh-ucrl", "best-response", "maximin", "h-ucrl"];
+    pub const NAMES: [&'static str; 6] = [
+        "rh-ucrl",
+        "best-response",
+        "maximin",
+        "h-ucrl",
+        "domain-randomization",
+        "epopt",
+    ];
 
-    fn agent_eta(self) -> bool {
-        !matches!(self, RobustStrategy::Maximin)
+    /// Whether the agent hallucinates optimistically (otherwise it plans on the mean model).
+    pub fn agent_eta(self) -> bool {
+        matches!(
+            self,
+            RobustStrategy::RhUcrl | RobustStrategy::BestResponse | RobustStrategy::Hucrl
+        )
     }
 
     fn adversary_eta(self) -> bool {
         matches!(self, RobustStrategy::RhUcrl)
     }
 
-    fn has_adversary(self) -> bool {
-        !matches!(self, RobustStrategy::Hucrl)
+    /// Whether an adversary is searched against the agent.
+    pub fn has_adversary(self) -> bool {
+        matches!(
+            self,
+            RobustStrategy::RhUcrl | RobustStrategy::BestResponse | RobustStrategy::Maximin
+        )
+    }
+
+    /// Whether the agent is scored over random constant disturbances.
+    pub fn randomized(self) -> bool {
+        matches!(
+            self,
+            RobustStrategy::DomainRandomization | RobustStrategy::Epopt
+        )
+    }
+
+    /// The agent's score from its returns against each disturbance: the worst, or for the
+    /// randomised strategies the mean (of the worst `worst_fraction`, for EPOpt).
+    pub(crate) fn aggregate(self, returns: &mut [f64], worst_fraction: f64) -> f64 {
+        let n = returns.len().max(1);
+        match self {
+            RobustStrategy::DomainRandomization => returns.iter().sum::<f64>() / n as f64,
+            RobustStrategy::Epopt => {
+                returns.sort_by(f64::total_cmp);
+                let m = ((worst_fraction * n as f64).ceil() as usize).clamp(1, n);
+                returns.iter().take(m).sum::<f64>() / m as f64
+            }
+            _ => returns.iter().copied().fold(f64::INFINITY, f64::min),
+        }
     }
 }
 
@@ -87,6 +134,8 @@ impl fmt::Display for RobustStrategy {
             RobustStrategy::BestResponse => "best-response",
             RobustStrategy::Maximin => "maximin",
             RobustStrategy::Hucrl => "h-ucrl",
+            RobustStrategy::DomainRandomization => "domain-randomization",
+            RobustStrategy::Epopt => "epopt",
         })
     }
 }
@@ -99,6 +148,10 @@ impl FromStr for RobustStrategy {
             "best-response" => Ok(RobustStrategy::BestResponse),
             "maximin" => Ok(RobustStrategy::Maximin),
             "h-ucrl" | "hucrl" => Ok(RobustStrategy::Hucrl),
+            "domain-randomization" | "domain-randomisation" | "dr" => {
+                Ok(RobustStrategy::DomainRandomization)
+            }
+            "epopt" => Ok(RobustStrategy::Epopt),
             _ => Err(Error::unknown("robust strategy", s, &Self::NAMES)),
         }
     }
@@ -143,6 +196,10 @@ pub struct RobustMpc {
     /// The adversary's current plan, `horizon × (dd + ds)`: `d`, then its `η` (0 unless it
     /// plans one).
     adversary_plan: Vec<f64>,
+    /// Random constant disturbances of the randomised strategies.
+    constants: Vec<Vec<f64>>,
+    worst_fraction: f64,
+    seed: u64,
     rng: StdRng,
 }
 
@@ -193,7 +250,7 @@ impl RobustMpc {
             vec![1.0; width],
             crate::seed::derive(seed, 32),
         )?;
-        Ok(RobustMpc {
+        RobustMpc {
             strategy,
             adversary_plan: vec![0.0; config.icem.horizon * (dd + ds)],
             config,
@@ -203,8 +260,33 @@ impl RobustMpc {
             agent,
             adversary,
             rounds,
+            constants: Vec::new(),
+            worst_fraction: 0.25,
+            seed,
             rng: StdRng::seed_from_u64(crate::seed::derive(seed, 33)),
-        })
+        }
+        .with_randomization(8, 0.25)
+    }
+
+    /// Sets the randomised strategies' `samples` constant disturbances (drawn uniformly in
+    /// the box from the seed) and EPOpt's `worst_fraction`; the defaults are 8 and 0.25.
+    pub fn with_randomization(mut self, samples: usize, worst_fraction: f64) -> Result<Self> {
+        if samples == 0 {
+            return Err(Error::invalid("robust mpc samples", 0, "at least 1"));
+        }
+        if !(worst_fraction > 0.0 && worst_fraction <= 1.0) {
+            return Err(Error::invalid(
+                "robust mpc worst_fraction",
+                worst_fraction,
+                "in (0, 1]",
+            ));
+        }
+        let mut rng = StdRng::seed_from_u64(crate::seed::derive(self.seed, 34));
+        self.constants = (0..samples)
+            .map(|_| (0..self.dd).map(|_| rng.random_range(-1.0..=1.0)).collect())
+            .collect();
+        self.worst_fraction = worst_fraction;
+        Ok(self)
     }
 
     /// The strategy.
@@ -265,24 +347,28 @@ impl RobustMpc {
         // The box's two constant corners (every input at −1, every input at +1, no η) join
         // from the start: bang-bang pushes are often the worst, and a sampling search that
         // starts from last step's plan can miss them.
-        let mut adversaries: Vec<Vec<f64>> = vec![self.adversary_plan.clone()];
-        let corners: &[f64] = if strategy.has_adversary() {
-            &[-1.0, 1.0]
-        } else {
-            &[]
-        };
-        for &corner in corners {
+        let constant = |d: &[f64]| {
             let mut plan = vec![0.0; h * (dd + ds)];
             for t in 0..h {
-                plan[t * (dd + ds)..t * (dd + ds) + dd].fill(corner);
+                plan[t * (dd + ds)..t * (dd + ds) + dd].copy_from_slice(d);
             }
-            adversaries.push(plan);
+            plan
+        };
+        let mut adversaries: Vec<Vec<f64>> = if strategy.randomized() {
+            self.constants.iter().map(|d| constant(d)).collect()
+        } else {
+            vec![self.adversary_plan.clone()]
+        };
+        if strategy.has_adversary() {
+            adversaries.push(constant(&vec![-1.0; dd]));
+            adversaries.push(constant(&vec![1.0; dd]));
         }
-        let mut worst = Vec::new();
+        let worst_fraction = self.worst_fraction;
+        let mut each: Vec<Vec<f64>> = Vec::new();
+        let mut column = Vec::new();
         for _ in 0..self.rounds {
             let plan = self.agent.optimize(|cands, n, scores| {
-                worst.clear();
-                worst.resize(n, f64::INFINITY);
+                each.clear();
                 for adversary_plan in &adversaries {
                     assemble(&mut full, n, h, ds, |i, t| {
                         let c = &cands[(i * h + t) * agent_w..(i * h + t + 1) * agent_w];
@@ -299,11 +385,13 @@ impl RobustMpc {
                         rng,
                         scores,
                     )?;
-                    for (w, s) in worst.iter_mut().zip(scores.iter()) {
-                        *w = w.min(*s);
-                    }
+                    each.push(scores[..n].to_vec());
                 }
-                scores[..n].copy_from_slice(&worst[..n]);
+                for (i, score) in scores[..n].iter_mut().enumerate() {
+                    column.clear();
+                    column.extend(each.iter().map(|e| e[i]));
+                    *score = strategy.aggregate(&mut column, worst_fraction);
+                }
                 Ok(())
             })?;
             iterations += plan.iterations;

@@ -5,6 +5,7 @@
 //! observation noise ([`robustness_ratios`]).
 
 pub mod eval;
+pub mod learned;
 pub mod policy;
 pub mod search;
 
@@ -12,8 +13,9 @@ pub use eval::{
     DisturbableFactory, Evaluation, ScaledFactory, SweepPoint, WorstCase, evaluate,
     parameter_sweep, random_policy_std, robustness_ratios, worst_case,
 };
+pub use learned::{ModelSearchConfig, RobustPolicy, Round, search_on_model};
 pub use policy::PolicyKind;
 pub use search::{
     Episode, SearchConfig, SearchMethod, SearchResult, SystemFactory, episode_return, search,
-    search_params,
+    search_from, search_params,
 };

@@ -380,10 +380,22 @@ pub fn search_params(
     episode: &Episode<'_>,
     config: &SearchConfig,
 ) -> Result<SearchResult> {
+    search_from(vec![0.0; n], episode, config)
+}
+
+/// [`search_params`] started from `start` instead of zeros (ARS's first iterate, CEM's first
+/// mean, the centre of GA's first population): a warm start from an earlier search.
+pub fn search_from(
+    start: Vec<f64>,
+    episode: &Episode<'_>,
+    config: &SearchConfig,
+) -> Result<SearchResult> {
     config.validate()?;
+    let n = start.len();
     if n == 0 {
         return Err(Error::invalid("search parameters", 0, "at least 1"));
     }
+    crate::error::check_finite("search start", &start, n)?;
     let eval = Evaluator { episode, config };
     let mut rng = StdRng::seed_from_u64(derive(config.seed, 99));
     let gauss = |rng: &mut StdRng| -> f64 { StandardNormal.sample(rng) };
@@ -395,10 +407,10 @@ pub fn search_params(
         };
     let mut rollouts = 0;
     let mut history = Vec::with_capacity(config.iterations);
-    let mut best = (vec![0.0; n], f64::NEG_INFINITY, 0.0);
+    let mut best = (start.clone(), f64::NEG_INFINITY, 0.0);
     match config.method {
         SearchMethod::Ars => {
-            let mut theta = vec![0.0; n];
+            let mut theta = start.clone();
             for it in 0..config.iterations {
                 let dirs: Vec<Vec<f64>> = (0..config.population)
                     .map(|_| (0..n).map(|_| gauss(&mut rng)).collect())
@@ -446,7 +458,7 @@ pub fn search_params(
             }
         }
         SearchMethod::Cem => {
-            let mut mean = vec![0.0; n];
+            let mut mean = start.clone();
             let mut std = vec![config.noise_std; n];
             for it in 0..config.iterations {
                 let cands: Vec<Vec<f64>> = (0..config.population)
@@ -478,7 +490,12 @@ pub fn search_params(
         }
         SearchMethod::Ga => {
             let mut population: Vec<Vec<f64>> = (0..config.population)
-                .map(|_| (0..n).map(|_| config.noise_std * gauss(&mut rng)).collect())
+                .map(|_| {
+                    start
+                        .iter()
+                        .map(|s| s + config.noise_std * gauss(&mut rng))
+                        .collect()
+                })
                 .collect();
             for it in 0..config.iterations {
                 let scores = eval.batch(&population, it, false)?;
