@@ -87,14 +87,15 @@ enum Command {
     },
     /// Robustness of policies found by derivative-free search on the balance cart-pole:
     /// `noise` (the observation-noise table φ), `sweep` (return as the pole's length or mass
-    /// is scaled), `adversary` (average against worst-case return).
+    /// is scaled), `adversary` (average against worst-case return), `model` (RH-UCRL and its
+    /// baselines searched on a learned model of the disturbed cart-pole, judged on the true one).
     Robust {
-        /// The experiment: noise, sweep or adversary.
+        /// The experiment: noise, sweep, adversary or model.
         experiment: rfx::robust::Experiment,
         /// Settings (TOML, any subset of the fields `--print-config` shows).
         #[arg(long)]
         config: Option<std::path::PathBuf>,
-        /// Comma-separated search methods: ars, cem, ga.
+        /// Comma-separated search methods: ars, cem, ga (for `model`, the agent's).
         #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
         methods: Vec<rfx::core::robust::SearchMethod>,
         /// Seeds 0 … N−1.
@@ -106,6 +107,10 @@ enum Command {
         /// Print the settings as TOML and exit.
         #[arg(long)]
         print_config: bool,
+        /// `model` only: write each seed's exploration and its results to the MCAP run log
+        /// `DIR/model_seed{N}.mcap` (read with `rfx inspect`).
+        #[arg(long, value_name = "DIR")]
+        log: Option<std::path::PathBuf>,
     },
     /// Print a run log's outcome, settings, per-episode metrics and channel statistics.
     Inspect {
@@ -279,6 +284,7 @@ fn run(cli: Cli) -> rfx::Result<()> {
             seeds,
             out,
             print_config,
+            log,
         } => {
             let config = match &config {
                 Some(path) => rfx::robust::load(path)?,
@@ -288,9 +294,14 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 print!("{}", rfx::robust::config_toml(&config)?);
                 return Ok(());
             }
-            let report = rfx::robust::run(experiment, &config, &methods, seeds, |line| {
-                eprintln!("{line}")
-            })?;
+            let report = rfx::robust::run(
+                experiment,
+                &config,
+                &methods,
+                seeds,
+                log.as_deref(),
+                |line| eprintln!("{line}"),
+            )?;
             print!("{}", report.markdown);
             if let Some(path) = out {
                 let csv = path.extension().is_some_and(|e| e == "csv");

@@ -3,13 +3,21 @@
 //! average-against-worst-case return. Policies are found by
 //! [`rfx_core::robust::search`] with nominal, randomised (domain randomisation) or
 //! worst-fraction (EPOpt) training; the settings are one [`RobustConfig`], read from TOML.
+//! The `model` experiment learns the disturbed cart-pole instead and compares RH-UCRL with
+//! its baselines as policy search on that model ([`rfx_core::robust::search_on_model`]).
 
+use std::path::Path;
+
+use rfx_core::explore::{Explorer, ModelKind};
+use rfx_core::plan::{RobustStrategy, Strategy};
+use rfx_core::record::Recorder;
 use rfx_core::robust::{
-    self, Evaluation, PolicyKind, SearchConfig, SearchMethod, SweepPoint, WorstCase,
+    self, Evaluation, ModelSearchConfig, PolicyKind, RobustPolicy, SearchConfig, SearchMethod,
+    SweepPoint, WorstCase,
 };
-use rfx_core::{Disturbable, System};
+use rfx_core::{Disturbable, JointInputs, Model, System};
 use rfx_sim::{
-    CartPole, CartPoleBalance, CartPoleConfig, Multiplier, ObservationNoise, Randomization,
+    CartPole, CartPoleBalance, CartPoleConfig, EnvKind, Multiplier, ObservationNoise, Randomization,
 };
 
 use crate::{Error, Result};
@@ -73,6 +81,74 @@ pub struct RobustConfig {
     pub adversary_bound: f64,
     /// The adversary's search.
     pub adversary: SearchConfig,
+    /// The `model` experiment's settings.
+    pub model: ModelExperiment,
+}
+
+/// Settings of `rfx robust model`: RH-UCRL and its baselines as policy search on a learned
+/// model of the disturbed cart-pole, judged on the true one.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ModelExperiment {
+    /// The disturbance's force bound (N): the model learns it, the strategies train against
+    /// it and the worst case is measured with it.
+    pub bound: f64,
+    /// Episodes of uniformly random agent actions and disturbances the model learns from.
+    pub explore_episodes: usize,
+    /// Inducing points of the sparse GP model.
+    pub inducing_points: usize,
+    /// Start states of the model rollouts, drawn from the cart-pole's start distribution.
+    pub starts: usize,
+    /// The strategies compared.
+    pub strategies: Vec<RobustStrategy>,
+    /// The search on the model; the agent's method and both seeds are set per run.
+    pub search: ModelSearchConfig,
+}
+
+impl Default for ModelExperiment {
+    fn default() -> Self {
+        ModelExperiment {
+            bound: 5.0,
+            explore_episodes: 40,
+            inducing_points: 50,
+            starts: 4,
+            strategies: vec![
+                RobustStrategy::RhUcrl,
+                RobustStrategy::Hucrl,
+                RobustStrategy::Maximin,
+                RobustStrategy::BestResponse,
+                RobustStrategy::DomainRandomization,
+                RobustStrategy::Epopt,
+            ],
+            search: ModelSearchConfig::default(),
+        }
+    }
+}
+
+impl ModelExperiment {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<()> {
+        self.search.validate()?;
+        if !(self.bound.is_finite() && self.bound >= 0.0) {
+            return Err(rfx_core::Error::invalid(
+                "robust model bound",
+                self.bound,
+                "finite and >= 0",
+            )
+            .into());
+        }
+        for (name, v) in [
+            ("robust model explore_episodes", self.explore_episodes),
+            ("robust model inducing_points", self.inducing_points),
+            ("robust model starts", self.starts),
+            ("robust model strategies", self.strategies.len()),
+        ] {
+            if v == 0 {
+                return Err(rfx_core::Error::invalid(name, 0, "at least 1").into());
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for RobustConfig {
@@ -103,6 +179,7 @@ impl Default for RobustConfig {
                 steps: 200,
                 ..Default::default()
             },
+            model: ModelExperiment::default(),
         }
     }
 }
@@ -112,6 +189,7 @@ impl RobustConfig {
     pub fn validate(&self) -> Result<()> {
         self.search.validate()?;
         self.adversary.validate()?;
+        self.model.validate()?;
         if self.eval_episodes == 0 || self.noise_reference_episodes == 0 {
             return Err(rfx_core::Error::invalid(
                 "robust eval_episodes/noise_reference_episodes",
@@ -406,6 +484,163 @@ pub fn adversarial(
     Ok((trained, result))
 }
 
+/// A learned model of the disturbed cart-pole, and the log of the run that learned it.
+pub struct LearnedModel {
+    /// `(s, a, d) → Δs`.
+    pub model: Box<dyn Model>,
+    /// Its calibration per state dimension.
+    pub alpha: Vec<f64>,
+    /// The exploration's run log, still open for results ([`Recorder::record_result`]).
+    pub log: Option<Recorder>,
+}
+
+/// A model of the disturbed cart-pole, `(s, a, d) → Δs`, learned from random exploration of
+/// the joint input. With `log`, the exploration is recorded there (an MCAP run log, left
+/// open so that results can follow; a failed exploration finishes it with the error).
+pub fn learn_model(config: &RobustConfig, seed: u64, log: Option<&Path>) -> Result<LearnedModel> {
+    config.validate()?;
+    let m = &config.model;
+    let mut explore = crate::explore::preset(
+        EnvKind::CartPole,
+        Strategy::Random,
+        ModelKind::SparseGp,
+        m.explore_episodes,
+        seed,
+    );
+    explore.steps = config.search.steps;
+    explore.zero_shot_every = 0;
+    explore.model.sparse_gp.inducing_points = m.inducing_points;
+    let bound = m.bound;
+    let joint = JointInputs::new(Box::new(cartpole(|c| c.disturbance_bound = bound)?))?;
+    let mut explorer = Explorer::new(explore, Box::new(joint), vec![], vec![])?;
+    let log = match log {
+        Some(path) => {
+            let mut recorder = Recorder::create(path, &explorer)?;
+            if let Err(e) = explorer.run(|event| recorder.record(&event)) {
+                recorder.finish(Some(&e))?;
+                return Err(e.into());
+            }
+            Some(recorder)
+        }
+        None => {
+            explorer.run(|_| Ok(()))?;
+            None
+        }
+    };
+    let alpha = explorer.alpha().to_vec();
+    Ok(LearnedModel {
+        model: explorer.into_model(),
+        alpha,
+        log,
+    })
+}
+
+/// One strategy's result in the `model` experiment.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ModelRun {
+    /// The strategy.
+    pub strategy: RobustStrategy,
+    /// The agent's search method.
+    pub method: SearchMethod,
+    /// The seed (model, start states, searches).
+    pub seed: u64,
+    /// What the search on the model found.
+    pub policy: RobustPolicy,
+    /// Average and worst-case return on the true cart-pole, the adversary searched with the
+    /// config's `adversary` settings within `model.bound`.
+    pub worst_case: WorstCase,
+    /// Return on the true cart-pole, without disturbance, as the config's parameter is
+    /// scaled by its `scales`.
+    pub sweep: Vec<SweepPoint>,
+}
+
+/// Every strategy of the `model` experiment on `model` (from [`learn_model`]) with the agent
+/// searched by `method`.
+pub fn model_runs(
+    config: &RobustConfig,
+    model: &dyn Model,
+    alpha: &[f64],
+    method: SearchMethod,
+    seed: u64,
+) -> Result<Vec<ModelRun>> {
+    config.validate()?;
+    let m = &config.model;
+    let task = CartPoleBalance::default();
+    let derive = rfx_core::seed::derive;
+    let starts = (0..m.starts as u64)
+        .map(|k| cartpole(|_| {})?.reset(derive(seed, 500 + k)))
+        .collect::<rfx_core::Result<Vec<_>>>()?;
+    let bound = m.bound;
+    let disturbed = move || -> rfx_core::Result<Box<dyn Disturbable>> {
+        Ok(Box::new(cartpole(|c| c.disturbance_bound = bound)?))
+    };
+    let parameter = config.parameter;
+    let make_at = move |scale: f64| -> rfx_core::Result<Box<dyn System>> {
+        Ok(Box::new(cartpole(scaled(parameter, scale))?))
+    };
+    let adversary = SearchConfig {
+        seed: derive(seed, 41),
+        ..config.adversary.clone()
+    };
+    m.strategies
+        .iter()
+        .map(|&strategy| {
+            let mut search = m.search.clone();
+            search.strategy = strategy;
+            search.agent.method = method;
+            search.agent.seed = derive(seed, 61);
+            search.adversary.seed = derive(seed, 62);
+            let policy = robust::search_on_model(model, alpha, &task, &starts, 1, 1, &search)?;
+            let worst_case = robust::worst_case(
+                &disturbed,
+                &task,
+                search.policy,
+                &policy.params,
+                &adversary,
+                config.eval_episodes,
+                config.search.steps,
+                derive(seed, 7000),
+            )?;
+            let sweep = robust::parameter_sweep(
+                &make_at,
+                &config.scales,
+                &task,
+                search.policy,
+                &policy.params,
+                config.eval_episodes,
+                config.search.steps,
+                derive(seed, 7000),
+            )?;
+            Ok(ModelRun {
+                strategy,
+                method,
+                seed,
+                policy,
+                worst_case,
+                sweep,
+            })
+        })
+        .collect()
+}
+
+/// Finishes a run log with the experiment's outcome, so that a failed run's log says why.
+fn finish_log(log: Recorder, outcome: &Result<()>) -> Result<()> {
+    let other;
+    let error = match outcome {
+        Ok(()) => None,
+        Err(Error::Core(e)) => Some(e),
+        Err(e) => {
+            other = rfx_core::Error::System {
+                system: "rfx robust model".into(),
+                source: e.to_string().into(),
+            };
+            Some(&other)
+        }
+    };
+    log.finish(error)?;
+    Ok(())
+}
+
 /// Reads a [`RobustConfig`] from TOML; keys it does not know are an error.
 pub fn load(path: &std::path::Path) -> Result<RobustConfig> {
     let text = std::fs::read_to_string(path)?;
@@ -449,6 +684,8 @@ pub enum Experiment {
     Sweep,
     /// Average against worst-case return.
     Adversary,
+    /// RH-UCRL and its baselines on a learned model: worst case and sweep on the true system.
+    Model,
 }
 
 impl std::str::FromStr for Experiment {
@@ -458,10 +695,11 @@ impl std::str::FromStr for Experiment {
             "noise" => Ok(Experiment::Noise),
             "sweep" => Ok(Experiment::Sweep),
             "adversary" => Ok(Experiment::Adversary),
+            "model" => Ok(Experiment::Model),
             _ => Err(rfx_core::Error::unknown(
                 "robust experiment",
                 s,
-                &["noise", "sweep", "adversary"],
+                &["noise", "sweep", "adversary", "model"],
             )),
         }
     }
@@ -490,14 +728,25 @@ fn mean_sd(values: &[f64]) -> (f64, f64) {
 }
 
 /// Runs `experiment` for every method and seeds `0..seeds`; `progress` gets a line per run.
+/// With `log_dir` (the `model` experiment only), each seed's exploration and every result
+/// on its model go to the run log `log_dir/model_seed{seed}.mcap`.
 pub fn run(
     experiment: Experiment,
     config: &RobustConfig,
     methods: &[SearchMethod],
     seeds: u64,
+    log_dir: Option<&Path>,
     mut progress: impl FnMut(String),
 ) -> Result<Report> {
     config.validate()?;
+    if log_dir.is_some() && experiment != Experiment::Model {
+        return Err(rfx_core::Error::invalid(
+            "robust log directory",
+            format!("{experiment:?}").to_lowercase(),
+            "the model experiment (the others run no exploration to log)",
+        )
+        .into());
+    }
     if methods.is_empty() || seeds == 0 {
         return Err(rfx_core::Error::invalid(
             "robust methods/seeds",
@@ -654,6 +903,113 @@ pub fn run(
             ));
             let columns = ["average", "± sd", "worst case", "± sd"].map(String::from);
             markdown.push_str(&markdown_table("method", &columns, &rows, 1));
+            serde_json::to_string_pretty(&runs).map_err(json_err)?
+        }
+        Experiment::Model => {
+            csv.push_str("method,seed,strategy,measure,scale,value\n");
+            let mut runs: Vec<ModelRun> = Vec::new();
+            for seed in 0..seeds {
+                let path = log_dir.map(|d| d.join(format!("model_seed{seed}.mcap")));
+                if let Some(d) = log_dir {
+                    std::fs::create_dir_all(d)?;
+                }
+                let learned = learn_model(config, seed, path.as_deref())?;
+                let mut log = learned.log;
+                let mut seed_runs = Vec::new();
+                let mut outcome = Ok(());
+                for &m in methods {
+                    match model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed) {
+                        Ok(r) => seed_runs.extend(r),
+                        Err(e) => {
+                            outcome = Err(e);
+                            break;
+                        }
+                    }
+                    if let Some(log) = log.as_mut() {
+                        for r in seed_runs.iter().filter(|r| r.method == m) {
+                            let value = serde_json::to_value(r).map_err(json_err)?;
+                            log.record_result("robust-model", &value)?;
+                        }
+                    }
+                }
+                if let Some(log) = log {
+                    finish_log(log, &outcome)?;
+                }
+                outcome?;
+                for run in seed_runs {
+                    let m = run.method;
+                    progress(format!(
+                        "{m} seed {seed} {}: model value {:.1}, average {:.1}, worst case {:.1}",
+                        run.strategy,
+                        run.policy.value,
+                        run.worst_case.average,
+                        run.worst_case.worst
+                    ));
+                    let row = |measure: &str, scale: f64, value: f64| {
+                        format!("{m},{seed},{},{measure},{scale},{value}\n", run.strategy)
+                    };
+                    csv.push_str(&row("model_value", 1.0, run.policy.value));
+                    csv.push_str(&row("average", 1.0, run.worst_case.average));
+                    csv.push_str(&row("worst_case", 1.0, run.worst_case.worst));
+                    for p in &run.sweep {
+                        csv.push_str(&row("sweep", p.scale, p.mean));
+                    }
+                    runs.push(run);
+                }
+            }
+            let strategies = &config.model.strategies;
+            let of = |s: RobustStrategy| runs.iter().filter(move |r| r.strategy == s);
+            let rows: Vec<(String, Vec<f64>)> = strategies
+                .iter()
+                .map(|&s| {
+                    let value: Vec<f64> = of(s).map(|r| r.policy.value).collect();
+                    let avg: Vec<f64> = of(s).map(|r| r.worst_case.average).collect();
+                    let worst: Vec<f64> = of(s).map(|r| r.worst_case.worst).collect();
+                    let min = worst.iter().copied().fold(f64::INFINITY, f64::min);
+                    (
+                        s.to_string(),
+                        vec![
+                            mean_sd(&value).0,
+                            mean_sd(&avg).0,
+                            mean_sd(&worst).0,
+                            mean_sd(&worst).1,
+                            min,
+                        ],
+                    )
+                })
+                .collect();
+            markdown.push_str(&format!(
+                "Policies searched on a learned model of the cart-pole pushed by up to {} N, judged on the true one; mean over {} methods × {seeds} seeds\n\n",
+                config.model.bound,
+                methods.len()
+            ));
+            let columns = [
+                "model value",
+                "average",
+                "worst case",
+                "± sd",
+                "lowest worst case",
+            ]
+            .map(String::from);
+            markdown.push_str(&markdown_table("strategy", &columns, &rows, 1));
+            let sweep_rows: Vec<(String, Vec<f64>)> = config
+                .scales
+                .iter()
+                .enumerate()
+                .map(|(k, scale)| {
+                    let row = strategies
+                        .iter()
+                        .map(|&s| mean_sd(&of(s).map(|r| r.sweep[k].mean).collect::<Vec<_>>()).0)
+                        .collect();
+                    (format!("×{scale}"), row)
+                })
+                .collect();
+            markdown.push_str(&format!(
+                "\nMean return without disturbance as the pole's {:?} is scaled\n\n",
+                config.parameter
+            ));
+            let columns: Vec<String> = strategies.iter().map(|s| s.to_string()).collect();
+            markdown.push_str(&markdown_table("scale", &columns, &sweep_rows, 1));
             serde_json::to_string_pretty(&runs).map_err(json_err)?
         }
     };

@@ -245,6 +245,58 @@ fn robust_writes_tables_and_json_and_refuses_bad_settings() {
     assert!(text.starts_with("method,seed,training,parameter,scale,mean_return,std_return\n"));
     // 2 methods × 2 seeds × 2 scales.
     assert_eq!(text.lines().count(), 1 + 8, "{text}");
+    // RH-UCRL and EPOpt searched on a learned model, judged on the true cart-pole.
+    let model_toml = dir.join("model.toml");
+    std::fs::write(
+        &model_toml,
+        "eval_episodes = 2\nscales = [0.5, 1.0]\n[search]\nsteps = 50\n\
+         [adversary]\niterations = 2\npopulation = 4\nelites = 2\nsteps = 50\n\
+         [model]\nexplore_episodes = 3\ninducing_points = 20\nstarts = 2\n\
+         strategies = [\"rh-ucrl\", \"epopt\"]\n[model.search]\nrounds = 1\n\
+         [model.search.agent]\niterations = 2\npopulation = 4\nelites = 2\nsteps = 50\n\
+         [model.search.adversary]\niterations = 2\npopulation = 4\nelites = 2\nsteps = 50\n",
+    )
+    .unwrap();
+    let csv = dir.join("model.csv");
+    let out = rfx(&[
+        "robust",
+        "model",
+        "--config",
+        model_toml.to_str().unwrap(),
+        "--methods",
+        "cem",
+        "--seeds",
+        "1",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("| rh-ucrl |") && stdout.contains("| epopt |"),
+        "{stdout}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("method,seed,strategy,measure,scale,value\n"));
+    // 2 strategies × (model value, average, worst case, 2 sweep points).
+    assert_eq!(text.lines().count(), 1 + 10, "{text}");
+    assert!(text.contains("cem,0,rh-ucrl,worst_case,1,"), "{text}");
+    std::fs::write(&tiny, "[model]\nbound = -1.0\n").unwrap();
+    let out = rfx(&["robust", "model", "--config", tiny.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("robust model bound"));
+    std::fs::write(&tiny, "[model.search]\nround = 2\n").unwrap();
+    let out = rfx(&["robust", "model", "--config", tiny.to_str().unwrap()]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("round"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!out.status.success());
     std::fs::write(&tiny, "adversary_bound = -1.0\n").unwrap();
     let out = rfx(&["robust", "adversary", "--config", tiny.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));

@@ -76,11 +76,15 @@ fn controller(strategy: RobustStrategy, seed: u64) -> RobustMpc {
 /// 40 steps from x = 0 on the true dynamics `Δx = 0.1 a + 0.05` (the adversary always pushes
 /// right, its worst case here); returns (return, largest x).
 fn run(strategy: RobustStrategy, model: &Pushed, seed: u64) -> (f64, f64) {
+    run_on(strategy, model, &Edge, seed)
+}
+
+fn run_on(strategy: RobustStrategy, model: &Pushed, task: &dyn Task, seed: u64) -> (f64, f64) {
     let mut mpc = controller(strategy, seed);
     let (mut x, mut total, mut max) = (0.0_f64, 0.0, 0.0_f64);
     for _ in 0..40 {
-        let d = mpc.act(model, &[1.0], &[x], &Edge).unwrap();
-        total += if x <= 1.0 { x } else { -10.0 };
+        let d = mpc.act(model, &[1.0], &[x], task).unwrap();
+        total += task.reward(&[x], &d.action).unwrap();
         x += 0.1 * d.action[0] + 0.05;
         max = max.max(x);
     }
@@ -142,6 +146,38 @@ fn the_pessimistic_value_is_below_the_optimistic_one() {
         let d = controller(s, 0).act(&model, &[1.0], &[0.5], &Edge).unwrap();
         assert!(d.action[0].abs() <= 1.0 && d.value.is_finite(), "{name}");
     }
+}
+
+#[test]
+fn epopt_over_every_push_is_domain_randomization() {
+    // Both plan on the mean model against the same random constant pushes (drawn from the
+    // seed); EPOpt scores the worst fraction of them, so with the fraction at 1 it is domain
+    // randomisation, decision for decision.
+    let model = Pushed { std: 0.02 };
+    let decide = |strategy: RobustStrategy, fraction: f64| {
+        let mut mpc = controller(strategy, 4)
+            .with_randomization(8, fraction)
+            .unwrap();
+        (0..5)
+            .map(|k| {
+                let d = mpc.act(&model, &[1.0], &[0.2 * k as f64], &Edge).unwrap();
+                assert!(d.action[0].abs() <= 1.0 && d.value.is_finite());
+                (d.action, d.value)
+            })
+            .collect::<Vec<_>>()
+    };
+    let dr = decide(RobustStrategy::DomainRandomization, 0.25);
+    assert_eq!(decide(RobustStrategy::Epopt, 1.0), dr);
+    // Scored on the worst quarter of the pushes, the value the plan is chosen for is lower.
+    let epopt = decide(RobustStrategy::Epopt, 0.25);
+    for (k, ((_, e), (_, d))) in epopt.iter().zip(&dr).enumerate() {
+        assert!(e < d, "step {k}: epopt {e} vs dr {d}");
+    }
+    let mpc = controller(RobustStrategy::Epopt, 0);
+    assert!(mpc.with_randomization(0, 0.25).is_err());
+    let mpc = controller(RobustStrategy::Epopt, 0);
+    let err = mpc.with_randomization(8, 1.5).err().unwrap();
+    assert!(err.to_string().contains("worst_fraction"), "{err}");
 }
 
 #[test]

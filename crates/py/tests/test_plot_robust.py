@@ -13,9 +13,9 @@ RESULTS = Path(__file__).resolve().parents[3] / "results" / "robust"
 def test_robust_figures_are_written(tmp_path):
     pytest.importorskip("matplotlib")
     files = sorted(map(str, RESULTS.glob("*.json")))
-    assert len(files) == 7
+    assert len(files) == 8
     assert rfx.plot.main([*files, "--out", str(tmp_path)]) == 0
-    for name in ["phi.png", "sweep.png", "adversary.png"]:
+    for name in ["phi.png", "sweep.png", "adversary.png", "model.png"]:
         assert (tmp_path / name).stat().st_size > 10_000, name
 
 

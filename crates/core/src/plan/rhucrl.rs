@@ -64,6 +64,7 @@ pub enum RobustStrategy {
     /// Both on the mean model.
     Maximin,
     /// No adversary: the optimistic agent alone.
+    #[serde(rename = "h-ucrl", alias = "hucrl")]
     Hucrl,
     /// The mean return over random constant disturbances, on the mean model.
     DomainRandomization,
@@ -115,15 +116,16 @@ impl RobustStrategy {
     /// randomised strategies the mean (of the worst `worst_fraction`, for EPOpt).
     pub(crate) fn aggregate(self, returns: &mut [f64], worst_fraction: f64) -> f64 {
         let n = returns.len().max(1);
-        match self {
-            RobustStrategy::DomainRandomization => returns.iter().sum::<f64>() / n as f64,
-            RobustStrategy::Epopt => {
-                returns.sort_by(f64::total_cmp);
-                let m = ((worst_fraction * n as f64).ceil() as usize).clamp(1, n);
-                returns.iter().take(m).sum::<f64>() / m as f64
-            }
-            _ => returns.iter().copied().fold(f64::INFINITY, f64::min),
-        }
+        let fraction = match self {
+            RobustStrategy::DomainRandomization => 1.0,
+            RobustStrategy::Epopt => worst_fraction,
+            _ => return returns.iter().copied().fold(f64::INFINITY, f64::min),
+        };
+        // Summed from the worst up in both cases, so that EPOpt over every push is domain
+        // randomisation bit for bit.
+        returns.sort_by(f64::total_cmp);
+        let m = ((fraction * n as f64).ceil() as usize).clamp(1, n);
+        returns.iter().take(m).sum::<f64>() / m as f64
     }
 }
 

@@ -14,6 +14,7 @@
 //! | `/metrics` | every episode | max and mean `Σσ_ep` per evaluation set, zero-shot returns, timings |
 //! | `/sigma_map` | every episode, with [`Recorder::with_sigma_map`] | `Σσ_ep` on a grid of two state coordinates |
 //! | `/tf`, `/scene` | every step | `foxglove.FrameTransforms` and `foxglove.SceneUpdate` of the system's bodies (Foxglove's 3D panel) |
+//! | `/results` | after the exploration, with [`Recorder::record_result`] | one result of an analysis of the explored model (`kind` names it; `rfx robust model` writes one per strategy) |
 //! | `/run/end` | once, last | `completed` or `failed` with the error |
 //!
 //! Log time is simulated time: `steps × dt` since the start of the run (episode messages carry
@@ -425,6 +426,26 @@ impl Recorder {
             time,
             &json!({"deletions": [], "entities": entities}),
         )
+    }
+
+    /// Appends one result of an analysis of the explored model to `/results` (at the time of
+    /// the last step), flushed at once so that a crash later keeps it. `kind` names the
+    /// analysis, `result` is any JSON object.
+    pub fn record_result(&mut self, kind: &str, result: &Value) -> Result<()> {
+        if !result.is_object() {
+            return Err(log_error(
+                &self.part,
+                LogProblem::Write,
+                "a result must be a JSON object",
+            ));
+        }
+        let time = self.time;
+        self.write(
+            "/results",
+            time,
+            &json!({"kind": kind, "time": time, "result": result}),
+        )?;
+        self.flush()
     }
 
     /// Writes `/run/end` (`completed` when `error` is `None`), the summary and index, and

@@ -208,6 +208,18 @@ pub(crate) fn channels() -> Vec<ChannelSpec> {
             ),
         },
         ChannelSpec {
+            topic: "/results",
+            schema_name: "rfx.Result",
+            schema: object(
+                "rfx.Result",
+                json!({
+                    "kind": {"type": "string"},
+                    "time": {"type": "number"},
+                    "result": {"type": "object"}
+                }),
+            ),
+        },
+        ChannelSpec {
             topic: "/run/end",
             schema_name: "rfx.RunEnd",
             schema: object(

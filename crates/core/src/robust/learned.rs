@@ -51,15 +51,16 @@ pub struct ModelSearchConfig {
     pub strategy: RobustStrategy,
     /// The agent's policy family.
     pub policy: PolicyKind,
-    /// Agent/adversary alternations (strategies without a searched adversary run one agent
-    /// search).
+    /// Agent/adversary alternations; strategies without a searched adversary run as many
+    /// warm-started agent searches, so that every strategy gets the same agent budget.
     pub rounds: usize,
     /// Width of the hallucinated set, in calibrated standard deviations.
     pub beta: f64,
     /// The agent's search; `steps` is the rollout length, `episodes` is not used (every
     /// evaluation rolls out all start states).
     pub agent: SearchConfig,
-    /// The adversary's search, likewise.
+    /// The adversary's search, likewise; its `steps` is also the rollout length of the
+    /// pessimistic values.
     pub adversary: SearchConfig,
     /// Random constant disturbances per evaluation (domain randomisation, EPOpt).
     pub samples: usize,
@@ -82,10 +83,7 @@ impl Default for ModelSearchConfig {
             rounds: 3,
             beta: 1.0,
             agent: search.clone(),
-            adversary: SearchConfig {
-                seed: 1,
-                ..search
-            },
+            adversary: SearchConfig { seed: 1, ..search },
             samples: 8,
             worst_fraction: 0.25,
         }
@@ -101,7 +99,11 @@ impl ModelSearchConfig {
             return Err(Error::invalid("model search rounds", 0, "at least 1"));
         }
         if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::invalid("model search beta", self.beta, "finite and >= 0"));
+            return Err(Error::invalid(
+                "model search beta",
+                self.beta,
+                "finite and >= 0",
+            ));
         }
         if self.samples == 0 {
             return Err(Error::invalid("model search samples", 0, "at least 1"));
@@ -369,8 +371,7 @@ pub fn search_on_model(
     let mut theta = vec![0.0; n_pi + if agent_eta { n_eta } else { 0 }];
     let mut phi = vec![0.0; n_adv + if adv_eta { n_eta } else { 0 }];
     let mut rounds = Vec::new();
-    let total_rounds = if searched { config.rounds } else { 1 };
-    for round in 0..total_rounds {
+    for round in 0..config.rounds {
         // The agent: its worst (DR: mean, EPOpt: tail mean) return over the adversaries.
         let agent_score = |p: &[f64], _seed: u64| -> Result<f64> {
             let eta = agent_eta.then(|| &p[n_pi..]);
@@ -419,7 +420,11 @@ pub fn search_on_model(
                 };
                 Ok(-adversary_run.returns(agent_pi, &[play])?[0])
             };
-            let adv = search_from(phi.clone(), &adversary_score, &one(&config.adversary, round))?;
+            let adv = search_from(
+                phi.clone(),
+                &adversary_score,
+                &one(&config.adversary, round),
+            )?;
             rollouts += adv.rollouts * starts.len();
             phi = adv.params;
             adversaries.push(phi.clone());

@@ -1,5 +1,6 @@
 """Figures of run logs (matplotlib): uncertainty per episode, zero-shot returns, sigma maps;
-and of ``rfx robust`` results: the φ table, parameter sweeps, average against worst case.
+and of ``rfx robust`` results: the φ table, parameter sweeps, average against worst case, and
+the strategies of ``rfx robust model``.
 
 From the shell, one or several logs (several seeds and strategies are grouped by strategy,
 mean and a +/- one standard deviation band over seeds):
@@ -170,10 +171,12 @@ def _robust(path) -> tuple[str, list]:
     if not isinstance(records, list) or not records:
         raise ValueError(f"{path}: not an rfx robust result (expected a non-empty list)")
     first = records[0]
-    for key, kind in (("phi", "noise"), ("points", "sweep"), ("worst_case", "adversary")):
+    for key, kind in (("phi", "noise"), ("points", "sweep"), ("strategy", "model"),
+                      ("worst_case", "adversary")):
         if key in first:
             return kind, records
-    raise ValueError(f"{path}: not an rfx robust result (no phi, points or worst_case)")
+    raise ValueError(
+        f"{path}: not an rfx robust result (no phi, points, strategy or worst_case)")
 
 
 def phi(path, *, out=None):
@@ -256,6 +259,37 @@ def adversary(paths, *, out=None):
     return fig
 
 
+def model(path, *, out=None):
+    """``rfx robust model``: average and worst-case return per strategy on the true system
+    (left) and the return as the parameter is scaled (right), means over methods and seeds."""
+    kind, runs = _robust(path)
+    if kind != "model":
+        raise ValueError(f"{path}: a {kind} result, not a model one")
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in runs:
+        groups[r["strategy"]].append(r)
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11.0, 4.0), constrained_layout=True)
+    names = list(groups)
+    x = np.arange(len(names))
+    for offset, key, label in ((-0.2, "average", "average"), (0.2, "worst", "worst case")):
+        left.bar(x + offset, [np.mean([r["worst_case"][key] for r in groups[n]]) for n in names],
+                 0.4, label=label)
+    left.set_xticks(x, names, fontsize="small", rotation=20)
+    left.set_ylabel("mean return on the true system")
+    left.legend()
+    for name, rs in groups.items():
+        scales = np.array([p["scale"] for p in rs[0]["sweep"]])
+        _band(right, scales, [np.array([p["mean"] for p in r["sweep"]]) for r in rs], name,
+              log=False)
+    right.set_xlabel("parameter multiplier")
+    right.set_ylabel("mean return, no disturbance")
+    right.legend(fontsize="small")
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rfx.plot", description=__doc__.splitlines()[0])
     p.add_argument("logs", nargs="+", type=Path,
@@ -279,6 +313,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if by_kind["sweep"]:
         sweep(by_kind["sweep"], out=a.out / "sweep.png")
         written.append(a.out / "sweep.png")
+    for path in by_kind["model"]:
+        name = "model.png" if len(by_kind["model"]) == 1 else f"model_{path.stem}.png"
+        model(path, out=a.out / name)
+        written.append(a.out / name)
     if by_kind["adversary"]:
         adversary(by_kind["adversary"], out=a.out / "adversary.png")
         written.append(a.out / "adversary.png")
