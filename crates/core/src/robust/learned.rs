@@ -320,11 +320,18 @@ pub fn search_on_model(
             got: da + dd,
         });
     }
-    if model.input_dim() != Some(ds + da + dd) || model.output_dim() != Some(ds) {
+    if model.input_dim() != Some(ds + da + dd) {
         return Err(Error::Dimension {
-            what: "model search model input (state + action + disturbance)",
+            what: "model search model input (state + action + disturbance; 0: not fitted)",
             expected: ds + da + dd,
             got: model.input_dim().unwrap_or(0),
+        });
+    }
+    if model.output_dim() != Some(ds) {
+        return Err(Error::Dimension {
+            what: "model search model output (the state change)",
+            expected: ds,
+            got: model.output_dim().unwrap_or(0),
         });
     }
     let strategy = config.strategy;
