@@ -3,8 +3,8 @@
 //!
 //! Per seed: OpAX explores `JointInputs` (the pendulum, with a disturbance torque of up to
 //! `BOUND` N·m as an extra action entry) on a probabilistic ensemble. Then each controller
-//! (`rh-ucrl`, `h-ucrl`, `maximin`, `best-response`, as `RobustMpc`) swings the true pendulum
-//! up for 200 steps:
+//! (`rh-ucrl`, `h-ucrl`, `maximin`, `best-response`, `domain-randomization`, `epopt`, as
+//! `RobustMpc`) swings the true pendulum up for 200 steps:
 //! - at masses ×0.5…×2 without a disturbance (parameter robustness);
 //! - at the nominal mass against fixed adversaries: none, constant ±1, and one opposing the
 //!   swing (`d = −sign θ̇`); the worst of the three adversaries is the worst-case return.
@@ -20,11 +20,13 @@ use rfx::sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};
 const BOUND: f64 = 0.5;
 const STEPS: usize = 200;
 const MASSES: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
-const STRATEGIES: [RobustStrategy; 4] = [
+const STRATEGIES: [RobustStrategy; 6] = [
     RobustStrategy::RhUcrl,
     RobustStrategy::Hucrl,
     RobustStrategy::Maximin,
     RobustStrategy::BestResponse,
+    RobustStrategy::DomainRandomization,
+    RobustStrategy::Epopt,
 ];
 
 /// The adversaries of the worst case.
@@ -139,7 +141,7 @@ fn main() -> rfx::Result<()> {
             start.elapsed().as_secs_f64()
         );
         for strategy in STRATEGIES {
-            let mut line = format!("seed {seed} {strategy:<13}");
+            let mut line = format!("seed {seed} {:<20}", strategy.to_string());
             for mass in MASSES {
                 let r = episode(
                     model.as_ref(),
