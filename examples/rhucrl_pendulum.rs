@@ -20,14 +20,6 @@ use rfx::sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};
 const BOUND: f64 = 0.5;
 const STEPS: usize = 200;
 const MASSES: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
-const STRATEGIES: [RobustStrategy; 6] = [
-    RobustStrategy::RhUcrl,
-    RobustStrategy::Hucrl,
-    RobustStrategy::Maximin,
-    RobustStrategy::BestResponse,
-    RobustStrategy::DomainRandomization,
-    RobustStrategy::Epopt,
-];
 
 /// The adversaries of the worst case.
 #[derive(Clone, Copy)]
@@ -140,7 +132,7 @@ fn main() -> rfx::Result<()> {
             "seed {seed}: explored {episodes} episodes in {:.0} s",
             start.elapsed().as_secs_f64()
         );
-        for strategy in STRATEGIES {
+        for strategy in RobustStrategy::ALL {
             let mut line = format!("seed {seed} {:<20}", strategy.to_string());
             for mass in MASSES {
                 let r = episode(

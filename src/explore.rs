@@ -216,17 +216,57 @@ pub fn run_target(
     target: Target,
     config: ExplorerConfig,
     log: Option<&Path>,
-    mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
+    on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<RunResult> {
     let start = std::time::Instant::now();
+    let name = target.name.clone();
+    let open = run_open(target, config.clone(), log, on_event)?;
+    let t = std::time::Instant::now();
+    let log = match open.recorder {
+        Some(r) => Some(r.finish(open.outcome.as_ref().err())?),
+        None => None,
+    };
+    let log_seconds = open.log_seconds + t.elapsed().as_secs_f64();
+    let episodes = open.outcome?;
+    Ok(RunResult {
+        env: name,
+        config,
+        episodes,
+        seconds: start.elapsed().as_secs_f64(),
+        log,
+        log_seconds,
+        model: open.explorer.into_model(),
+    })
+}
+
+/// A run whose log is still open: what [`run_open`] leaves for results to be appended
+/// ([`Recorder::record_result`]) before the caller finishes it.
+pub struct OpenRun {
+    /// The explorer after its episodes.
+    pub explorer: Explorer,
+    /// The log, unfinished.
+    pub recorder: Option<Recorder>,
+    /// The episodes, or why the run stopped.
+    pub outcome: rfx_core::Result<Vec<EpisodeMetrics>>,
+    /// Seconds spent writing the log.
+    pub log_seconds: f64,
+}
+
+/// [`run_target`] without finishing the log.
+pub fn run_open(
+    target: Target,
+    config: ExplorerConfig,
+    log: Option<&Path>,
+    mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
+) -> Result<OpenRun> {
     let Target {
-        name,
+        name: _,
         system,
         sets,
         zero_shot,
         sigma_map,
     } = target;
-    let mut explorer = Explorer::new(config.clone(), system, sets, zero_shot)?;
+    let mut explorer = Explorer::new(config, system, sets, zero_shot)?;
     let mut recorder = match log {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -255,21 +295,11 @@ pub fn run_target(
         }
         on_event(&event)
     });
-    let t = std::time::Instant::now();
-    let log = match recorder {
-        Some(r) => Some(r.finish(outcome.as_ref().err())?),
-        None => None,
-    };
-    log_seconds += t.elapsed().as_secs_f64();
-    let episodes = outcome?;
-    Ok(RunResult {
-        env: name,
-        config,
-        episodes,
-        seconds: start.elapsed().as_secs_f64(),
-        log,
+    Ok(OpenRun {
+        explorer,
+        recorder,
+        outcome,
         log_seconds,
-        model: explorer.into_model(),
     })
 }
 

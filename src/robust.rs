@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use rfx_core::explore::{Explorer, ModelKind};
+use rfx_core::explore::ModelKind;
 use rfx_core::plan::{RobustStrategy, Strategy};
 use rfx_core::record::Recorder;
 use rfx_core::robust::{
@@ -112,14 +112,7 @@ impl Default for ModelExperiment {
             explore_episodes: 40,
             inducing_points: 50,
             starts: 4,
-            strategies: vec![
-                RobustStrategy::RhUcrl,
-                RobustStrategy::Hucrl,
-                RobustStrategy::Maximin,
-                RobustStrategy::BestResponse,
-                RobustStrategy::DomainRandomization,
-                RobustStrategy::Epopt,
-            ],
+            strategies: RobustStrategy::ALL.to_vec(),
             search: ModelSearchConfig::default(),
         }
     }
@@ -512,26 +505,25 @@ pub fn learn_model(config: &RobustConfig, seed: u64, log: Option<&Path>) -> Resu
     explore.model.sparse_gp.inducing_points = m.inducing_points;
     let bound = m.bound;
     let joint = JointInputs::new(Box::new(cartpole(|c| c.disturbance_bound = bound)?))?;
-    let mut explorer = Explorer::new(explore, Box::new(joint), vec![], vec![])?;
-    let log = match log {
-        Some(path) => {
-            let mut recorder = Recorder::create(path, &explorer)?;
-            if let Err(e) = explorer.run(|event| recorder.record(&event)) {
-                recorder.finish(Some(&e))?;
-                return Err(e.into());
-            }
-            Some(recorder)
-        }
-        None => {
-            explorer.run(|_| Ok(()))?;
-            None
-        }
+    let target = crate::explore::Target {
+        name: joint.name().to_string(),
+        system: Box::new(joint),
+        sets: Vec::new(),
+        zero_shot: Vec::new(),
+        sigma_map: None,
     };
-    let alpha = explorer.alpha().to_vec();
+    let run = crate::explore::run_open(target, explore, log, |_| Ok(()))?;
+    if let Err(e) = run.outcome {
+        if let Some(recorder) = run.recorder {
+            recorder.finish(Some(&e))?;
+        }
+        return Err(e.into());
+    }
+    let alpha = run.explorer.alpha().to_vec();
     Ok(LearnedModel {
-        model: explorer.into_model(),
+        model: run.explorer.into_model(),
         alpha,
-        log,
+        log: run.recorder,
     })
 }
 
@@ -910,9 +902,6 @@ pub fn run(
             let mut runs: Vec<ModelRun> = Vec::new();
             for seed in 0..seeds {
                 let path = log_dir.map(|d| d.join(format!("model_seed{seed}.mcap")));
-                if let Some(d) = log_dir {
-                    std::fs::create_dir_all(d)?;
-                }
                 let learned = learn_model(config, seed, path.as_deref())?;
                 let mut log = learned.log;
                 let mut seed_runs = Vec::new();

@@ -84,6 +84,16 @@ impl RobustStrategy {
         "epopt",
     ];
 
+    /// Every strategy, in the order the comparisons report them.
+    pub const ALL: [RobustStrategy; 6] = [
+        RobustStrategy::RhUcrl,
+        RobustStrategy::Hucrl,
+        RobustStrategy::Maximin,
+        RobustStrategy::BestResponse,
+        RobustStrategy::DomainRandomization,
+        RobustStrategy::Epopt,
+    ];
+
     /// Whether the agent hallucinates optimistically (otherwise it plans on the mean model).
     pub fn agent_eta(self) -> bool {
         matches!(
@@ -366,7 +376,8 @@ impl RobustMpc {
             adversaries.push(constant(&vec![1.0; dd]));
         }
         let worst_fraction = self.worst_fraction;
-        let mut each: Vec<Vec<f64>> = Vec::new();
+        // Scores per adversary plan, adversary-major (`n` per plan), reused across iterations.
+        let mut each: Vec<f64> = Vec::new();
         let mut column = Vec::new();
         for _ in 0..self.rounds {
             let plan = self.agent.optimize(|cands, n, scores| {
@@ -387,11 +398,11 @@ impl RobustMpc {
                         rng,
                         scores,
                     )?;
-                    each.push(scores[..n].to_vec());
+                    each.extend_from_slice(&scores[..n]);
                 }
                 for (i, score) in scores[..n].iter_mut().enumerate() {
                     column.clear();
-                    column.extend(each.iter().map(|e| e[i]));
+                    column.extend(each.iter().skip(i).step_by(n).copied());
                     *score = strategy.aggregate(&mut column, worst_fraction);
                 }
                 Ok(())

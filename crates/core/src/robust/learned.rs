@@ -263,7 +263,7 @@ impl Rollouts<'_> {
 /// #     fn name(&self) -> &'static str { "drift" }
 /// #     fn input_dim(&self) -> Option<usize> { Some(3) }
 /// #     fn output_dim(&self) -> Option<usize> { Some(1) }
-/// #     fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> { unimplemented!() }
+/// #     fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> { Ok(FitReport::default()) }
 /// #     fn predict_into(&self, x: &[f64], out: &mut Prediction) -> Result<()> {
 /// #         out.resize(x.len() / 3, 1);
 /// #         for (i, r) in x.chunks_exact(3).enumerate() {
