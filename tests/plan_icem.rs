@@ -205,5 +205,15 @@ fn bad_settings_and_scores_are_typed_errors() {
             Ok(())
         })
         .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Error::Plan {
+                planner: "icem objective",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
     assert!(err.to_string().contains("candidate 3"), "{err}");
 }

@@ -81,6 +81,15 @@ pub enum Error {
         /// What went wrong.
         reason: String,
     },
+    /// A planner, controller or policy search found no usable answer: a candidate scored
+    /// NaN, the QP solver stopped without a solution, or no round ran.
+    #[error("{planner}: {reason}")]
+    Plan {
+        /// Which planner or solver.
+        planner: &'static str,
+        /// What went wrong.
+        reason: String,
+    },
     /// A system implementation failed for a reason of its own (a physics engine, a Python
     /// environment); the original error is kept as the source.
     #[error("system '{system}' failed: {source}")]

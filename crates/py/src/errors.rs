@@ -14,7 +14,7 @@ fn class_of(e: &rfx_core::Error) -> &'static str {
         E::InvalidOption { .. } | E::UnknownName { .. } => "ConfigError",
         E::Dimension { .. } | E::NonFinite { .. } | E::EmptyData { .. } => "DataError",
         E::NotFitted { .. } | E::NotPositiveDefinite { .. } => "ModelError",
-        E::Numerical { what, .. } if what.contains("icem") || what.contains("plan") => "PlanError",
+        E::Plan { .. } => "PlanError",
         E::Numerical { .. } => "ModelError",
         E::EpisodeTerminated { .. } | E::System { .. } => "SimError",
         E::Log { .. } => "LogError",

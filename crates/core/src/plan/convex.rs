@@ -798,14 +798,14 @@ impl Qp {
             .verbose(false)
             .max_iter(max_iter)
             .build()
-            .map_err(|e| Error::Numerical {
-                what: "convex mpc solver settings",
+            .map_err(|e| Error::Plan {
+                planner: "convex mpc solver settings",
                 reason: e.to_string(),
             })?;
         let mut solver =
             DefaultSolver::new(&p, &self.q, &a, &self.b, &cones, settings).map_err(|e| {
-                Error::Numerical {
-                    what: "convex mpc qp",
+                Error::Plan {
+                    planner: "convex mpc qp",
                     reason: format!("{e:?}"),
                 }
             })?;
@@ -817,8 +817,8 @@ impl Qp {
             other => {
                 // With soft state constraints and a box that contains zero, the QP is always
                 // feasible; anything else is numerical trouble worth surfacing.
-                return Err(Error::Numerical {
-                    what: "convex mpc qp",
+                return Err(Error::Plan {
+                    planner: "convex mpc qp",
                     reason: format!("clarabel stopped with {other:?}"),
                 });
             }
@@ -826,8 +826,8 @@ impl Qp {
         let (offset, len) = self.actions;
         let du = solver.solution.x[offset..offset + len].to_vec();
         if du.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Numerical {
-                what: "convex mpc qp",
+            return Err(Error::Plan {
+                planner: "convex mpc qp",
                 reason: "the solution is not finite".into(),
             });
         }

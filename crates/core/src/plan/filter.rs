@@ -236,8 +236,8 @@ impl SafetyFilter {
             .flat_map(|t| per_constraint.iter().map(move |w| beta * w[t]))
             .collect();
         if let Some(v) = path_margins.iter().find(|v| !v.is_finite()) {
-            return Err(Error::Numerical {
-                what: "safety filter margin",
+            return Err(Error::Plan {
+                planner: "safety filter margin",
                 reason: format!("a constraint's margin is {v}"),
             });
         }

@@ -285,8 +285,8 @@ impl Icem {
             scores.resize(n, 0.0);
             objective(&candidates, n, &mut scores)?;
             if let Some(i) = scores.iter().position(|s| !s.is_finite()) {
-                return Err(Error::Numerical {
-                    what: "icem objective",
+                return Err(Error::Plan {
+                    planner: "icem objective",
                     reason: format!("candidate {i} of iteration {it} scored {}", scores[i]),
                 });
             }
@@ -318,8 +318,8 @@ impl Icem {
                 .collect();
             population = ((population as f64 / c.population_decay) as usize).max(2 * c.elites);
         }
-        let (best, value) = best.ok_or_else(|| Error::Numerical {
-            what: "icem",
+        let (best, value) = best.ok_or_else(|| Error::Plan {
+            planner: "icem",
             reason: "no candidate was evaluated".into(),
         })?;
         Ok(Plan {

@@ -736,8 +736,8 @@ impl PessimisticMpc {
                 best = Some((actions, pessimistic));
             }
         }
-        let (actions, value) = best.ok_or_else(|| Error::Numerical {
-            what: "pessimistic mpc",
+        let (actions, value) = best.ok_or_else(|| Error::Plan {
+            planner: "pessimistic mpc",
             reason: "no round ran".into(),
         })?;
         let eta = self.eta[..ds].to_vec();

@@ -454,8 +454,8 @@ impl RobustMpc {
                 best = Some((agent_plan, value));
             }
         }
-        let (plan, value) = best.ok_or_else(|| Error::Numerical {
-            what: "robust mpc",
+        let (plan, value) = best.ok_or_else(|| Error::Plan {
+            planner: "robust mpc",
             reason: "no round ran".into(),
         })?;
         self.agent.shift();

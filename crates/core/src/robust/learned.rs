@@ -469,8 +469,8 @@ pub fn search_on_model(
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.pessimistic.total_cmp(&b.1.pessimistic))
-        .ok_or_else(|| Error::Numerical {
-            what: "model search",
+        .ok_or_else(|| Error::Plan {
+            planner: "model search",
             reason: "no round ran".into(),
         })?;
     Ok(RobustPolicy {

@@ -325,8 +325,8 @@ impl Evaluator<'_> {
             score -= c.alpha_pi * mean_std(&means).1;
         }
         if !score.is_finite() {
-            return Err(Error::Numerical {
-                what: "policy search",
+            return Err(Error::Plan {
+                planner: "policy search",
                 reason: format!("a candidate's score is {score}"),
             });
         }
