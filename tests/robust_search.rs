@@ -4,7 +4,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use rfx::core::robust::{PolicyKind, SearchConfig, SearchMethod, episode_return, search};
+use rfx::core::robust::{
+    PolicyKind, SearchConfig, SearchMethod, episode_return, search, search_from,
+};
 use rfx::core::{Error, System};
 use rfx::sim::{CartPole, CartPoleBalance, CartPoleConfig};
 
@@ -18,7 +20,7 @@ fn cartpole() -> rfx::core::Result<Box<dyn System>> {
 }
 
 /// The budget: 30 iterations of 16 candidates (ARS: 16 directions at ±), 2 episodes of 200
-/// steps each, at most 30 × 33 × 2 = 1980 rollouts.
+/// steps each, at most 30 × 33 × 2 + 2 (the start) = 1982 rollouts.
 fn config(method: SearchMethod) -> SearchConfig {
     SearchConfig {
         method,
@@ -38,7 +40,7 @@ fn every_method_balances_the_cartpole_with_a_linear_policy() {
     for method in [SearchMethod::Ars, SearchMethod::Cem, SearchMethod::Ga] {
         let found = search(&cartpole, &task, PolicyKind::Linear, &config(method)).unwrap();
         assert!(
-            found.rollouts <= 1980,
+            found.rollouts <= 1982,
             "{method}: {} rollouts",
             found.rollouts
         );
@@ -54,6 +56,25 @@ fn every_method_balances_the_cartpole_with_a_linear_policy() {
         );
         assert!(mean >= 190.0, "{method} reached only {mean} ({fresh:?})");
         assert!(found.history.windows(2).all(|w| w[1] >= w[0]));
+    }
+}
+
+#[test]
+fn a_warm_start_is_kept_when_no_candidate_beats_it() {
+    // The optimum of -(x - 3)² as the start, and candidates drawn far from it.
+    let episode = |p: &[f64], _seed: u64| Ok(-(p[0] - 3.0).powi(2));
+    for method in [SearchMethod::Ars, SearchMethod::Cem, SearchMethod::Ga] {
+        let c = SearchConfig {
+            method,
+            iterations: 2,
+            population: 8,
+            elites: 2,
+            noise_std: 5.0,
+            ..Default::default()
+        };
+        let found = search_from(vec![3.0], &episode, &c).unwrap();
+        assert_eq!(found.params, vec![3.0], "{method}");
+        assert_eq!(found.score, 0.0, "{method}");
     }
 }
 

@@ -384,7 +384,8 @@ pub fn search_params(
 }
 
 /// [`search_params`] started from `start` instead of zeros (ARS's first iterate, CEM's first
-/// mean, the centre of GA's first population): a warm start from an earlier search.
+/// mean, the centre of GA's first population): a warm start from an earlier search. The start
+/// is scored with the candidates, and is returned when none of them beats it.
 pub fn search_from(
     start: Vec<f64>,
     episode: &Episode<'_>,
@@ -526,6 +527,11 @@ pub fn search_from(
             }
         }
     }
+    // The start is scored last, so it cannot steer the search (GA's elite, say); it is
+    // returned when no candidate beat it.
+    let first = eval.score(&start, derive(config.seed, 1 << 31))?;
+    rollouts += per_eval;
+    keep_best(&start, first, &mut best);
     Ok(SearchResult {
         params: best.0,
         score: best.1,
