@@ -78,9 +78,12 @@ enum Command {
             value_delimiter = ','
         )]
         strategies: Vec<Strategy>,
-        /// Seeds 0 … N−1.
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
+        /// The first seed, to extend an earlier study with new seeds.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
         /// Where to write the metrics (.json or .csv).
         #[arg(long, default_value = "compare.csv")]
         out: std::path::PathBuf,
@@ -98,9 +101,12 @@ enum Command {
         /// Comma-separated search methods: ars, cem, ga (for `model`, the agent's).
         #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
         methods: Vec<rfx::core::robust::SearchMethod>,
-        /// Seeds 0 … N−1.
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
         #[arg(long, default_value_t = 3)]
         seeds: u64,
+        /// The first seed, to extend an earlier study with new seeds.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
         /// Where to write every result: JSON, or CSV (one row per value) for a `.csv` path.
         #[arg(long)]
         out: Option<std::path::PathBuf>,
@@ -195,6 +201,22 @@ impl Settings {
     }
 }
 
+/// Seeds `first` … `first + count − 1`, refusing a range past the largest seed.
+fn seed_range(first: u64, count: u64) -> rfx::Result<std::ops::Range<u64>> {
+    match first.checked_add(count) {
+        Some(end) if count > 0 => Ok(first..end),
+        _ => Err(rfx::core::Error::invalid(
+            "--seeds",
+            count,
+            format!(
+                "at least 1, with --first-seed {first} + --seeds ≤ {}",
+                u64::MAX
+            ),
+        )
+        .into()),
+    }
+}
+
 fn run(cli: Cli) -> rfx::Result<()> {
     match cli.command {
         Command::Explore {
@@ -245,13 +267,14 @@ fn run(cli: Cli) -> rfx::Result<()> {
             settings,
             strategies,
             seeds,
+            first_seed,
             out,
         } => {
             let env = settings.env;
             let base = settings.resolve(5)?;
             let mut results = Vec::new();
             for strategy in &strategies {
-                for seed in 0..seeds {
+                for seed in seed_range(first_seed, seeds)? {
                     let config = ExplorerConfig {
                         strategy: *strategy,
                         seed,
@@ -282,6 +305,7 @@ fn run(cli: Cli) -> rfx::Result<()> {
             config,
             methods,
             seeds,
+            first_seed,
             out,
             print_config,
             log,
@@ -298,7 +322,7 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 experiment,
                 &config,
                 &methods,
-                seeds,
+                seed_range(first_seed, seeds)?,
                 log.as_deref(),
                 |line| eprintln!("{line}"),
             )?;

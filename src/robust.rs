@@ -719,14 +719,14 @@ fn mean_sd(values: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// Runs `experiment` for every method and seeds `0..seeds`; `progress` gets a line per run.
+/// Runs `experiment` for every method and every seed in `seeds`; `progress` gets a line per run.
 /// With `log_dir` (the `model` experiment only), each seed's exploration and every result
 /// on its model go to the run log `log_dir/model_seed{seed}.mcap`.
 pub fn run(
     experiment: Experiment,
     config: &RobustConfig,
     methods: &[SearchMethod],
-    seeds: u64,
+    seeds: std::ops::Range<u64>,
     log_dir: Option<&Path>,
     mut progress: impl FnMut(String),
 ) -> Result<Report> {
@@ -739,10 +739,11 @@ pub fn run(
         )
         .into());
     }
-    if methods.is_empty() || seeds == 0 {
+    let count = seeds.end.saturating_sub(seeds.start);
+    if methods.is_empty() || count == 0 {
         return Err(rfx_core::Error::invalid(
             "robust methods/seeds",
-            format!("{}/{seeds}", methods.len()),
+            format!("{}/{}", methods.len(), count),
             "at least one of each",
         )
         .into());
@@ -760,7 +761,7 @@ pub fn run(
         Experiment::Noise => {
             let mut tables = Vec::new();
             for &m in methods {
-                for seed in 0..seeds {
+                for seed in seeds.clone() {
                     let t = noise_table(config, m, seed)?;
                     progress(format!("{m} seed {seed}: φ row 0 {:?}", t.phi[0]));
                     tables.push(t);
@@ -781,7 +782,7 @@ pub fn run(
             };
             let all: Vec<&NoiseTable> = tables.iter().collect();
             markdown.push_str(&format!(
-                "φ (rows: test noise, columns: training noise), mean over {} methods × {seeds} seeds\n\n",
+                "φ (rows: test noise, columns: training noise), mean over {} methods × {count} seeds\n\n",
                 methods.len()
             ));
             markdown.push_str(&markdown_table(
@@ -793,7 +794,7 @@ pub fn run(
             for &m in methods {
                 let of: Vec<&NoiseTable> = tables.iter().filter(|t| t.method == m).collect();
                 markdown.push_str(&format!(
-                    "\n{m}: φ, and mean return, over {seeds} seeds\n\n"
+                    "\n{m}: φ, and mean return, over {count} seeds\n\n"
                 ));
                 markdown.push_str(&markdown_table("φ", &levels, &average(&of, &|t| &t.phi), 2));
                 markdown.push('\n');
@@ -822,7 +823,7 @@ pub fn run(
             let mut runs = Vec::new();
             let mut means: Vec<Vec<f64>> = Vec::new();
             for &m in methods {
-                for seed in 0..seeds {
+                for seed in seeds.clone() {
                     let (trained, points) = sweep(config, m, seed)?;
                     progress(format!(
                         "{m} seed {seed}: {}",
@@ -844,7 +845,7 @@ pub fn run(
             }
             let columns: Vec<String> = methods.iter().map(|m| m.to_string()).collect();
             // `means` is method-major: method `mi`, seed `k` at `mi * seeds + k`.
-            let per_method: Vec<&[Vec<f64>]> = means.chunks(seeds as usize).collect();
+            let per_method: Vec<&[Vec<f64>]> = means.chunks(count as usize).collect();
             let rows: Vec<(String, Vec<f64>)> = config
                 .scales
                 .iter()
@@ -858,7 +859,7 @@ pub fn run(
                 })
                 .collect();
             markdown.push_str(&format!(
-                "Mean return as the pole's {:?} is scaled (training: {:?}), mean over {seeds} seeds\n\n",
+                "Mean return as the pole's {:?} is scaled (training: {:?}), mean over {count} seeds\n\n",
                 config.parameter, config.training
             ));
             markdown.push_str(&markdown_table("scale", &columns, &rows, 1));
@@ -871,7 +872,7 @@ pub fn run(
             for &m in methods {
                 let mut avg = Vec::new();
                 let mut worst = Vec::new();
-                for seed in 0..seeds {
+                for seed in seeds.clone() {
                     let (trained, wc) = adversarial(config, m, seed)?;
                     progress(format!(
                         "{m} seed {seed}: average {:.1}, worst case {:.1}",
@@ -890,7 +891,7 @@ pub fn run(
                 rows.push((m.to_string(), vec![a, sa, w, sw]));
             }
             markdown.push_str(&format!(
-                "Average against worst-case return (adversary force ≤ {} N, training: {:?}), {seeds} seeds\n\n",
+                "Average against worst-case return (adversary force ≤ {} N, training: {:?}), {count} seeds\n\n",
                 config.adversary_bound, config.training
             ));
             let columns = ["average", "± sd", "worst case", "± sd"].map(String::from);
@@ -900,7 +901,7 @@ pub fn run(
         Experiment::Model => {
             csv.push_str("method,seed,strategy,measure,scale,value\n");
             let mut runs: Vec<ModelRun> = Vec::new();
-            for seed in 0..seeds {
+            for seed in seeds.clone() {
                 let path = log_dir.map(|d| d.join(format!("model_seed{seed}.mcap")));
                 let learned = learn_model(config, seed, path.as_deref())?;
                 let mut log = learned.log;
@@ -968,7 +969,7 @@ pub fn run(
                 })
                 .collect();
             markdown.push_str(&format!(
-                "Policies searched on a learned model of the cart-pole pushed by up to {} N, judged on the true one; mean over {} methods × {seeds} seeds\n\n",
+                "Policies searched on a learned model of the cart-pole pushed by up to {} N, judged on the true one; mean over {} methods × {count} seeds\n\n",
                 config.model.bound,
                 methods.len()
             ));

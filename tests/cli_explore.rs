@@ -84,6 +84,8 @@ fn compare_writes_one_csv_for_all_runs() {
         "mean,random",
         "--seeds",
         "1",
+        "--first-seed",
+        "7",
         "--config",
         tiny_config(&dir).to_str().unwrap(),
         "--steps",
@@ -110,6 +112,13 @@ fn compare_writes_one_csv_for_all_runs() {
     // Header + 2 strategies × 2 episodes × 2 evaluation sets.
     assert_eq!(text.lines().count(), 1 + 8, "{text}");
     assert!(text.lines().any(|l| l.starts_with("pendulum,mean,")));
+    // The seed column: every run is seed 7.
+    assert!(
+        text.lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(3) == Some("7")),
+        "{text}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -267,6 +276,8 @@ fn robust_writes_tables_and_json_and_refuses_bad_settings() {
         "cem",
         "--seeds",
         "1",
+        "--first-seed",
+        "4",
         "--out",
         csv.to_str().unwrap(),
     ]);
@@ -284,7 +295,10 @@ fn robust_writes_tables_and_json_and_refuses_bad_settings() {
     assert!(text.starts_with("method,seed,strategy,measure,scale,value\n"));
     // 2 strategies × (model value, average, worst case, 2 sweep points).
     assert_eq!(text.lines().count(), 1 + 10, "{text}");
-    assert!(text.contains("cem,0,rh-ucrl,worst_case,1,"), "{text}");
+    assert!(text.contains("cem,4,rh-ucrl,worst_case,1,"), "{text}");
+    let out = rfx(&["robust", "model", "--seeds", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--seeds"));
     std::fs::write(&tiny, "[model]\nbound = -1.0\n").unwrap();
     let out = rfx(&["robust", "model", "--config", tiny.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));

@@ -291,12 +291,12 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         rfx::robust::Experiment::Model,
         &config,
         &methods,
-        1,
+        3..4,
         Some(&dir),
         |_| {},
     )
     .unwrap();
-    let log = rfx::core::record::RunLog::open(&dir.join("model_seed0.mcap")).unwrap();
+    let log = rfx::core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
     assert_eq!(log.episodes.len(), 2);
     assert!(matches!(
         log.end,
@@ -316,7 +316,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         rfx::robust::Experiment::Sweep,
         &config,
         &methods,
-        1,
+        0..1,
         Some(&dir),
         |_| {},
     )
