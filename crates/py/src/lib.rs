@@ -12,6 +12,7 @@ mod env;
 mod errors;
 mod explore;
 mod model;
+mod robust;
 mod settings;
 mod system;
 
@@ -29,6 +30,8 @@ fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(explore::explorer_config, m)?)?;
     m.add_function(wrap_pyfunction!(explore::explore_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(explore::explore_python, m)?)?;
+    m.add_function(wrap_pyfunction!(robust::robust_config, m)?)?;
+    m.add_function(wrap_pyfunction!(robust::robust_run, m)?)?;
     m.add_class::<env::Env>()?;
     m.add_class::<model::Model>()?;
     m.add_class::<explore::Run>()?;

@@ -7,6 +7,8 @@ The engine is written in Rust (``rfx._rfx``); this package is its Python face:
 - :mod:`rfx.envs` has the built-in simulators as Gymnasium environments
   (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``);
 - :mod:`rfx.models` the models on numpy arrays;
+- :func:`robust` runs the robustness experiments of ``rfx robust`` (φ table, parameter
+  sweep, worst case against a trained adversary, RH-UCRL on a learned model);
 - :mod:`rfx.logs` reads run logs, :mod:`rfx.plot` draws them (needs matplotlib).
 """
 
@@ -23,6 +25,7 @@ from rfx.errors import (
 )
 from rfx import envs, logs, models
 from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
+from rfx.robust import RobustReport, robust, robust_config
 
 __all__ = [
     "__version__",
@@ -32,6 +35,9 @@ __all__ = [
     "explorer_config",
     "ExploreResult",
     "Comparison",
+    "robust",
+    "robust_config",
+    "RobustReport",
     "envs",
     "models",
     "logs",

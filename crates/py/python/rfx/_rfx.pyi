@@ -67,3 +67,16 @@ def explore_python(
     log: str | PathLike[str] | None = None,
     progress: bool = True,
 ) -> Run: ...
+def robust_config(config: str = "{}") -> str:
+    """The robustness settings (JSON): the defaults with `config` merged over them."""
+
+def robust_run(
+    experiment: str,
+    config: str = "{}",
+    methods: list[str] = ["ars"],
+    seeds: int = 1,
+    first_seed: int = 0,
+    log: str | PathLike[str] | None = None,
+    progress: bool = True,
+) -> tuple[str, str, str]:
+    """Markdown, JSON and CSV of one `rfx robust` experiment."""

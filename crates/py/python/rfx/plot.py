@@ -164,10 +164,13 @@ def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
 
 
 def _robust(path) -> tuple[str, list]:
-    """Reads an ``rfx robust --out`` JSON file: its experiment and its records."""
+    """Reads an ``rfx robust --out`` JSON file (or takes an ``rfx.robust`` report): its
+    experiment and its records."""
     import json
 
-    records = json.loads(Path(path).read_text())
+    records = getattr(path, "results", None)
+    if records is None:
+        records = json.loads(Path(path).read_text())
     if not isinstance(records, list) or not records:
         raise ValueError(f"{path}: not an rfx robust result (expected a non-empty list)")
     first = records[0]
@@ -177,6 +180,12 @@ def _robust(path) -> tuple[str, list]:
             return kind, records
     raise ValueError(
         f"{path}: not an rfx robust result (no phi, points, strategy or worst_case)")
+
+
+def _name(path) -> str:
+    """A result's label: the file's stem, or a report's experiment."""
+    experiment = getattr(path, "experiment", None)
+    return experiment if experiment is not None else Path(path).stem
 
 
 def phi(path, *, out=None):
@@ -207,7 +216,7 @@ def phi(path, *, out=None):
 def sweep(paths, *, out=None):
     """Mean return against the parameter's multiplier, one line per file and method (mean and
     a +/- one standard deviation band over seeds)."""
-    if isinstance(paths, (str, Path)):
+    if not isinstance(paths, (list, tuple)):
         paths = [paths]
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
@@ -220,7 +229,7 @@ def sweep(paths, *, out=None):
             groups[r["trained"]["method"]].append(np.array([p["mean"] for p in r["points"]]))
         scales = np.array([p["scale"] for p in runs[0]["points"]])
         for method, values in groups.items():
-            _band(ax, scales, values, f"{Path(path).stem} {method}", log=False)
+            _band(ax, scales, values, f"{_name(path)} {method}", log=False)
     ax.set_xlabel("parameter multiplier")
     ax.set_ylabel("mean return")
     ax.legend(fontsize="small")
@@ -231,7 +240,7 @@ def sweep(paths, *, out=None):
 
 def adversary(paths, *, out=None):
     """Average and worst-case return per file and method, mean over seeds."""
-    if isinstance(paths, (str, Path)):
+    if not isinstance(paths, (list, tuple)):
         paths = [paths]
     labels, average, worst = [], [], []
     for path in paths:
@@ -243,7 +252,7 @@ def adversary(paths, *, out=None):
             wc = r["worst_case"]
             groups[r["trained"]["method"]].append((wc["average"], wc["worst"]))
         for method, pairs in groups.items():
-            labels.append(f"{Path(path).stem}\n{method}")
+            labels.append(f"{_name(path)}\n{method}")
             average.append(np.mean([p[0] for p in pairs]))
             worst.append(np.mean([p[1] for p in pairs]))
     plt = _pyplot()
