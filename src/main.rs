@@ -325,6 +325,7 @@ fn run(cli: Cli) -> rfx::Result<()> {
                 seed_range(first_seed, seeds)?,
                 log.as_deref(),
                 |line| eprintln!("{line}"),
+                || Ok(()),
             )?;
             print!("{}", report.markdown);
             if let Some(path) = out {

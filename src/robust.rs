@@ -490,7 +490,13 @@ pub struct LearnedModel {
 /// A model of the disturbed cart-pole, `(s, a, d) → Δs`, learned from random exploration of
 /// the joint input. With `log`, the exploration is recorded there (an MCAP run log, left
 /// open so that results can follow; a failed exploration finishes it with the error).
-pub fn learn_model(config: &RobustConfig, seed: u64, log: Option<&Path>) -> Result<LearnedModel> {
+/// `check` runs at every exploration event: its error (a Ctrl-C, say) stops the exploration.
+pub fn learn_model(
+    config: &RobustConfig,
+    seed: u64,
+    log: Option<&Path>,
+    mut check: impl FnMut() -> rfx_core::Result<()>,
+) -> Result<LearnedModel> {
     config.validate()?;
     let m = &config.model;
     let mut explore = crate::explore::preset(
@@ -512,7 +518,7 @@ pub fn learn_model(config: &RobustConfig, seed: u64, log: Option<&Path>) -> Resu
         zero_shot: Vec::new(),
         sigma_map: None,
     };
-    let run = crate::explore::run_open(target, explore, log, |_| Ok(()))?;
+    let run = crate::explore::run_open(target, explore, log, |_| check())?;
     if let Err(e) = run.outcome {
         if let Some(recorder) = run.recorder {
             recorder.finish(Some(&e))?;
@@ -721,7 +727,9 @@ fn mean_sd(values: &[f64]) -> (f64, f64) {
 
 /// Runs `experiment` for every method and every seed in `seeds`; `progress` gets a line per run.
 /// With `log_dir` (the `model` experiment only), each seed's exploration and every result
-/// on its model go to the run log `log_dir/model_seed{seed}.mcap`.
+/// on its model go to the run log `log_dir/model_seed{seed}.mcap`. `check` runs before every
+/// search and at every exploration event; its error (a Ctrl-C, say) stops the experiment,
+/// and a run log open at that point is finished with it.
 pub fn run(
     experiment: Experiment,
     config: &RobustConfig,
@@ -729,6 +737,7 @@ pub fn run(
     seeds: std::ops::Range<u64>,
     log_dir: Option<&Path>,
     mut progress: impl FnMut(String),
+    mut check: impl FnMut() -> rfx_core::Result<()>,
 ) -> Result<Report> {
     config.validate()?;
     if log_dir.is_some() && experiment != Experiment::Model {
@@ -762,6 +771,7 @@ pub fn run(
             let mut tables = Vec::new();
             for &m in methods {
                 for seed in seeds.clone() {
+                    check()?;
                     let t = noise_table(config, m, seed)?;
                     progress(format!("{m} seed {seed}: φ row 0 {:?}", t.phi[0]));
                     tables.push(t);
@@ -824,6 +834,7 @@ pub fn run(
             let mut means: Vec<Vec<f64>> = Vec::new();
             for &m in methods {
                 for seed in seeds.clone() {
+                    check()?;
                     let (trained, points) = sweep(config, m, seed)?;
                     progress(format!(
                         "{m} seed {seed}: {}",
@@ -873,6 +884,7 @@ pub fn run(
                 let mut avg = Vec::new();
                 let mut worst = Vec::new();
                 for seed in seeds.clone() {
+                    check()?;
                     let (trained, wc) = adversarial(config, m, seed)?;
                     progress(format!(
                         "{m} seed {seed}: average {:.1}, worst case {:.1}",
@@ -903,12 +915,15 @@ pub fn run(
             let mut runs: Vec<ModelRun> = Vec::new();
             for seed in seeds.clone() {
                 let path = log_dir.map(|d| d.join(format!("model_seed{seed}.mcap")));
-                let learned = learn_model(config, seed, path.as_deref())?;
+                let learned = learn_model(config, seed, path.as_deref(), &mut check)?;
                 let mut log = learned.log;
                 let mut seed_runs = Vec::new();
                 let mut outcome = Ok(());
                 for &m in methods {
-                    match model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed) {
+                    let found = check().map_err(Error::from).and_then(|()| {
+                        model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed)
+                    });
+                    match found {
                         Ok(r) => seed_runs.extend(r),
                         Err(e) => {
                             outcome = Err(e);

@@ -21,7 +21,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
             .map(|seed| {
                 let config = &config;
                 scope.spawn(move || {
-                    let learned = learn_model(config, seed, None).unwrap();
+                    let learned = learn_model(config, seed, None, || Ok(())).unwrap();
                     let runs = model_runs(
                         config,
                         learned.model.as_ref(),
@@ -246,13 +246,13 @@ fn bad_settings_are_typed_errors() {
 
     let mut config = RobustConfig::default();
     config.model.bound = -1.0;
-    let err = learn_model(&config, 0, None)
+    let err = learn_model(&config, 0, None, || Ok(()))
         .err()
         .expect("a negative bound is refused");
     assert!(err.to_string().contains("bound"), "{err}");
     config.model.bound = 5.0;
     config.model.strategies.clear();
-    assert!(learn_model(&config, 0, None).is_err());
+    assert!(learn_model(&config, 0, None, || Ok(())).is_err());
     assert!("nonsense".parse::<RobustStrategy>().is_err());
     assert_eq!(
         "dr".parse::<RobustStrategy>().unwrap(),
@@ -287,6 +287,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     let dir = std::env::temp_dir().join(format!("rfx-robust-log-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
     let methods = [rfx::core::robust::SearchMethod::Ars];
+    let mut checks = 0;
     let report = rfx::robust::run(
         rfx::robust::Experiment::Model,
         &config,
@@ -294,6 +295,10 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         3..4,
         Some(&dir),
         |_| {},
+        || {
+            checks += 1;
+            Ok(())
+        },
     )
     .unwrap();
     let log = rfx::core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
@@ -319,9 +324,50 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         0..1,
         Some(&dir),
         |_| {},
+        || Ok(()),
     )
     .err()
     .expect("sweep has no log");
     assert!(err.to_string().contains("log directory"), "{err}");
+    // A stop asked for between the two methods' searches: the first method's results are in
+    // the log, which is finished with the interruption.
+    std::fs::remove_dir_all(&dir).ok();
+    // One check per exploration event, then one before each method's searches (the same
+    // seed as above, so the same events).
+    let mut calls = 0;
+    let both = [
+        rfx::core::robust::SearchMethod::Ars,
+        rfx::core::robust::SearchMethod::Cem,
+    ];
+    let err = rfx::robust::run(
+        rfx::robust::Experiment::Model,
+        &config,
+        &both,
+        3..4,
+        Some(&dir),
+        |_| {},
+        || {
+            calls += 1;
+            if calls > checks {
+                Err(rfx::core::Error::Interrupted {
+                    reason: "test".into(),
+                })
+            } else {
+                Ok(())
+            }
+        },
+    )
+    .err()
+    .expect("interrupted");
+    assert!(err.to_string().contains("interrupted"), "{err}");
+    let log = rfx::core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
+    assert!(
+        matches!(&log.end, Some(rfx::core::record::RunEnd::Failed(e)) if e.contains("interrupted")),
+        "{:?}",
+        log.end
+    );
+    let results = log.messages("/results");
+    assert_eq!(results.len(), 2);
+    assert!(results.iter().all(|(_, m)| m["result"]["method"] == "ars"));
     std::fs::remove_dir_all(&dir).ok();
 }

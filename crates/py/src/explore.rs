@@ -143,11 +143,7 @@ fn run(
                 b.show(event);
             }
             // Ctrl-C lands between steps: the run stops and its log keeps what was done.
-            Python::attach(|py| py.check_signals())
-                .map_err(|e| interrupt.keep("signal", e))
-                .map_err(|_| rfx_core::Error::Interrupted {
-                    reason: "a signal (Ctrl-C) arrived".into(),
-                })
+            interrupt.check_signals()
         });
         if let Some(b) = &bar {
             b.finish();

@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 use rfx::robust::{Experiment, RobustConfig};
 use rfx_core::robust::SearchMethod;
 
+use crate::system::Raised;
 use crate::{errors, settings};
 
 /// The robustness settings: the defaults with `config` (JSON) merged over them.
@@ -22,7 +23,8 @@ fn config_for(config: &str) -> PyResult<RobustConfig> {
 }
 
 /// Runs `experiment` for every method and the seeds `first_seed … first_seed + seeds − 1`;
-/// returns the report's Markdown, JSON and CSV. Progress lines go to stderr.
+/// returns the report's Markdown, JSON and CSV. Progress lines go to stderr; Ctrl-C raises
+/// `KeyboardInterrupt` before the next search.
 #[pyfunction]
 #[pyo3(signature = (experiment, config = "{}", methods = vec!["ars".to_owned()], seeds = 1, first_seed = 0, log = None, progress = true))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
@@ -49,21 +51,27 @@ pub fn robust_run(
             format!("first_seed {first_seed} + seeds {seeds} overflows"),
         )
     })?;
-    let report = py
-        .detach(|| {
-            rfx::robust::run(
-                experiment,
-                &config,
-                &methods,
-                first_seed..end,
-                log.as_deref(),
-                |line| {
-                    if progress {
-                        eprintln!("{line}");
-                    }
-                },
-            )
-        })
-        .map_err(errors::facade)?;
+    let raised = Raised::default();
+    let outcome = py.detach(|| {
+        rfx::robust::run(
+            experiment,
+            &config,
+            &methods,
+            first_seed..end,
+            log.as_deref(),
+            |line| {
+                if progress {
+                    eprintln!("{line}");
+                }
+            },
+            // Ctrl-C lands before the next search or exploration step; a run log open then
+            // is finished with the interruption.
+            || raised.check_signals(),
+        )
+    });
+    if let Some(original) = raised.take() {
+        return Err(original);
+    }
+    let report = outcome.map_err(errors::facade)?;
     Ok((report.markdown, report.json, report.csv))
 }

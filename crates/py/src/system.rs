@@ -32,6 +32,16 @@ impl Raised {
         }
     }
 
+    /// Python's pending signals: a Ctrl-C is kept (to re-raise as `KeyboardInterrupt`) and
+    /// becomes the engine error that stops the run between steps.
+    pub fn check_signals(&self) -> rfx_core::Result<()> {
+        Python::attach(|py| py.check_signals())
+            .map_err(|e| self.keep("signal", e))
+            .map_err(|_| rfx_core::Error::Interrupted {
+                reason: "a signal (Ctrl-C) arrived".into(),
+            })
+    }
+
     /// The kept exception, if any.
     pub fn take(&self) -> Option<PyErr> {
         self.0.lock().ok().and_then(|mut slot| slot.take())

@@ -1,5 +1,3 @@
-import _thread
-import signal
 import threading
 import time
 
@@ -173,36 +171,10 @@ def test_the_gil_is_released_during_a_run():
     assert len(during) > 0.2 * (end - start) / 0.001, (len(during), end - start)
 
 
-def test_ctrl_c_stops_between_steps_and_keeps_the_log(tmp_path):
+def test_ctrl_c_stops_between_steps_and_keeps_the_log(tmp_path, ctrl_c):
     log = tmp_path / "interrupted.mcap"
-    # Ctrl-C pressed every half second from 1 s on, as a user would keep pressing it, with
-    # Python's own SIGINT behaviour installed explicitly (an earlier test or the runner may
-    # have changed the handler, and `interrupt_main` does nothing under SIG_IGN or SIG_DFL).
-    # One press landing in a window where the interpreter drops it (CI saw this once) must
-    # not turn the test into a 200-episode run.
-    done = threading.Event()
-
-    def handler(signum, frame):
-        if not done.is_set():
-            raise KeyboardInterrupt
-
-    def press():
-        if done.wait(1.0):
-            return
-        while not done.is_set():
-            _thread.interrupt_main()
-            done.wait(0.5)
-
-    previous = signal.signal(signal.SIGINT, handler)
-    presser = threading.Thread(target=press)
-    presser.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            rfx.explore(env="pendulum", log=log, **dict(QUICK, episodes=200))
-    finally:
-        done.set()
-        presser.join()
-        signal.signal(signal.SIGINT, previous)
+    with ctrl_c(), pytest.raises(KeyboardInterrupt):
+        rfx.explore(env="pendulum", log=log, **dict(QUICK, episodes=200))
     run = rfx.logs.load(log)
     end = run.messages("/run/end")[0]
     assert end["status"] == "failed" and "interrupted" in end["error"]

@@ -69,3 +69,14 @@ def test_bad_settings_are_config_errors():
         rfx.robust("sweep", config=TINY, seeds=1, log="logs", progress=False)
     assert rfx.robust_config()["model"]["bound"] == 5.0
     assert rfx.robust_config(model={"bound": 3.0})["model"]["bound"] == 3.0
+
+
+def test_ctrl_c_stops_the_experiment_and_finishes_its_log(tmp_path, ctrl_c):
+    # 400 exploration episodes would take minutes; the press lands within the first seconds.
+    long = dict(TINY, model=dict(TINY["model"], explore_episodes=400))
+    with ctrl_c(), pytest.raises(KeyboardInterrupt):
+        rfx.robust("model", methods=["ars"], seeds=1, config=long, log=tmp_path, progress=False)
+    run = rfx.logs.load(tmp_path / "model_seed0.mcap")
+    end = run.messages("/run/end")[0]
+    assert end["status"] == "failed" and "interrupted" in end["error"]
+    assert 0 < len(run.messages("/metrics")) < 400
