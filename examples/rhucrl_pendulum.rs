@@ -5,12 +5,13 @@
 //! `BOUND` N·m as an extra action entry) on a probabilistic ensemble. Then each controller
 //! (`rh-ucrl`, `h-ucrl`, `maximin`, `best-response`, `domain-randomization`, `epopt`, as
 //! `RobustMpc`) swings the true pendulum up for 200 steps:
-//! - at masses ×0.5…×2 without a disturbance (parameter robustness);
+//! - at masses ×0.1…×2 without a disturbance (parameter robustness);
 //! - at the nominal mass against fixed adversaries: none, constant ±1, and one opposing the
 //!   swing (`d = −sign θ̇`); the worst of the three adversaries is the worst-case return.
 //!
-//! `cargo run --release --example rhucrl_pendulum [-- SEEDS [EPISODES]]` (default 3 seeds, 10
-//! episodes). Writes `rhucrl_pendulum.csv`.
+//! `cargo run --release --example rhucrl_pendulum [-- SEEDS [EPISODES [FIRST_SEED]]]` (default
+//! 3 seeds from 0, 10 episodes). Writes `rhucrl_pendulum.csv`; `python -m rfx.plot
+//! rhucrl_pendulum.csv` draws the mass sweep.
 
 use rfx::core::explore::{Explorer, ModelKind};
 use rfx::core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy, Strategy};
@@ -19,7 +20,7 @@ use rfx::sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};
 
 const BOUND: f64 = 0.5;
 const STEPS: usize = 200;
-const MASSES: [f64; 5] = [0.5, 0.75, 1.0, 1.5, 2.0];
+const MASSES: [f64; 7] = [0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0];
 
 /// The adversaries of the worst case.
 #[derive(Clone, Copy)]
@@ -102,10 +103,21 @@ fn episode(
     Ok(total)
 }
 
+/// Positional argument `i`, or `default` when it is absent; a malformed one is an error.
+fn arg<T: std::str::FromStr>(args: &[String], i: usize, name: &str, default: T) -> rfx::Result<T> {
+    match args.get(i) {
+        None => Ok(default),
+        Some(a) => a.parse().map_err(|_| {
+            rfx::Error::Config(format!("{name} = '{a}': expected a non-negative integer"))
+        }),
+    }
+}
+
 fn main() -> rfx::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let seeds: u64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(3);
-    let episodes: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(10);
+    let seeds: u64 = arg(&args, 1, "SEEDS", 3)?;
+    let episodes: usize = arg(&args, 2, "EPISODES", 10)?;
+    let first: u64 = arg(&args, 3, "FIRST_SEED", 0)?;
     let mut csv = String::from("seed,strategy,mass,adversary,return\n");
     let adversaries = [
         Adversary::None,
@@ -113,7 +125,7 @@ fn main() -> rfx::Result<()> {
         Adversary::Constant(-1.0),
         Adversary::AgainstSwing,
     ];
-    for seed in 0..seeds {
+    for seed in first..first.saturating_add(seeds) {
         let start = std::time::Instant::now();
         let joint = JointInputs::new(Box::new(pendulum(1.0)?) as Box<dyn Disturbable>)?;
         let mut config = rfx::explore::preset(

@@ -27,3 +27,14 @@ def test_a_result_of_the_wrong_kind_is_refused(tmp_path):
     bad.write_text('{"not": "a list"}')
     with pytest.raises(ValueError, match="not an rfx robust result"):
         rfx.plot.sweep(bad)
+
+
+def test_the_pendulum_mass_sweep_is_drawn_from_the_example_csv(tmp_path):
+    pytest.importorskip("matplotlib")
+    csv = RESULTS.parent / "rhucrl_pendulum.csv"
+    assert rfx.plot.main([str(csv), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "mass_sweep.png").stat().st_size > 10_000
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="not an rhucrl_pendulum result"):
+        rfx.plot.mass_sweep(bad)

@@ -12,8 +12,11 @@ files ``rfx robust ... --out FILE.json`` writes can be given as well (alone or w
 
     python -m rfx.plot results/robust/*.json --out figures
 
-writes ``phi.png`` (noise), ``sweep.png`` (every sweep file, one line per file and method)
-and ``adversary.png``.
+writes ``phi.png`` (noise), ``sweep.png`` (every sweep file, one line per file and method),
+``adversary.png`` and ``model.png``. The CSV of ``examples/rhucrl_pendulum`` gives
+``mass_sweep.png``, the pendulum's swing-up return per strategy as its mass is scaled:
+
+    python -m rfx.plot results/rhucrl_pendulum.csv --out figures
 """
 
 from __future__ import annotations
@@ -27,7 +30,10 @@ import numpy as np
 
 from rfx.logs import Run, load
 
-__all__ = ["uncertainty", "returns", "sigma_map", "phi", "sweep", "adversary", "main"]
+__all__ = ["uncertainty", "returns", "sigma_map", "phi", "sweep", "adversary", "model",
+           "mass_sweep", "main"]
+
+MASS_SWEEP_HEADER = "seed,strategy,mass,adversary,return"
 
 
 def _pyplot():
@@ -299,10 +305,40 @@ def model(path, *, out=None):
     return fig
 
 
+def mass_sweep(path, *, out=None):
+    """The CSV of ``examples/rhucrl_pendulum``: swing-up return against the mass multiplier,
+    without a disturbance, one line per strategy (mean and a +/- one standard deviation band
+    over seeds)."""
+    lines = Path(path).read_text().splitlines()
+    if not lines or lines[0] != MASS_SWEEP_HEADER:
+        raise ValueError(f"{path}: not an rhucrl_pendulum result (expected the header "
+                         f"{MASS_SWEEP_HEADER!r})")
+    returns: dict[str, dict[int, dict[float, float]]] = defaultdict(lambda: defaultdict(dict))
+    for line in lines[1:]:
+        seed, strategy, mass, adversary, value = line.split(",")
+        if adversary == "none":
+            returns[strategy][int(seed)][float(mass)] = float(value)
+    if not returns:
+        raise ValueError(f"{path}: no rows without an adversary")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    for strategy, seeds in returns.items():
+        masses = sorted(next(iter(seeds.values())))
+        values = [np.array([per_seed[m] for m in masses]) for per_seed in seeds.values()]
+        _band(ax, np.array(masses), values, strategy, log=False)
+    ax.set_xlabel("mass multiplier")
+    ax.set_ylabel("swing-up return, no disturbance")
+    ax.legend(fontsize="small")
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rfx.plot", description=__doc__.splitlines()[0])
     p.add_argument("logs", nargs="+", type=Path,
-                   help="run logs (.mcap) and/or rfx robust results (.json)")
+                   help="run logs (.mcap), rfx robust results (.json) and/or the CSV of "
+                        "examples/rhucrl_pendulum")
     p.add_argument("--out", type=Path, default=Path("figures"), help="output directory")
     p.add_argument("--set", default="reference", help="evaluation set for the uncertainty plot")
     p.add_argument("--episodes", default=None, help="episodes of the sigma maps, e.g. 0,5,24")
@@ -310,8 +346,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = p.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     results = [path for path in a.logs if path.suffix == ".json"]
-    logs = [path for path in a.logs if path.suffix != ".json"]
+    tables = [path for path in a.logs if path.suffix == ".csv"]
+    logs = [path for path in a.logs if path.suffix not in (".json", ".csv")]
     written = []
+    for path in tables:
+        name = "mass_sweep.png" if len(tables) == 1 else f"mass_sweep_{path.stem}.png"
+        mass_sweep(path, out=a.out / name)
+        written.append(a.out / name)
     by_kind: dict[str, list[Path]] = defaultdict(list)
     for path in results:
         by_kind[_robust(path)[0]].append(path)
