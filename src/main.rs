@@ -118,7 +118,7 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         log: Option<std::path::PathBuf>,
     },
-    /// Print a run log's outcome, settings, per-episode metrics and channel statistics.
+    /// Print a run log's outcome, settings, per-episode metrics, results and channel statistics.
     Inspect {
         /// The MCAP file (or, with --recover, a crashed run's NAME or NAME.part).
         path: std::path::PathBuf,

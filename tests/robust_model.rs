@@ -316,6 +316,16 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         assert_eq!(message["result"], runs[k], "result {k}");
     }
     assert_eq!(results[1].1["result"]["strategy"], "epopt");
+    // `rfx inspect` lists them.
+    let shown = rfx::explore::inspect(&log).unwrap();
+    let worst = runs[0]["worst_case"]["worst"].as_f64().unwrap();
+    assert!(shown.contains("[results] 2"), "{shown}");
+    assert!(
+        shown.lines().any(|l| l.starts_with("ars")
+            && l.contains("rh-ucrl")
+            && l.ends_with(&format!("{worst:.1}"))),
+        "{shown}"
+    );
     // Other experiments run no exploration: a log directory is refused, not ignored.
     let err = rfx::robust::run(
         rfx::robust::Experiment::Sweep,
