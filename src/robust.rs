@@ -727,8 +727,8 @@ fn mean_sd(values: &[f64]) -> (f64, f64) {
 
 /// Runs `experiment` for every method and every seed in `seeds`; `progress` gets a line per run.
 /// With `log_dir` (the `model` experiment only), each seed's exploration and every result
-/// on its model go to the run log `log_dir/model_seed{seed}.mcap`. `check` runs before every
-/// search and at every exploration event; its error (a Ctrl-C, say) stops the experiment,
+/// on its model go to the run log `log_dir/model_seed{seed}.mcap`. `check` runs before each
+/// method's run on each seed and at every exploration event; its error (a Ctrl-C, say) stops the experiment,
 /// and a run log open at that point is finished with it.
 pub fn run(
     experiment: Experiment,

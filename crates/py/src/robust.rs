@@ -24,9 +24,9 @@ fn config_for(config: &str) -> PyResult<RobustConfig> {
 
 /// Runs `experiment` for every method and the seeds `first_seed … first_seed + seeds − 1`;
 /// returns the report's Markdown, JSON and CSV. Progress lines go to stderr; Ctrl-C raises
-/// `KeyboardInterrupt` before the next search.
+/// `KeyboardInterrupt` before the next method's run or exploration step.
 #[pyfunction]
-#[pyo3(signature = (experiment, config = "{}", methods = vec!["ars".to_owned()], seeds = 1, first_seed = 0, log = None, progress = true))]
+#[pyo3(signature = (experiment, config = "{}", methods = vec!["ars".to_owned(), "cem".to_owned(), "ga".to_owned()], seeds = 3, first_seed = 0, log = None, progress = true))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 pub fn robust_run(
     py: Python<'_>,

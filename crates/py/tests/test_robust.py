@@ -49,11 +49,14 @@ def test_the_model_experiment_reports_logs_and_plots(tmp_path):
     assert (tmp_path / "model.png").stat().st_size > 10_000
 
 
-def test_the_same_seed_gives_the_same_report():
+def test_the_same_seed_gives_the_same_report(tmp_path):
     run = lambda: rfx.robust("adversary", methods="ars", seeds=1, config=TINY, progress=False)
     a, b = run(), run()
     assert a.results == b.results
     assert a.results[0]["worst_case"]["worst"] <= a.results[0]["worst_case"]["average"]
+    pytest.importorskip("matplotlib")
+    a.plot(tmp_path / "adversary.png")
+    assert (tmp_path / "adversary.png").stat().st_size > 10_000
 
 
 def test_bad_settings_are_config_errors():

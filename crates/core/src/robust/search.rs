@@ -385,7 +385,8 @@ pub fn search_params(
 
 /// [`search_params`] started from `start` instead of zeros (ARS's first iterate, CEM's first
 /// mean, the centre of GA's first population): a warm start from an earlier search. The start
-/// is scored with the candidates, and is returned when none of them beats it.
+/// is scored too, after the search on episodes of its own, and is returned when no candidate
+/// scored higher.
 pub fn search_from(
     start: Vec<f64>,
     episode: &Episode<'_>,

@@ -73,8 +73,8 @@ def robust_config(config: str = "{}") -> str:
 def robust_run(
     experiment: str,
     config: str = "{}",
-    methods: list[str] = ["ars"],
-    seeds: int = 1,
+    methods: list[str] = ["ars", "cem", "ga"],
+    seeds: int = 3,
     first_seed: int = 0,
     log: str | PathLike[str] | None = None,
     progress: bool = True,

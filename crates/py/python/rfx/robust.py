@@ -82,8 +82,8 @@ def robust(
     ``cem``, ``ga``; for ``model``, the agent's) on the seeds ``first_seed`` … ``first_seed +
     seeds − 1``. ``log`` (``model`` only) is a directory for each seed's MCAP run log
     ``model_seed{N}.mcap``. ``progress=False`` silences the per-run lines on stderr. The run
-    holds no GIL; Ctrl-C raises ``KeyboardInterrupt`` before the next search or exploration
-    step, and a run log open then is finished as interrupted.
+    holds no GIL; Ctrl-C raises ``KeyboardInterrupt`` before the next method's run or
+    exploration step, and a run log open then is finished as interrupted.
     """
     from rfx.explore import _settings
 
