@@ -687,7 +687,7 @@ pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
     out.push_str(&config_toml(&log.config()?)?);
     let _ = writeln!(out, "\n[episodes] {} complete", log.episodes.len());
     out.push_str(&episode_table(&log.episodes));
-    out.push_str(&results_table(log));
+    out.push_str(&crate::robust::results_table(log));
     let _ = writeln!(out, "\n[channels]");
     let _ = writeln!(
         out,
@@ -702,48 +702,6 @@ pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
         );
     }
     Ok(out)
-}
-
-/// The `/results` of a log, if any: a row per `rfx robust model` result, a count for any
-/// other kind.
-fn results_table(log: &rfx_core::record::RunLog) -> String {
-    let results = log.messages("/results");
-    if results.is_empty() {
-        return String::new();
-    }
-    let mut out = format!("\n[results] {}\n", results.len());
-    let mut rows = String::new();
-    let mut other: std::collections::BTreeMap<String, usize> = Default::default();
-    for (_, m) in results {
-        let kind = m["kind"].as_str().unwrap_or("?");
-        let r = &m["result"];
-        if kind == "robust-model" {
-            let num = |v: &serde_json::Value| v.as_f64().map_or("?".into(), |x| format!("{x:.1}"));
-            let _ = writeln!(
-                rows,
-                "{:<8} {:<22} {:>11} {:>9} {:>10}",
-                r["method"].as_str().unwrap_or("?"),
-                r["strategy"].as_str().unwrap_or("?"),
-                num(&r["policy"]["value"]),
-                num(&r["worst_case"]["average"]),
-                num(&r["worst_case"]["worst"])
-            );
-        } else {
-            *other.entry(kind.to_string()).or_default() += 1;
-        }
-    }
-    if !rows.is_empty() {
-        let _ = writeln!(
-            out,
-            "{:<8} {:<22} {:>11} {:>9} {:>10}",
-            "method", "strategy", "model value", "average", "worst case"
-        );
-        out.push_str(&rows);
-    }
-    for (kind, n) in other {
-        let _ = writeln!(out, "{kind}: {n} results");
-    }
-    out
 }
 
 #[cfg(test)]

@@ -533,6 +533,9 @@ pub fn learn_model(
     })
 }
 
+/// The `kind` of the `model` experiment's results in a run log's `/results`.
+pub const MODEL_RESULT: &str = "robust-model";
+
 /// One strategy's result in the `model` experiment.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelRun {
@@ -622,12 +625,12 @@ pub fn model_runs(
 }
 
 /// Finishes a run log with the experiment's outcome, so that a failed run's log says why.
-fn finish_log(log: Recorder, outcome: &Result<()>) -> Result<()> {
+fn finish_log(log: Recorder, failure: Option<&Error>) -> Result<()> {
     let other;
-    let error = match outcome {
-        Ok(()) => None,
-        Err(Error::Core(e)) => Some(e),
-        Err(e) => {
+    let error = match failure {
+        None => None,
+        Some(Error::Core(e)) => Some(e),
+        Some(e) => {
             other = rfx_core::Error::System {
                 system: "rfx robust model".into(),
                 source: e.to_string().into(),
@@ -917,49 +920,53 @@ pub fn run(
                 let path = log_dir.map(|d| d.join(format!("model_seed{seed}.mcap")));
                 let learned = learn_model(config, seed, path.as_deref(), &mut check)?;
                 let mut log = learned.log;
-                let mut seed_runs = Vec::new();
-                let mut outcome = Ok(());
                 for &m in methods {
-                    let found = check().map_err(Error::from).and_then(|()| {
-                        model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed)
-                    });
-                    match found {
-                        Ok(r) => seed_runs.extend(r),
+                    // Each method's results reach the log as soon as they exist.
+                    let found = check()
+                        .map_err(Error::from)
+                        .and_then(|()| {
+                            model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed)
+                        })
+                        .and_then(|found| {
+                            if let Some(log) = log.as_mut() {
+                                for r in &found {
+                                    let value = serde_json::to_value(r).map_err(json_err)?;
+                                    log.record_result(MODEL_RESULT, &value)?;
+                                }
+                            }
+                            Ok(found)
+                        });
+                    let found = match found {
+                        Ok(found) => found,
                         Err(e) => {
-                            outcome = Err(e);
-                            break;
+                            if let Some(log) = log.take() {
+                                finish_log(log, Some(&e))?;
+                            }
+                            return Err(e);
                         }
-                    }
-                    if let Some(log) = log.as_mut() {
-                        for r in seed_runs.iter().filter(|r| r.method == m) {
-                            let value = serde_json::to_value(r).map_err(json_err)?;
-                            log.record_result("robust-model", &value)?;
+                    };
+                    for run in found {
+                        progress(format!(
+                            "{m} seed {seed} {}: model value {:.1}, average {:.1}, worst case {:.1}",
+                            run.strategy,
+                            run.policy.value,
+                            run.worst_case.average,
+                            run.worst_case.worst
+                        ));
+                        let row = |measure: &str, scale: f64, value: f64| {
+                            format!("{m},{seed},{},{measure},{scale},{value}\n", run.strategy)
+                        };
+                        csv.push_str(&row("model_value", 1.0, run.policy.value));
+                        csv.push_str(&row("average", 1.0, run.worst_case.average));
+                        csv.push_str(&row("worst_case", 1.0, run.worst_case.worst));
+                        for p in &run.sweep {
+                            csv.push_str(&row("sweep", p.scale, p.mean));
                         }
+                        runs.push(run);
                     }
                 }
                 if let Some(log) = log {
-                    finish_log(log, &outcome)?;
-                }
-                outcome?;
-                for run in seed_runs {
-                    let m = run.method;
-                    progress(format!(
-                        "{m} seed {seed} {}: model value {:.1}, average {:.1}, worst case {:.1}",
-                        run.strategy,
-                        run.policy.value,
-                        run.worst_case.average,
-                        run.worst_case.worst
-                    ));
-                    let row = |measure: &str, scale: f64, value: f64| {
-                        format!("{m},{seed},{},{measure},{scale},{value}\n", run.strategy)
-                    };
-                    csv.push_str(&row("model_value", 1.0, run.policy.value));
-                    csv.push_str(&row("average", 1.0, run.worst_case.average));
-                    csv.push_str(&row("worst_case", 1.0, run.worst_case.worst));
-                    for p in &run.sweep {
-                        csv.push_str(&row("sweep", p.scale, p.mean));
-                    }
-                    runs.push(run);
+                    finish_log(log, None)?;
                 }
             }
             let strategies = &config.model.strategies;
@@ -1023,4 +1030,49 @@ pub fn run(
         json,
         csv,
     })
+}
+
+/// A run log's `/results` for `rfx inspect`: a row per `model` experiment result, a count for
+/// any other kind (or a result this version cannot read).
+pub fn results_table(log: &rfx_core::record::RunLog) -> String {
+    use std::fmt::Write as _;
+    let results = log.messages("/results");
+    if results.is_empty() {
+        return String::new();
+    }
+    let mut rows = String::new();
+    let mut other: std::collections::BTreeMap<String, usize> = Default::default();
+    for (_, m) in results {
+        let kind = m["kind"].as_str().unwrap_or("?");
+        let run = (kind == MODEL_RESULT)
+            .then(|| serde_json::from_value::<ModelRun>(m["result"].clone()).ok())
+            .flatten();
+        match run {
+            Some(r) => {
+                let _ = writeln!(
+                    rows,
+                    "{:<8} {:<22} {:>11.1} {:>9.1} {:>10.1}",
+                    r.method.to_string(),
+                    r.strategy.to_string(),
+                    r.policy.value,
+                    r.worst_case.average,
+                    r.worst_case.worst
+                );
+            }
+            None => *other.entry(kind.to_string()).or_default() += 1,
+        }
+    }
+    let mut out = format!("\n[results] {}\n", results.len());
+    if !rows.is_empty() {
+        let _ = writeln!(
+            out,
+            "{:<8} {:<22} {:>11} {:>9} {:>10}",
+            "method", "strategy", "model value", "average", "worst case"
+        );
+        out.push_str(&rows);
+    }
+    for (kind, n) in other {
+        let _ = writeln!(out, "{kind}: {n} results");
+    }
+    out
 }

@@ -71,6 +71,20 @@ def _by_strategy(runs: Iterable[Run]) -> dict[str, list[Run]]:
     return dict(groups)
 
 
+def _finish(fig, out):
+    """Saves ``fig`` to ``out`` when given, and returns it."""
+    if out is not None:
+        fig.savefig(out, dpi=120)
+    return fig
+
+
+def _curves_done(ax, xlabel: str, ylabel: str):
+    """Labels a panel of curves against a multiplier and gives it a small legend."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize="small")
+
+
 def _band(ax, x, values: list[np.ndarray], label: str, log: bool):
     n = min(len(v) for v in values)
     stack = np.stack([v[:n] for v in values])
@@ -98,9 +112,7 @@ def uncertainty(runs, *, evaluation_set: str = "reference", stat: str = "max", o
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    return _finish(fig, out)
 
 
 def returns(runs, *, out=None):
@@ -122,9 +134,7 @@ def returns(runs, *, out=None):
         ax.grid(True, alpha=0.3)
         ax.legend()
     fig.tight_layout()
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    return _finish(fig, out)
 
 
 def _visited(run: Run, up_to: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -164,9 +174,7 @@ def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
         ax.set_ylabel(msg["y_name"])
         ax.set_title(f"{run.strategy} seed {run.seed}, after episode {e}")
     fig.colorbar(image, ax=axes[0].tolist(), label="Σσ_ep")
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    return _finish(fig, out)
 
 
 def _robust(path) -> tuple[str, list]:
@@ -214,9 +222,7 @@ def phi(path, *, out=None):
     ax.set_ylabel("test noise β")
     ax.set_title(f"φ, mean over {len(tables)} method × seed tables")
     fig.colorbar(image, ax=ax)
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    return _finish(fig, out)
 
 
 def sweep(paths, *, out=None):
@@ -236,12 +242,8 @@ def sweep(paths, *, out=None):
         scales = np.array([p["scale"] for p in runs[0]["points"]])
         for method, values in groups.items():
             _band(ax, scales, values, f"{_name(path)} {method}", log=False)
-    ax.set_xlabel("parameter multiplier")
-    ax.set_ylabel("mean return")
-    ax.legend(fontsize="small")
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    _curves_done(ax, "parameter multiplier", "mean return")
+    return _finish(fig, out)
 
 
 def adversary(paths, *, out=None):
@@ -269,9 +271,7 @@ def adversary(paths, *, out=None):
     ax.set_xticks(x, labels, fontsize="small")
     ax.set_ylabel("mean return")
     ax.legend()
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    return _finish(fig, out)
 
 
 def model(path, *, out=None):
@@ -297,12 +297,8 @@ def model(path, *, out=None):
         scales = np.array([p["scale"] for p in rs[0]["sweep"]])
         _band(right, scales, [np.array([p["mean"] for p in r["sweep"]]) for r in rs], name,
               log=False)
-    right.set_xlabel("parameter multiplier")
-    right.set_ylabel("mean return, no disturbance")
-    right.legend(fontsize="small")
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    _curves_done(right, "parameter multiplier", "mean return, no disturbance")
+    return _finish(fig, out)
 
 
 def mass_sweep(path, *, out=None):
@@ -326,12 +322,8 @@ def mass_sweep(path, *, out=None):
         masses = sorted(next(iter(seeds.values())))
         values = [np.array([per_seed[m] for m in masses]) for per_seed in seeds.values()]
         _band(ax, np.array(masses), values, strategy, log=False)
-    ax.set_xlabel("mass multiplier")
-    ax.set_ylabel("swing-up return, no disturbance")
-    ax.legend(fontsize="small")
-    if out is not None:
-        fig.savefig(out, dpi=120)
-    return fig
+    _curves_done(ax, "mass multiplier", "swing-up return, no disturbance")
+    return _finish(fig, out)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
