@@ -6,7 +6,9 @@
 
 use rfx::core::explore::ModelKind;
 use rfx::core::plan::Strategy;
-use rfx::explore::{default_log_path, episode_line, preset, run, table, write};
+use rfx::lab::preset::preset;
+use rfx::lab::report::{episode_line, table, write};
+use rfx::lab::{default_log_path, run};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {

@@ -7,7 +7,9 @@
 
 use rfx::core::explore::ModelKind;
 use rfx::core::plan::Strategy;
-use rfx::explore::{RunResult, default_log_path, episode_line, preset, run, write};
+use rfx::lab::preset::preset;
+use rfx::lab::report::{episode_line, write};
+use rfx::lab::{RunResult, default_log_path, run};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {

@@ -128,7 +128,7 @@ fn main() -> rfx::Result<()> {
     for seed in first..first.saturating_add(seeds) {
         let start = std::time::Instant::now();
         let joint = JointInputs::new(Box::new(pendulum(1.0)?) as Box<dyn Disturbable>)?;
-        let mut config = rfx::explore::preset(
+        let mut config = rfx::lab::preset::preset(
             EnvKind::Pendulum,
             Strategy::Opax,
             ModelKind::Ensemble,

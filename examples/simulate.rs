@@ -2,8 +2,8 @@
 //!
 //! `cargo run --release --example simulate`
 
+use rfx::lab::simulate::{Policy, rollout};
 use rfx::sim::EnvKind;
-use rfx::simulate::{Policy, rollout};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut rates = Vec::new();

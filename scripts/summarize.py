@@ -2,9 +2,10 @@
 
     python3 scripts/summarize.py results/pendulum_ensemble_25ep.csv 0.03 swing-up keep-down
 
-Arguments: the CSV, the max-sigma threshold of the "first episode" column, and the names of the
-CSV's two task columns (`swing_or_balance`, `second_task`). Mean ± sample sd over seeds; the
-last column sums plan, fit and zero-shot seconds per run.
+Arguments: the CSV, the max-sigma threshold of the "first episode" column, and the two tasks'
+names: the CSV's columns of that name (CSVs written before tasks named their columns have
+`swing_or_balance` and `second_task` instead, read in that order). Mean ± sample sd over seeds;
+the last column sums plan, fit and zero-shot seconds per run.
 """
 import csv, sys, statistics as st
 from collections import defaultdict
@@ -12,6 +13,7 @@ rows=list(csv.DictReader(open(sys.argv[1])))
 thr=float(sys.argv[2]) if len(sys.argv)>2 else 0.03
 t1=sys.argv[3] if len(sys.argv)>3 else "task 1"
 t2=sys.argv[4] if len(sys.argv)>4 else "task 2"
+c1,c2=(t1,t2) if rows and t1 in rows[0] else ('swing_or_balance','second_task')
 runs=defaultdict(list)
 for r in rows:
     runs[(r['strategy'],r['seed'])].append(r)
@@ -39,8 +41,8 @@ for s in strategies:
     fin=[];best=[];fin2=[];secs=[]
     for k in seeds:
         ref=[r for r in runs[k] if r['set']=='reference']
-        z=[float(r['swing_or_balance']) for r in ref if r['swing_or_balance']!='']
-        z2=[float(r['second_task']) for r in ref if r['second_task']!='']
+        z=[float(r[c1]) for r in ref if r.get(c1,'')!='']
+        z2=[float(r[c2]) for r in ref if r.get(c2,'')!='']
         if z: fin.append(z[-1]); best.append(max(z))
         if z2: fin2.append(z2[-1])
         secs.append(sum(float(r['plan_seconds'])+float(r['fit_seconds'])+float(r['zero_shot_seconds']) for r in ref))

@@ -1,13 +1,13 @@
 //! rfx: reward-free exploration of dynamical systems.
 //!
-//! This facade re-exports the engine ([`core`], the `rfx-core` crate) and the built-in
-//! simulators ([`sim`], the `rfx-sim` crate), and holds the helpers behind the `rfx` command
-//! line tool.
+//! This facade re-exports the engine ([`core`], the `rfx-core` crate), the built-in
+//! simulators ([`sim`], `rfx-sim`) and the application layer ([`lab`], `rfx-lab`: settings,
+//! run sessions, reports, experiments), and holds the `rfx` command line tool ([`cli`]).
 //!
 //! # Example
 //! ```
 //! use rfx::sim::EnvKind;
-//! use rfx::simulate::{Policy, rollout};
+//! use rfx::lab::simulate::{Policy, rollout};
 //!
 //! let env: EnvKind = "pendulum".parse()?;
 //! let mut system = env.make()?;
@@ -16,11 +16,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub mod error;
-pub mod explore;
-pub mod robust;
-pub mod simulate;
+pub mod cli;
 
-pub use error::{Error, Result};
 pub use rfx_core as core;
+pub use rfx_lab as lab;
+pub use rfx_lab::{Error, Result};
 pub use rfx_sim as sim;

@@ -169,10 +169,11 @@ fn every_shipped_config_loads() {
         if path.extension().is_some_and(|e| e == "toml") {
             let name = path.file_name().unwrap().to_string_lossy().to_string();
             if name.starts_with("robust_") {
-                rfx::robust::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+                rfx::lab::robust::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
             } else {
                 let base = rfx::core::explore::ExplorerConfig::default();
-                rfx::explore::load_config(&path, base).unwrap_or_else(|e| panic!("{name}: {e}"));
+                rfx::lab::settings::explorer_file(&path, base)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
             }
             n += 1;
         }

@@ -246,7 +246,7 @@ fn unknown_names_list_the_choices() {
     assert!(err.to_string().contains("pendulum, cartpole"));
     assert_eq!("CartPole".parse::<EnvKind>().unwrap(), EnvKind::CartPole);
     assert!(matches!(
-        "spin".parse::<rfx::simulate::Policy>().unwrap_err(),
+        "spin".parse::<rfx::lab::simulate::Policy>().unwrap_err(),
         CoreError::UnknownName { kind: "policy", .. }
     ));
 }

@@ -10,7 +10,7 @@ use rfx::core::plan::{IcemConfig, MpcConfig, Strategy};
 use rfx::sim::EnvKind;
 
 fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
-    let mut c = rfx::explore::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
+    let mut c = rfx::lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
     c.steps = 80;
     c.model.gp.max_optimization_points = 300;
     c.zero_shot_every = 0;

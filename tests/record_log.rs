@@ -26,7 +26,7 @@ const TINY: &str = "steps = 25\nzero_shot_every = 2\nzero_shot_steps = 20\n\
     [zero_shot_mpc.icem]\nhorizon = 5\npopulation = 20\nelites = 4\niterations = 2\n";
 
 fn tiny(episodes: usize) -> rfx::core::explore::ExplorerConfig {
-    let mut c = rfx::explore::preset(
+    let mut c = rfx::lab::preset::preset(
         EnvKind::Pendulum,
         Strategy::Opax,
         ModelKind::Ensemble,
@@ -80,7 +80,7 @@ fn untimed(m: &[EpisodeMetrics]) -> Vec<EpisodeMetrics> {
 fn a_log_read_back_reproduces_the_metrics_exactly() {
     let d = dir("roundtrip");
     let path = d.join("run.mcap");
-    let r = rfx::explore::run(EnvKind::Pendulum, tiny(3), Some(&path), |_| {}).unwrap();
+    let r = rfx::lab::run(EnvKind::Pendulum, tiny(3), Some(&path), |_| {}).unwrap();
     assert_eq!(r.log.as_deref(), Some(path.as_path()));
     assert!(!rfx::core::record::part_path(&path).exists());
     let log = RunLog::open(&path).unwrap();
@@ -167,7 +167,7 @@ fn a_killed_run_leaves_its_finished_episodes_readable() {
     let k = log.episodes.len();
     assert!((3..8).contains(&k), "{k} episodes recovered");
     // They are exactly the first k episodes of the same run left to finish.
-    let full = rfx::explore::run(EnvKind::Pendulum, log.config().unwrap(), None, |_| {}).unwrap();
+    let full = rfx::lab::run(EnvKind::Pendulum, log.config().unwrap(), None, |_| {}).unwrap();
     assert_eq!(untimed(&log.episodes), untimed(&full.episodes[..k]));
     // `rfx inspect --recover` reads it too; without --recover it refuses.
     let out = Command::new(env!("CARGO_BIN_EXE_rfx"))
@@ -194,7 +194,7 @@ fn a_killed_run_leaves_its_finished_episodes_readable() {
 
 fn finished_log(d: &Path) -> PathBuf {
     let path = d.join("good.mcap");
-    rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&path), |_| {}).unwrap();
+    rfx::lab::run(EnvKind::Pendulum, tiny(2), Some(&path), |_| {}).unwrap();
     path
 }
 
@@ -272,7 +272,7 @@ fn bad_files_give_the_documented_errors() {
     let blocked = text.join("run.mcap"); // a path under a regular file
     assert_eq!(
         rfx_error(
-            rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&blocked), |_| {
+            rfx::lab::run(EnvKind::Pendulum, tiny(2), Some(&blocked), |_| {
                 panic!("no episode may run")
             })
             .err()
@@ -282,7 +282,7 @@ fn bad_files_give_the_documented_errors() {
     );
     assert_eq!(
         rfx_error(
-            rfx::explore::run(EnvKind::Pendulum, tiny(2), Some(&good), |_| {
+            rfx::lab::run(EnvKind::Pendulum, tiny(2), Some(&good), |_| {
                 panic!("no episode may run")
             })
             .err()

@@ -7,7 +7,7 @@
 
 use rfx::core::robust::{self, PolicyKind, SearchMethod};
 use rfx::core::{Error, System, Task};
-use rfx::robust::{RobustConfig, Training};
+use rfx::lab::robust::{RobustConfig, Training};
 use rfx::sim::{CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise};
 
 /// Small enough for the dev profile: 15 iterations of 12 candidates, 10 evaluation episodes.
@@ -25,7 +25,7 @@ fn small() -> RobustConfig {
 #[test]
 fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
     let config = small();
-    let t = rfx::robust::noise_table(&config, SearchMethod::Ga, 0).unwrap();
+    let t = rfx::lab::robust::noise_table(&config, SearchMethod::Ga, 0).unwrap();
     let n = config.noise_levels.len();
     assert_eq!((t.returns.len(), t.phi.len()), (n, n));
     for (j, row) in t.phi.iter().enumerate() {
@@ -39,7 +39,7 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
 
     // Re-derive φ[3][0] (trained without noise, tested at β = 1) with a hand-written loop:
     // the linear policy, the balance reward and the noisy cart-pole, episode by episode.
-    let policy = rfx::robust::train(
+    let policy = rfx::lab::robust::train(
         &config,
         SearchMethod::Ga,
         0,
@@ -82,14 +82,14 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
 #[test]
 fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
     let mut config = small();
-    let (_, wc) = rfx::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, wc) = rfx::lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
     assert!(wc.worst <= wc.average, "{} > {}", wc.worst, wc.average);
     assert!(
         wc.worst < wc.average - 1.0,
         "a 2 N adversary found nothing: {wc:?}"
     );
     config.adversary_bound = 0.0;
-    let (_, none) = rfx::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, none) = rfx::lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
     assert_eq!(none.worst, none.average);
 }
 
@@ -97,8 +97,8 @@ fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
 fn a_sweep_at_scale_one_is_the_nominal_evaluation() {
     let mut config = small();
     config.scales = vec![0.5, 1.0];
-    let (trained, points) = rfx::robust::sweep(&config, SearchMethod::Ars, 2).unwrap();
-    let nominal = rfx::robust::evaluate(&config, &trained.params, None, 1.0, 2).unwrap();
+    let (trained, points) = rfx::lab::robust::sweep(&config, SearchMethod::Ars, 2).unwrap();
+    let nominal = rfx::lab::robust::evaluate(&config, &trained.params, None, 1.0, 2).unwrap();
     assert_eq!(points[1].mean, nominal.mean);
     assert_eq!(points.len(), 2);
 }
@@ -118,7 +118,7 @@ fn domain_randomisation_and_epopt_train() {
         },
     ] {
         config.training = training.clone();
-        let (_, points) = rfx::robust::sweep(&config, SearchMethod::Cem, 0).unwrap();
+        let (_, points) = rfx::lab::robust::sweep(&config, SearchMethod::Cem, 0).unwrap();
         assert!(points.iter().all(|p| p.mean.is_finite()), "{training:?}");
     }
 }

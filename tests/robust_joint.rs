@@ -25,7 +25,8 @@ fn pendulum() -> Box<dyn Disturbable> {
 fn the_joint_model_sees_the_disturbance_and_rh_ucrl_plans_with_it() {
     let joint = JointInputs::new(pendulum()).unwrap();
     assert_eq!((joint.action_dim(), joint.agent_dim()), (2, 1));
-    let mut config = rfx::explore::preset(EnvKind::Pendulum, Strategy::Random, ModelKind::Gp, 2, 0);
+    let mut config =
+        rfx::lab::preset::preset(EnvKind::Pendulum, Strategy::Random, ModelKind::Gp, 2, 0);
     config.steps = 100;
     config.zero_shot_every = 0;
     let mut explorer = Explorer::new(config, Box::new(joint), vec![], vec![]).unwrap();

@@ -8,7 +8,7 @@
 use rfx::core::plan::RobustStrategy;
 use rfx::core::robust::{ModelSearchConfig, search_on_model};
 use rfx::core::{Error, FitReport, Model, Prediction, Result, Samples, Task};
-use rfx::robust::{RobustConfig, learn_model, model_runs};
+use rfx::lab::robust::{RobustConfig, learn_model, model_runs};
 
 #[test]
 fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
@@ -288,8 +288,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     std::fs::remove_dir_all(&dir).ok();
     let methods = [rfx::core::robust::SearchMethod::Ars];
     let mut checks = 0;
-    let report = rfx::robust::run(
-        rfx::robust::Experiment::Model,
+    let report = rfx::lab::robust::run(
+        rfx::lab::robust::Experiment::Model,
         &config,
         &methods,
         3..4,
@@ -309,7 +309,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     ));
     let results = log.messages("/results");
     assert_eq!(results.len(), 2);
-    let runs: serde_json::Value = serde_json::from_str(&report.json).unwrap();
+    let runs: serde_json::Value = serde_json::from_str(&report.json().unwrap()).unwrap();
     for (k, (_, message)) in results.iter().enumerate() {
         assert_eq!(message["kind"], "robust-model");
         // The log holds what the report holds, number for number.
@@ -317,7 +317,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     }
     assert_eq!(results[1].1["result"]["strategy"], "epopt");
     // `rfx inspect` lists them.
-    let shown = rfx::explore::inspect(&log).unwrap();
+    let shown = rfx::lab::inspect::inspect(&log).unwrap();
     let worst = runs[0]["worst_case"]["worst"].as_f64().unwrap();
     assert!(shown.contains("[results] 2"), "{shown}");
     assert!(
@@ -327,8 +327,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         "{shown}"
     );
     // Other experiments run no exploration: a log directory is refused, not ignored.
-    let err = rfx::robust::run(
-        rfx::robust::Experiment::Sweep,
+    let err = rfx::lab::robust::run(
+        rfx::lab::robust::Experiment::Sweep,
         &config,
         &methods,
         0..1,
@@ -349,8 +349,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         rfx::core::robust::SearchMethod::Ars,
         rfx::core::robust::SearchMethod::Cem,
     ];
-    let err = rfx::robust::run(
-        rfx::robust::Experiment::Model,
+    let err = rfx::lab::robust::run(
+        rfx::lab::robust::Experiment::Model,
         &config,
         &both,
         3..4,

@@ -16,11 +16,11 @@ use rfx::sim::EnvKind;
 const LIMIT: f64 = 2.0;
 
 fn config(strategy: Strategy, seed: u64, safe: bool, episodes: usize) -> ExplorerConfig {
-    let base = rfx::explore::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
+    let base = rfx::lab::preset::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
     let mut c = if safe {
         let path =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/configs/cartpole_safe.toml");
-        rfx::explore::load_config(&path, base).unwrap()
+        rfx::lab::settings::explorer_file(&path, base).unwrap()
     } else {
         base
     };

@@ -1,6 +1,8 @@
-//! The error type of the `rfx` facade and CLI.
+//! The error type of the application layer.
 
-/// What the CLI and the facade's helpers can fail with.
+use std::path::PathBuf;
+
+/// What settings, sessions, reports and experiments can fail with.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
@@ -10,12 +12,30 @@ pub enum Error {
     /// From `rfx-sim`.
     #[error(transparent)]
     Sim(#[from] rfx_sim::Error),
-    /// A configuration file could not be read as explorer settings.
+    /// Settings that could not be read: bad syntax, an unknown key, a value of the wrong type.
     #[error("config: {0}")]
     Config(String),
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
     /// Writing output failed.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn file(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::File {
+            path: path.into(),
+            source,
+        }
+    }
 }
 
 /// `Result` with [`Error`].

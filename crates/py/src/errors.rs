@@ -50,13 +50,14 @@ pub fn sim(e: rfx_sim::Error) -> PyErr {
     }
 }
 
-/// A facade error as its Python exception.
-pub fn facade(e: rfx::Error) -> PyErr {
+/// An application-layer error as its Python exception.
+pub fn lab(e: rfx_lab::Error) -> PyErr {
     match e {
-        rfx::Error::Core(c) => core(c),
-        rfx::Error::Sim(s) => sim(s),
-        rfx::Error::Config(m) => Python::attach(|py| raise(py, "ConfigError", m)),
-        rfx::Error::Io(io) => PyOSError::new_err(io.to_string()),
+        rfx_lab::Error::Core(c) => core(c),
+        rfx_lab::Error::Sim(s) => sim(s),
+        rfx_lab::Error::Config(m) => Python::attach(|py| raise(py, "ConfigError", m)),
+        rfx_lab::Error::Io(io) => PyOSError::new_err(io.to_string()),
+        e @ rfx_lab::Error::File { .. } => PyOSError::new_err(e.to_string()),
         other => Python::attach(|py| raise(py, "RfxError", other.to_string())),
     }
 }

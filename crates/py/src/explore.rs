@@ -3,10 +3,11 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx::explore::{Progress, RunResult, Target, preset};
-use rfx_core::explore::{EvaluationSet, ExplorerConfig, ModelKind};
+use rfx_core::explore::{EvaluationSet, Event, ExplorerConfig, ModelKind};
 use rfx_core::plan::Strategy;
 use rfx_core::{Bounds, System};
+use rfx_lab::preset;
+use rfx_lab::{RunResult, Target};
 use rfx_sim::EnvKind;
 
 use crate::env::Env;
@@ -40,41 +41,57 @@ impl Run {
     }
 }
 
-/// The explorer settings: the preset of `env` with `config` (JSON) merged over it.
+/// Settings layers as Python passes them: `(source, format, text)`, see
+/// [`settings::layers`].
+type Layers = Vec<(String, String, String)>;
+
+/// The explorer settings: the preset of `env` (a built-in name, or `None` for a foreign
+/// system with time step `dt` and episodes of `episode_steps`) with `layers` merged over it.
 #[pyfunction]
-#[pyo3(signature = (env = "pendulum", config = "{}"))]
-pub fn explorer_config(env: &str, config: &str) -> PyResult<String> {
-    let c = config_for(env.parse().map_err(errors::core)?, config)?;
-    settings::to_json("explorer config", &c)
+#[pyo3(signature = (env = Some("pendulum"), layers = Vec::new(), dt = 1.0, episode_steps = None))]
+pub fn explorer_config(
+    env: Option<&str>,
+    layers: Layers,
+    dt: f64,
+    episode_steps: Option<usize>,
+) -> PyResult<String> {
+    let base = match env {
+        Some(name) => builtin_preset(name.parse().map_err(errors::core)?),
+        None => preset::foreign(dt, episode_steps, 0),
+    };
+    settings::to_json("explorer config", &config_for(base, layers)?)
 }
 
-fn config_for(env: EnvKind, config: &str) -> PyResult<ExplorerConfig> {
-    let base = preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
-    let c: ExplorerConfig = settings::merged("config", &base, config)?;
-    c.validate().map_err(errors::core)?;
-    Ok(c)
+fn builtin_preset(env: EnvKind) -> ExplorerConfig {
+    preset::preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
+}
+
+fn config_for(base: ExplorerConfig, layers: Layers) -> PyResult<ExplorerConfig> {
+    rfx_lab::settings::explorer(&base, settings::layers(layers)?).map_err(errors::lab)
 }
 
 /// Explores a built-in system (`env`, configured as an `rfx._rfx.Env`).
 #[pyfunction]
-#[pyo3(signature = (env, config = "{}", log = None, progress = true))]
+#[pyo3(signature = (env, layers = Vec::new(), log = None, progress = true))]
 pub fn explore_builtin(
     py: Python<'_>,
     env: &Env,
-    config: &str,
+    layers: Layers,
     log: Option<PathBuf>,
     progress: bool,
 ) -> PyResult<Run> {
-    let config = config_for(env.kind, config)?;
+    let config = config_for(builtin_preset(env.kind), layers)?;
     let target =
-        Target::builtin_with(env.kind, env.config.build()?, config.seed).map_err(errors::facade)?;
+        Target::builtin_with(env.kind, env.config.build()?, config.seed).map_err(errors::lab)?;
     run(py, target, config, log, progress, Raised::default())
 }
 
 /// Explores a Python environment with Gymnasium's `reset`/`step`. Its spaces come as bounds;
 /// `eval_inputs` (`n × (d_s + d_a)`), when given, is the set the uncertainty is measured on.
+/// Its settings start from the foreign-system preset at `dt` with episodes of
+/// `episode_steps` (the environment's step limit, when it has one).
 #[pyfunction]
-#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, config = "{}", eval_inputs = None, log = None, progress = true))]
+#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, layers = Vec::new(), eval_inputs = None, log = None, progress = true, episode_steps = None))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 pub fn explore_python(
     py: Python<'_>,
@@ -83,12 +100,13 @@ pub fn explore_python(
     observation_bounds: (Vec<f64>, Vec<f64>),
     action_bounds: (Vec<f64>, Vec<f64>),
     dt: f64,
-    config: &str,
+    layers: Layers,
     eval_inputs: Option<&Bound<'_, PyAny>>,
     log: Option<PathBuf>,
     progress: bool,
+    episode_steps: Option<usize>,
 ) -> PyResult<Run> {
-    let config = config_for(EnvKind::Pendulum, config)?;
+    let config = config_for(preset::foreign(dt, episode_steps, 0), layers)?;
     let observation =
         Bounds::new(observation_bounds.0, observation_bounds.1).map_err(errors::core)?;
     let action = Bounds::new(action_bounds.0, action_bounds.1).map_err(errors::core)?;
@@ -135,25 +153,21 @@ fn run(
     progress: bool,
     raised: Raised,
 ) -> PyResult<Run> {
-    let bar = progress.then(|| Progress::new(&config));
     let interrupt = raised.clone();
-    let outcome: rfx::Result<RunResult> = py.detach(|| {
-        let result = rfx::explore::run_target(target, config, log.as_deref(), |event| {
-            if let Some(b) = &bar {
-                b.show(event);
+    let outcome: rfx_lab::Result<RunResult> = py.detach(|| {
+        rfx_lab::run_target(target, config, log.as_deref(), |event| {
+            // One line per episode on stderr: a terminal's progress bar is the CLI's.
+            if progress && let Event::Episode(m) = event {
+                eprintln!("{}", rfx_lab::report::episode_line(m));
             }
             // Ctrl-C lands between steps: the run stops and its log keeps what was done.
             interrupt.check_signals()
-        });
-        if let Some(b) = &bar {
-            b.finish();
-        }
-        result
+        })
     });
     if let Some(original) = raised.take() {
         return Err(original);
     }
-    let r = outcome.map_err(errors::facade)?;
+    let r = outcome.map_err(errors::lab)?;
     Ok(Run {
         env: r.env.clone(),
         metrics_json: settings::to_json("metrics", &r.episodes)?,

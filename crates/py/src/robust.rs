@@ -3,35 +3,36 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx::robust::{Experiment, RobustConfig};
 use rfx_core::robust::SearchMethod;
+use rfx_lab::robust::{Experiment, RobustConfig};
 
 use crate::system::Raised;
 use crate::{errors, settings};
 
-/// The robustness settings: the defaults with `config` (JSON) merged over them.
+/// Settings layers as Python passes them: `(source, format, text)`.
+type Layers = Vec<(String, String, String)>;
+
+/// The robustness settings: the defaults with `layers` merged over them.
 #[pyfunction]
-#[pyo3(signature = (config = "{}"))]
-pub fn robust_config(config: &str) -> PyResult<String> {
-    settings::to_json("robust config", &config_for(config)?)
+#[pyo3(signature = (layers = Vec::new()))]
+pub fn robust_config(layers: Layers) -> PyResult<String> {
+    settings::to_json("robust config", &config_for(layers)?)
 }
 
-fn config_for(config: &str) -> PyResult<RobustConfig> {
-    let c: RobustConfig = settings::merged("config", &RobustConfig::default(), config)?;
-    c.validate().map_err(errors::facade)?;
-    Ok(c)
+fn config_for(layers: Layers) -> PyResult<RobustConfig> {
+    rfx_lab::robust::configure(settings::layers(layers)?).map_err(errors::lab)
 }
 
 /// Runs `experiment` for every method and the seeds `first_seed … first_seed + seeds − 1`;
 /// returns the report's Markdown, JSON and CSV. Progress lines go to stderr; Ctrl-C raises
 /// `KeyboardInterrupt` before the next method's run or exploration step.
 #[pyfunction]
-#[pyo3(signature = (experiment, config = "{}", methods = vec!["ars".to_owned(), "cem".to_owned(), "ga".to_owned()], seeds = 3, first_seed = 0, log = None, progress = true))]
+#[pyo3(signature = (experiment, layers = Vec::new(), methods = vec!["ars".to_owned(), "cem".to_owned(), "ga".to_owned()], seeds = 3, first_seed = 0, log = None, progress = true))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 pub fn robust_run(
     py: Python<'_>,
     experiment: &str,
-    config: &str,
+    layers: Layers,
     methods: Vec<String>,
     seeds: u64,
     first_seed: u64,
@@ -39,7 +40,7 @@ pub fn robust_run(
     progress: bool,
 ) -> PyResult<(String, String, String)> {
     let experiment: Experiment = experiment.parse().map_err(errors::core)?;
-    let config = config_for(config)?;
+    let config = config_for(layers)?;
     let methods = methods
         .iter()
         .map(|m| m.parse::<SearchMethod>())
@@ -53,7 +54,7 @@ pub fn robust_run(
     })?;
     let raised = Raised::default();
     let outcome = py.detach(|| {
-        rfx::robust::run(
+        rfx_lab::robust::run(
             experiment,
             &config,
             &methods,
@@ -72,6 +73,8 @@ pub fn robust_run(
     if let Some(original) = raised.take() {
         return Err(original);
     }
-    let report = outcome.map_err(errors::facade)?;
-    Ok((report.markdown, report.json, report.csv))
+    let report = outcome.map_err(errors::lab)?;
+    let json = report.json().map_err(errors::lab)?;
+    let csv = report.csv().map_err(errors::lab)?;
+    Ok((report.markdown(), json, csv))
 }

@@ -1,46 +1,36 @@
-//! Settings from Python: a JSON object merged over a typed default, unknown keys refused.
+//! Settings from Python, through the application layer's one merge
+//! ([`rfx_lab::settings`]): the same rules as TOML files and CLI flags.
+
+use std::path::Path;
 
 use pyo3::prelude::*;
+use rfx_lab::settings::{Layer, merge};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
-use serde_json::Value;
 
 use crate::errors;
 
-/// `over` (JSON text of an object) merged key by key over `base`, then read back as `T`.
-/// A key `base` does not have is an error listing the valid ones, so a typo never passes
-/// silently; where `base` holds `null` (an option that is off) any value is accepted.
+/// `over` (JSON text of an object) merged over `base`, then read back as `T`; an unknown key
+/// is an error naming the valid ones.
 pub fn merged<T: Serialize + DeserializeOwned>(what: &str, base: &T, over: &str) -> PyResult<T> {
-    let mut value = serde_json::to_value(base).map_err(|e| errors::config(what, e))?;
-    let over: Value = serde_json::from_str(over).map_err(|e| errors::config(what, e))?;
-    merge(&mut value, over, what)?;
-    serde_json::from_value(value).map_err(|e| errors::config(what, e))
+    let layer = Layer::json_text(what, over).map_err(errors::lab)?;
+    merge(base, [layer]).map_err(errors::lab)
 }
 
-fn merge(base: &mut Value, over: Value, path: &str) -> PyResult<()> {
-    match (base, over) {
-        (Value::Object(b), Value::Object(o)) => {
-            for (k, v) in o {
-                let here = format!("{path}.{k}");
-                match b.get_mut(&k) {
-                    Some(slot) => merge(slot, v, &here)?,
-                    None => {
-                        let mut valid: Vec<&str> = b.keys().map(String::as_str).collect();
-                        valid.sort_unstable();
-                        return Err(errors::config(
-                            &here,
-                            format!("unknown setting; valid: {}", valid.join(", ")),
-                        ));
-                    }
-                }
-            }
-            Ok(())
-        }
-        (slot, v) => {
-            *slot = v;
-            Ok(())
-        }
-    }
+/// Settings layers as Python hands them over, in order: `(source, format, text)` with format
+/// `json` (the text is a JSON object) or `toml-file` (the text is a path).
+pub fn layers(specs: Vec<(String, String, String)>) -> PyResult<Vec<Layer>> {
+    specs
+        .into_iter()
+        .map(|(source, format, text)| match format.as_str() {
+            "json" => Layer::json_text(source, &text),
+            "toml-file" => Layer::toml_file(Path::new(&text)),
+            other => Err(rfx_lab::Error::Config(format!(
+                "{source}: unknown settings format '{other}'; valid choices: json, toml-file"
+            ))),
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(errors::lab)
 }
 
 /// `value` as JSON text, for Python to read back as a dict.

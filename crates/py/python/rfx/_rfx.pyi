@@ -10,8 +10,16 @@ __version__: str
 def environments() -> list[str]:
     """Names of the built-in environments."""
 
-def explorer_config(env: str = "pendulum", config: str = "{}") -> str:
-    """The explorer settings (JSON): the preset of `env` with `config` merged over it."""
+Layers = list[tuple[str, str, str]]
+"""Settings layers, in order: `(source, format, text)`, format `json` (text: a JSON object)
+or `toml-file` (text: a path)."""
+
+def explorer_config(
+    env: str | None = "pendulum", layers: Layers = [], dt: float = 1.0,
+    episode_steps: int | None = None,
+) -> str:
+    """The explorer settings (JSON): the preset of `env` (None: a foreign system with time step
+    `dt`) with `layers` merged over it."""
 
 class Env:
     kind: str
@@ -54,7 +62,7 @@ class Run:
     def model(self) -> Model | None: ...
 
 def explore_builtin(
-    env: Env, config: str = "{}", log: str | PathLike[str] | None = None, progress: bool = True
+    env: Env, layers: Layers = [], log: str | PathLike[str] | None = None, progress: bool = True
 ) -> Run: ...
 def explore_python(
     env: Any,
@@ -62,17 +70,18 @@ def explore_python(
     observation_bounds: tuple[list[float], list[float]],
     action_bounds: tuple[list[float], list[float]],
     dt: float,
-    config: str = "{}",
+    layers: Layers = [],
     eval_inputs: Any = None,
     log: str | PathLike[str] | None = None,
     progress: bool = True,
+    episode_steps: int | None = None,
 ) -> Run: ...
-def robust_config(config: str = "{}") -> str:
-    """The robustness settings (JSON): the defaults with `config` merged over them."""
+def robust_config(layers: Layers = []) -> str:
+    """The robustness settings (JSON): the defaults with `layers` merged over them."""
 
 def robust_run(
     experiment: str,
-    config: str = "{}",
+    layers: Layers = [],
     methods: list[str] = ["ars", "cem", "ga"],
     seeds: int = 3,
     first_seed: int = 0,

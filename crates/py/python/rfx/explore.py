@@ -9,7 +9,9 @@
 ``env`` is a built-in name (``"pendulum"``, ``"cartpole"``), an ``rfx.envs`` environment
 (with its settings), a Gymnasium id (``"Pendulum-v1"``) or any Gymnasium environment with a
 bounded continuous ``Box`` action space. Settings not given as arguments come from the preset
-of ``rfx explore``; ``config`` (a dict, or a TOML file as ``rfx explore --config`` reads) and
+of ``rfx explore`` (for a Gymnasium environment, the foreign-system preset: the same planner
+and model, the look-ahead scaled to its time step, episodes as long as its step limit);
+``config`` (a dict, or a TOML file as ``rfx explore --config`` reads) and
 ``**options`` (the same keys, e.g. ``mpc={"icem": {"horizon": 10}}``) override it.
 """
 
@@ -17,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -176,8 +177,10 @@ class Comparison:
 
 
 def explorer_config(env: str = "pendulum", **options: Any) -> dict:
-    """The settings a run would use: the preset with ``options`` merged over it."""
-    return json.loads(_rfx.explorer_config(env, json.dumps(options)))
+    """The settings a run on the built-in ``env`` would use: its preset with ``options``
+    merged over it (``config=`` a dict or TOML file first, as in :func:`explore`)."""
+    config = options.pop("config", None)
+    return json.loads(_rfx.explorer_config(env, _layers(config, options)))
 
 
 def explore(
@@ -204,38 +207,43 @@ def explore(
     ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
     uniform points of its observation and action boxes when both are bounded.
     """
-    settings = _settings(config, options)
     # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
     # 10 episodes of 200 steps, seed 0).
-    for key, value in (("strategy", strategy), ("episodes", episodes), ("steps", steps),
-                       ("seed", seed)):
-        if value is not None:
-            settings[key] = value
+    arguments: dict = {
+        k: v
+        for k, v in (("strategy", strategy), ("episodes", episodes), ("steps", steps),
+                     ("seed", seed))
+        if v is not None
+    }
     if model is not None:
-        settings.setdefault("model", {})["kind"] = model
-    text = json.dumps(settings)
+        arguments["model"] = {"kind": model}
+    layers = _layers(config, options, arguments)
     log_path = None if log is None else str(log)
 
     native_env = _builtin(env)
     if native_env is not None:
-        run = _rfx.explore_builtin(native_env, text, log_path, progress)
+        run = _rfx.explore_builtin(native_env, layers, log_path, progress)
     else:
         gym_env = _gym(env)
         obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
+        dt = _dt(gym_env)
+        episode_steps = _episode_steps(gym_env)
         if eval_inputs is None:
+            effective = json.loads(_rfx.explorer_config(None, layers, dt, episode_steps))
             eval_inputs = _uniform_inputs(
-                obs_low, obs_high, act_low, act_high, int(settings.get("seed", 0))
+                obs_low, obs_high, act_low, act_high, int(effective["seed"])
             )
         run = _rfx.explore_python(
             gym_env,
             _gym_name(gym_env),
             (obs_low.tolist(), obs_high.tolist()),
             (act_low.tolist(), act_high.tolist()),
-            _dt(gym_env),
-            text,
+            dt,
+            layers,
             eval_inputs,
             log_path,
             progress,
+            episode_steps,
         )
     native_model = run.model()
     return ExploreResult(
@@ -284,23 +292,18 @@ def _explore_job(job: dict) -> ExploreResult:
     return explore(**job)
 
 
-def _settings(config: Any, options: dict) -> dict:
-    if config is None:
-        settings: dict = {}
-    elif isinstance(config, dict):
-        settings = json.loads(json.dumps(config))
-    else:
-        settings = tomllib.loads(Path(config).read_text())
-    _deep_merge(settings, options)
-    return settings
-
-
-def _deep_merge(base: dict, over: dict) -> None:
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(base.get(k), dict):
-            _deep_merge(base[k], v)
-        else:
-            base[k] = v
+def _layers(config: Any, *dicts: dict) -> list[tuple[str, str, str]]:
+    """Settings layers for the engine's one merge, in order: ``config`` (a dict, or a TOML
+    file the engine reads), then each non-empty dict of keyword arguments."""
+    layers: list[tuple[str, str, str]] = []
+    if isinstance(config, dict):
+        layers.append(("config", "json", json.dumps(config)))
+    elif config is not None:
+        layers.append((os.fspath(config), "toml-file", os.fspath(config)))
+    for i, d in enumerate(dicts):
+        if d:
+            layers.append(("keyword arguments" if i == 0 else "arguments", "json", json.dumps(d)))
+    return layers
 
 
 def _builtin(env: Any):
@@ -367,6 +370,12 @@ def _dt(env) -> float:
             return float(value)
     fps = env.metadata.get("render_fps")
     return 1.0 / fps if fps else 1.0
+
+
+def _episode_steps(env) -> int | None:
+    spec = getattr(env, "spec", None)
+    steps = getattr(spec, "max_episode_steps", None)
+    return int(steps) if isinstance(steps, int) and steps > 0 else None
 
 
 def _gym_name(env) -> str:

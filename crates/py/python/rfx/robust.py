@@ -63,8 +63,12 @@ class RobustReport:
 
 
 def robust_config(**options: Any) -> dict:
-    """The settings a run would use: the defaults with ``options`` merged over them."""
-    return json.loads(_rfx.robust_config(json.dumps(options)))
+    """The settings a run would use: the defaults with ``options`` merged over them
+    (``config=`` a dict or TOML file first, as in :func:`robust`)."""
+    from rfx.explore import _layers
+
+    config = options.pop("config", None)
+    return json.loads(_rfx.robust_config(_layers(config, options)))
 
 
 def robust(
@@ -85,18 +89,18 @@ def robust(
     holds no GIL; Ctrl-C raises ``KeyboardInterrupt`` before the next method's run or
     exploration step, and a run log open then is finished as interrupted.
     """
-    from rfx.explore import _settings
+    from rfx.explore import _layers
 
     if isinstance(methods, str):
         methods = [methods]
-    text = json.dumps(_settings(config, options))
+    layers = _layers(config, options)
     markdown, results, csv = _rfx.robust_run(
-        experiment, text, list(methods), seeds, first_seed,
+        experiment, layers, list(methods), seeds, first_seed,
         None if log is None else str(log), progress,
     )
     return RobustReport(
         experiment=experiment.strip().lower(),
-        config=json.loads(_rfx.robust_config(text)),
+        config=json.loads(_rfx.robust_config(layers)),
         results=json.loads(results),
         markdown=markdown,
         csv=csv,

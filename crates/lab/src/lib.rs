@@ -1,0 +1,44 @@
+//! `rfx-lab`: the application layer of rfx, between the engine (`rfx-core`, `rfx-sim`) and
+//! its two front ends, the `rfx` command line tool and the Python package.
+//!
+//! - [`settings`]: one merge of settings layers (TOML files, CLI flags, Python keyword
+//!   arguments) over a typed base, refusing unknown keys with the valid ones;
+//! - [`preset`]: settings per built-in system, and for a foreign one;
+//! - [`target`]: what a run explores (system, evaluation sets, zero-shot tasks);
+//! - [`session`]: the run driver with its MCAP log and progress events;
+//! - [`report`] and [`inspect`]: tables, CSV, JSON, and what `rfx inspect` prints;
+//! - [`robust`]: the robustness experiments, one function and one typed report each;
+//! - [`simulate`]: rollouts under a fixed policy.
+//!
+//! # Example
+//! ```
+//! use rfx_lab::settings::Layer;
+//! use rfx_lab::{preset, report, session};
+//! use rfx_core::explore::ModelKind;
+//! use rfx_core::plan::Strategy;
+//! use rfx_sim::EnvKind;
+//!
+//! let base = preset::preset(EnvKind::Pendulum, Strategy::Orx, ModelKind::Ensemble, 2, 0);
+//! let flags = Layer::json("flags", serde_json::json!({
+//!     "steps": 20, "zero_shot_every": 0, "model": {"ensemble": {"epochs": 2}},
+//! }));
+//! let config = rfx_lab::settings::merge(&base, [flags])?;
+//! let result = session::run(EnvKind::Pendulum, config, None, |_| {})?;
+//! assert_eq!(result.episodes.len(), 2);
+//! assert!(report::table(&result).starts_with("episode"));
+//! # Ok::<(), rfx_lab::Error>(())
+//! ```
+
+pub mod error;
+pub mod inspect;
+pub mod preset;
+pub mod report;
+pub mod robust;
+pub mod session;
+pub mod settings;
+pub mod simulate;
+pub mod target;
+
+pub use error::{Error, Result};
+pub use session::{OpenRun, RunResult, default_log_path, run, run_open, run_target};
+pub use target::{EVALUATION_POINTS, Target};

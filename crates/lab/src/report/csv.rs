@@ -1,0 +1,91 @@
+//! Metrics as CSV: one row per (run, episode, evaluation set), one column per zero-shot task
+//! named after it.
+
+use rfx_core::explore::EpisodeMetrics;
+
+use crate::error::{Error, Result};
+use crate::session::RunResult;
+
+const LEADING: [&str; 9] = [
+    "env",
+    "strategy",
+    "model",
+    "seed",
+    "episode",
+    "train_size",
+    "set",
+    "max_sigma",
+    "mean_sigma",
+];
+const TRAILING: [&str; 5] = [
+    "information_gain",
+    "plan_seconds",
+    "fit_seconds",
+    "zero_shot_seconds",
+    "violations",
+];
+
+/// Every zero-shot task of `results`, in order of first appearance.
+pub fn task_names(results: &[RunResult]) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    let episodes = results.iter().flat_map(|r| &r.episodes);
+    for (name, _) in episodes.flat_map(|m: &EpisodeMetrics| &m.zero_shot) {
+        if !names.contains(name) {
+            names.push(name.clone());
+        }
+    }
+    names
+}
+
+/// The CSV text of `results`. Floats are written in full (they read back to the same bits);
+/// a task not evaluated in an episode is an empty cell.
+pub fn csv(results: &[RunResult]) -> Result<String> {
+    let tasks = task_names(results);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let header: Vec<&str> = LEADING
+        .iter()
+        .copied()
+        .chain(tasks.iter().map(String::as_str))
+        .chain(TRAILING)
+        .collect();
+    let err = |e: csv::Error| Error::Config(format!("csv: {e}"));
+    w.write_record(&header).map_err(err)?;
+    for r in results {
+        for m in &r.episodes {
+            for (set, max, mean) in &m.uncertainty {
+                let mut row: Vec<String> = vec![
+                    r.env.clone(),
+                    r.config.strategy.to_string(),
+                    r.config.model.kind.to_string(),
+                    r.config.seed.to_string(),
+                    m.episode.to_string(),
+                    m.train_size.to_string(),
+                    set.clone(),
+                    max.to_string(),
+                    mean.to_string(),
+                ];
+                for t in &tasks {
+                    row.push(
+                        m.zero_shot
+                            .iter()
+                            .find(|z| &z.0 == t)
+                            .map(|z| z.1.to_string())
+                            .unwrap_or_default(),
+                    );
+                }
+                row.extend([
+                    m.information_gain.to_string(),
+                    m.plan_seconds.to_string(),
+                    m.fit_seconds.to_string(),
+                    m.zero_shot_seconds.to_string(),
+                    m.violations.map(|v| v.to_string()).unwrap_or_default(),
+                ]);
+                w.write_record(&row).map_err(err)?;
+            }
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::Config(format!("csv: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| Error::Config(format!("csv: {e}")))
+}

@@ -1,0 +1,55 @@
+//! Reports of exploration runs: tables for people, CSV and JSON for programs.
+
+mod csv;
+mod table;
+
+use std::path::Path;
+
+pub use self::csv::{csv, task_names};
+pub use table::{episode_line, episode_table, summary, table};
+
+use crate::error::{Error, Result};
+use crate::session::RunResult;
+
+/// The runs as JSON: an array of `{env, config, seconds, episodes}`.
+pub fn json(results: &[RunResult]) -> Result<String> {
+    let runs: Vec<serde_json::Value> = results
+        .iter()
+        .map(|r| {
+            serde_json::json!({
+                "env": r.env,
+                "config": r.config,
+                "seconds": r.seconds,
+                "episodes": r.episodes,
+            })
+        })
+        .collect();
+    serde_json::to_string_pretty(&runs).map_err(|e| Error::Config(format!("json: {e}")))
+}
+
+/// Writes the results as JSON (`.json`) or CSV (anything else).
+pub fn write(path: &Path, results: &[RunResult]) -> Result<()> {
+    let text = if path.extension().is_some_and(|e| e == "json") {
+        json(results)?
+    } else {
+        csv(results)?
+    };
+    std::fs::write(path, text).map_err(|e| Error::file(path, e))
+}
+
+/// A table as Markdown: a header row of `columns` and one row per `(label, values)`.
+pub fn markdown_table(
+    corner: &str,
+    columns: &[String],
+    rows: &[(String, Vec<f64>)],
+    digits: usize,
+) -> String {
+    let mut s = format!("| {corner} | {} |\n|---|", columns.join(" | "));
+    s.push_str(&"---|".repeat(columns.len()));
+    s.push('\n');
+    for (label, values) in rows {
+        let cells: Vec<String> = values.iter().map(|v| format!("{v:.digits$}")).collect();
+        s.push_str(&format!("| {label} | {} |\n", cells.join(" | ")));
+    }
+    s
+}

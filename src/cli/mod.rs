@@ -1,0 +1,237 @@
+//! The `rfx` command line tool: argument parsing ([`Cli`]) and the commands, on the
+//! application layer ([`rfx_lab`]). Terminal output (tables, the progress bar) lives here.
+
+mod progress;
+mod run;
+
+use std::path::{Path, PathBuf};
+
+use clap::{Parser, Subcommand};
+use rfx_core::explore::{ExplorerConfig, ModelKind};
+use rfx_core::plan::Strategy;
+use rfx_lab::preset::preset;
+use rfx_lab::session::default_log_path;
+use rfx_lab::settings::Layer;
+use rfx_lab::simulate::Policy;
+use rfx_sim::EnvKind;
+
+use crate as rfx;
+
+pub use progress::Progress;
+pub use run::run;
+
+/// rfx: reward-free exploration of dynamical systems.
+///
+/// rfx chooses where to collect data on a system with unknown dynamics so that the learned
+/// model is accurate everywhere the system can reach; any task is then solved zero-shot.
+#[derive(Parser)]
+#[command(name = "rfx", version)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Roll a built-in system out under a fixed policy and print a summary.
+    Simulate {
+        /// The system: pendulum or cartpole.
+        #[arg(long, default_value = "pendulum")]
+        env: EnvKind,
+        /// The policy: random (uniform actions) or zero.
+        #[arg(long, default_value = "random")]
+        policy: Policy,
+        /// Number of steps in total.
+        #[arg(long, default_value_t = 1000)]
+        steps: usize,
+        /// Steps per episode (a new episode also starts after a termination).
+        #[arg(long, default_value_t = 200)]
+        episode_length: usize,
+        /// Seed of every random draw (start states, noise, the random policy).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print every N-th step as a table row (0: summary only).
+        #[arg(long, default_value_t = 0)]
+        print_every: usize,
+    },
+    /// Explore a built-in system with one strategy and report the per-episode metrics.
+    ///
+    /// Settings come from the built-in preset, then from `--config FILE.toml` (any subset of
+    /// the fields `--print-config` shows), then from the flags given.
+    Explore {
+        /// The system, model, episode counts, config file and log.
+        #[command(flatten)]
+        settings: Settings,
+        /// opax, orx, mean, pets, random or hucrl [default: opax].
+        #[arg(long)]
+        strategy: Option<Strategy>,
+        /// Seed of the run [default: 0].
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Print the effective settings as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// Write the per-episode metrics here (.json or .csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Run several strategies over several seeds, write their metrics and print a summary.
+    ///
+    /// Every run uses the same settings (preset, then `--config`, then flags) except its
+    /// strategy and seed. The metrics file is rewritten after every run, so an interrupted
+    /// comparison keeps the runs it finished.
+    Compare {
+        /// The system, model, episode counts, config file and log.
+        #[command(flatten)]
+        settings: Settings,
+        /// Comma-separated strategies.
+        #[arg(
+            long,
+            default_value = "opax,orx,mean,pets,random",
+            value_delimiter = ','
+        )]
+        strategies: Vec<Strategy>,
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// The first seed, to extend an earlier study with new seeds.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
+        /// Where to write the metrics (.json or .csv).
+        #[arg(long, default_value = "compare.csv")]
+        out: PathBuf,
+    },
+    /// Robustness of policies found by derivative-free search on the balance cart-pole:
+    /// `noise` (the observation-noise table φ), `sweep` (return as the pole's length or mass
+    /// is scaled), `adversary` (average against worst-case return), `model` (RH-UCRL and its
+    /// baselines searched on a learned model of the disturbed cart-pole, judged on the true one).
+    Robust {
+        /// The experiment: noise, sweep, adversary or model.
+        experiment: rfx::lab::robust::Experiment,
+        /// Settings (TOML, any subset of the fields `--print-config` shows).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Comma-separated search methods: ars, cem, ga (for `model`, the agent's).
+        #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
+        methods: Vec<rfx::core::robust::SearchMethod>,
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// The first seed, to extend an earlier study with new seeds.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
+        /// Where to write every result: JSON, or CSV (one row per value) for a `.csv` path.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the settings as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// `model` only: write each seed's exploration and its results to the MCAP run log
+        /// `DIR/model_seed{N}.mcap` (read with `rfx inspect`).
+        #[arg(long, value_name = "DIR")]
+        log: Option<PathBuf>,
+    },
+    /// Print a run log's outcome, settings, per-episode metrics, results and channel statistics.
+    Inspect {
+        /// The MCAP file (or, with --recover, a crashed run's NAME or NAME.part).
+        path: PathBuf,
+        /// Read every complete chunk of an unfinished or damaged file.
+        #[arg(long)]
+        recover: bool,
+    },
+}
+
+/// The settings `explore` and `compare` share.
+#[derive(clap::Args)]
+pub struct Settings {
+    /// The system: pendulum or cartpole.
+    #[arg(long, default_value = "pendulum")]
+    pub env: EnvKind,
+    /// gp, sparse-gp or ensemble [default: ensemble].
+    #[arg(long)]
+    pub model: Option<ModelKind>,
+    /// Episodes, the first one random [default: 10].
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Steps per episode [default: 200].
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Solve the zero-shot tasks every N episodes (and after the last; 0: never)
+    /// [default: 1 for explore, 5 for compare].
+    #[arg(long)]
+    pub zero_shot_every: Option<usize>,
+    /// A TOML file with explorer settings.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Where to write the MCAP run log: a file for explore, a directory for compare
+    /// [default: runs/ with a dated name per run].
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Write no run log.
+    #[arg(long, conflicts_with = "log")]
+    pub no_log: bool,
+}
+
+impl Settings {
+    /// The preset, then the file, then the flags (with `strategy` and `seed` when given).
+    pub fn resolve(
+        &self,
+        zero_shot_every: usize,
+        strategy: Option<Strategy>,
+        seed: Option<u64>,
+    ) -> rfx::Result<ExplorerConfig> {
+        let mut base = preset(self.env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+        base.zero_shot_every = zero_shot_every;
+        let mut layers = Vec::new();
+        if let Some(path) = &self.config {
+            layers.push(Layer::toml_file(path)?);
+        }
+        let mut flags = serde_json::Map::new();
+        if let Some(v) = self.model {
+            flags.insert("model".into(), serde_json::json!({ "kind": v }));
+        }
+        let mut set = |key: &str, v: Option<serde_json::Value>| {
+            if let Some(v) = v {
+                flags.insert(key.into(), v);
+            }
+        };
+        set("episodes", self.episodes.map(Into::into));
+        set("steps", self.steps.map(Into::into));
+        set("zero_shot_every", self.zero_shot_every.map(Into::into));
+        set("strategy", strategy.map(|s| s.name().into()));
+        set("seed", seed.map(Into::into));
+        layers.push(Layer::json("flags", flags.into()));
+        Ok(rfx::lab::settings::explorer(&base, layers)?)
+    }
+
+    /// The log file of a run with `config`: `file` names it (explore), otherwise a dated name
+    /// in `--log` (compare) or `runs/`.
+    pub fn log_path(&self, config: &ExplorerConfig, file: bool) -> Option<PathBuf> {
+        if self.no_log {
+            return None;
+        }
+        match &self.log {
+            Some(path) if file => Some(path.clone()),
+            Some(dir) => Some(default_log_path(dir, config, self.env)),
+            None => Some(default_log_path(Path::new("runs"), config, self.env)),
+        }
+    }
+}
+
+/// Seeds `first` … `first + count − 1`, refusing a range past the largest seed.
+pub fn seed_range(first: u64, count: u64) -> rfx::Result<std::ops::Range<u64>> {
+    match first.checked_add(count) {
+        Some(end) if count > 0 => Ok(first..end),
+        _ => Err(rfx::core::Error::invalid(
+            "--seeds",
+            count,
+            format!(
+                "at least 1, with --first-seed {first} + --seeds ≤ {}",
+                u64::MAX
+            ),
+        )
+        .into()),
+    }
+}
