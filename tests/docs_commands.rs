@@ -280,9 +280,7 @@ fn parse_cli(args: &[&str]) -> Result<(), String> {
 
 /// The file of Python module `module` (dotted) under crates/py/python/.
 fn module_file(root: &Path, module: &str) -> Option<PathBuf> {
-    let base = root
-        .join("crates/py/python")
-        .join(module.replace('.', "/"));
+    let base = root.join("crates/py/python").join(module.replace('.', "/"));
     [base.with_extension("py"), base.join("__main__.py")]
         .into_iter()
         .find(|p| p.is_file())
@@ -300,7 +298,9 @@ fn input_paths<'a>(args: &[&'a str]) -> Vec<&'a str> {
         };
         let glob = value.contains(['*', '?', '[']);
         if !glob
-            && (flag == "--config" || value.starts_with("examples/") || value.starts_with("scripts/"))
+            && (flag == "--config"
+                || value.starts_with("examples/")
+                || value.starts_with("scripts/"))
         {
             out.push(value);
         }
@@ -359,7 +359,10 @@ fn every_documented_command_is_covered_and_valid() {
         for command in commands {
             count += 1;
             if let Err(e) = words(&command.text).and_then(|w| check(&root, &w)) {
-                failures.push(format!("{name}:{}: `{}`\n  {e}", command.line, command.text));
+                failures.push(format!(
+                    "{name}:{}: `{}`\n  {e}",
+                    command.line, command.text
+                ));
             }
         }
     }
@@ -448,7 +451,10 @@ fn the_checks_accept_the_known_kinds_and_refuse_the_rest() {
     for (bad, why) in [
         ("make all", "not covered"),
         ("cargo run --release -- simulate --env acrobot", "acrobot"),
-        ("cargo run --release -- explore --config examples/nope.toml", "nope.toml"),
+        (
+            "cargo run --release -- explore --config examples/nope.toml",
+            "nope.toml",
+        ),
         ("cargo run --release --example nope", "examples/nope.rs"),
         ("cargo run -- simulate", "--release"),
         ("python -m json.tool", "no module json.tool"),
