@@ -116,6 +116,33 @@ def test_gymnasium_pendulum_through_the_adapter(tmp_path):
     assert car.model.predict(np.zeros((1, 3))).mean.shape == (1, 2)
 
 
+def test_a_gymnasium_environment_gets_the_foreign_preset():
+    pendulum = rfx.explorer_config("pendulum")
+    # Pendulum-v1 steps at 0.05 s for at most 200 steps: the pendulum's own look-ahead.
+    gym_pendulum = rfx.explorer_config("Pendulum-v1")
+    assert gym_pendulum["mpc"] == pendulum["mpc"] and gym_pendulum["model"] == pendulum["model"]
+    assert gym_pendulum["zero_shot_every"] == 0 and pendulum["zero_shot_every"] == 1
+    # MountainCarContinuous-v0 has no dt: its render rate (30 fps) gives dt = 1/30 s, so
+    # 0.75 s is 22.5 steps, rounded to 23; its step limit is 999.
+    car = rfx.explorer_config(gym.make("MountainCarContinuous-v0"), steps=50)
+    assert car["steps"] == 50 and car["mpc"]["icem"]["horizon"] == 23
+    assert rfx.explorer_config("MountainCarContinuous-v0")["steps"] == 999
+    with pytest.raises(rfx.ConfigError, match="horizn.*valid.*horizon"):
+        rfx.explorer_config("Pendulum-v1", mpc={"icem": {"horizn": 3}})
+
+
+def test_config_files_and_keyword_arguments_merge_in_order(tmp_path):
+    path = tmp_path / "run.toml"
+    path.write_text("episodes = 4\nseed = 9\n[mpc.icem]\nhorizon = 7\n")
+    c = rfx.explorer_config("cartpole", config=path, seed=2, mpc={"icem": {"elites": 3}})
+    assert (c["episodes"], c["seed"]) == (4, 2)
+    assert (c["mpc"]["icem"]["horizon"], c["mpc"]["icem"]["elites"]) == (7, 3)
+    assert c["zero_shot_mpc"]["icem"]["horizon"] == 50  # the cart-pole preset's
+    path.write_text("[mpc.icem]\nhorizn = 7\n")
+    with pytest.raises(rfx.ConfigError, match="run.toml.*horizn"):
+        rfx.explorer_config("cartpole", config=path)
+
+
 class Exploding(gym.Env):
     """Raises its own exception on the 15th step."""
 

@@ -176,11 +176,18 @@ class Comparison:
         return out
 
 
-def explorer_config(env: str = "pendulum", **options: Any) -> dict:
-    """The settings a run on the built-in ``env`` would use: its preset with ``options``
-    merged over it (``config=`` a dict or TOML file first, as in :func:`explore`)."""
-    config = options.pop("config", None)
-    return json.loads(_rfx.explorer_config(env, _layers(config, options)))
+def explorer_config(env: Any = "pendulum", **options: Any) -> dict:
+    """The settings a run on ``env`` would use: its preset with ``options`` merged over it
+    (``config=`` a dict or TOML file first, as in :func:`explore`). For a Gymnasium
+    environment (an id or an instance) that is the foreign-system preset at its time step."""
+    layers = _layers(options.pop("config", None), options)
+    native_env = _builtin(env)
+    if native_env is not None:
+        return json.loads(_rfx.explorer_config(native_env.kind, layers))
+    gym_env = _gym(env)
+    return json.loads(
+        _rfx.explorer_config(None, layers, _dt(gym_env), _episode_steps(gym_env))
+    )
 
 
 def explore(
