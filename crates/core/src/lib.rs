@@ -6,8 +6,8 @@
 //! [`Standardizer`], the calibrated dynamics models of [`model`] (exact and sparse GPs, the
 //! probabilistic [`Ensemble`], [`calibrate`]), seed derivation and the crate's [`Error`].
 //!
-//! Each model's module docs show how to fit and query it: [`model::gp`], [`model::sparse`],
-//! [`model::ensemble`], [`model::calibrate`].
+//! Each model's module docs show how to fit and query it: [`model::gp::exact`],
+//! [`model::gp::sparse`], [`model::ensemble`], [`model::calibrate`].
 //!
 //! # Example
 //! A system is anything that can be reset and stepped; here a one-dimensional integrator:

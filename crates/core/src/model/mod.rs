@@ -15,13 +15,11 @@ pub(crate) mod linalg;
 pub mod nn;
 pub mod optim;
 pub(crate) mod simd;
-pub mod sparse;
 
 pub use calibrate::{Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap};
 pub use ensemble::{Bootstrap, Ensemble, EnsembleConfig};
-pub use gp::{GaussianProcess, GpConfig, Hyperparameters};
+pub use gp::{GaussianProcess, GpConfig, Hyperparameters, SparseGaussianProcess, SparseGpConfig};
 pub use kernel::{Kernel, KernelKind};
-pub use sparse::{SparseGaussianProcess, SparseGpConfig};
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};

@@ -36,15 +36,16 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::gp::{
-    CHUNK, GpConfig, Hyperparameters, MeanTerms, hyperparameters_for, mean_jacobian,
-    optimize_outputs, validate_hyperparameters,
+use super::hyper::{
+    GpConfig, Hyperparameters, hyperparameters_for, optimize_outputs, validate_hyperparameters,
 };
-use super::kernel::Kernel;
-use super::{FitReport, Model, Prediction, Samples, batch_rows};
-use super::{linalg, simd};
+use super::jacobian::{MeanTerms, mean_jacobian};
+use super::predict::{Names, Normalised, predict_chunked};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
+use crate::model::kernel::Kernel;
+use crate::model::{FitReport, Model, Prediction, Samples};
+use crate::model::{linalg, simd};
 
 /// Settings of the sparse GP.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -371,29 +372,37 @@ impl Model for SparseGaussianProcess {
 
 impl SparseGaussianProcess {
     fn predict_impl(&self, inputs: &[f64], out: &mut Prediction, with_std: bool) -> Result<()> {
-        let (rows, d) = batch_rows("sparse-gp", self.input_dim(), inputs)?;
-        let f = self
-            .fitted
-            .as_ref()
-            .ok_or(Error::NotFitted { model: "sparse-gp" })?;
+        let names = Names {
+            model: "sparse-gp",
+            prediction: "sparse gp prediction",
+            mean: "sparse gp prediction mean",
+        };
+        let Some(f) = self.fitted.as_ref() else {
+            return predict_chunked(&names, None, inputs, out, with_std, |_, _, _, _| {});
+        };
+        let fitted = Normalised {
+            input_dim: f.input_dim,
+            output_dim: f.output_dim,
+            input_norm: &f.input_norm,
+            target_norm: &f.target_norm,
+        };
+        let d = f.input_dim;
         let outputs = f.output_dim;
-        out.resize(rows, outputs);
         let hyper = &self.hyper;
-        inputs
-            .par_chunks(CHUNK * d)
-            .zip(out.mean.par_chunks_mut(CHUNK * outputs))
-            .zip(out.epistemic_std.par_chunks_mut(CHUNK * outputs))
-            .zip(out.aleatoric_std.par_chunks_mut(CHUNK * outputs))
-            .try_for_each(|(((xin, mean), ep), al)| {
-                let c = xin.len() / d;
-                let mut xs = xin.to_vec();
-                f.input_norm.transform(&mut xs)?;
+        predict_chunked(
+            &names,
+            Some(fitted),
+            inputs,
+            out,
+            with_std,
+            |xs, mean, ep, al| {
+                let c = xs.len() / d;
                 let mut s = vec![0.0; xs.len()];
                 let mut km = Vec::new();
                 let mut rk = Vec::new();
                 for (j, (h, o)) in hyper.iter().zip(&f.outputs).enumerate() {
                     let m = o.indices.len();
-                    s.copy_from_slice(&xs);
+                    s.copy_from_slice(xs);
                     h.kernel.scale_inputs_into(&mut s);
                     km.resize(m * c, 0.0);
                     h.kernel.cross_scaled(&o.inducing, &s, &mut km);
@@ -422,18 +431,8 @@ impl SparseGaussianProcess {
                         al[i * outputs + j] = noise_std;
                     }
                 }
-                f.target_norm.inverse(mean)?;
-                if with_std {
-                    f.target_norm.scale_stds(ep)?;
-                    f.target_norm.scale_stds(al)?;
-                }
-                Ok::<(), Error>(())
-            })?;
-        if with_std {
-            out.check_finite("sparse gp prediction")
-        } else {
-            crate::model::check_all_finite("sparse gp prediction mean", &out.mean)
-        }
+            },
+        )
     }
 }
 
