@@ -54,6 +54,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
 };
 
+use super::safety::StateConstraint;
 use crate::error::{Error, Result};
 use crate::model::{Model, Prediction};
 use crate::system::Bounds;
@@ -213,49 +214,6 @@ impl Tracking {
             .sum();
         let a: f64 = action.iter().zip(&self.r).map(|(u, r)| r * u * u).sum();
         weight * s + a
-    }
-}
-
-/// A linear constraint on predicted states, `coefficients · s ≤ bound`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct StateConstraint {
-    /// One coefficient per state dimension.
-    pub coefficients: Vec<f64>,
-    /// The right-hand side.
-    pub bound: f64,
-}
-
-impl StateConstraint {
-    /// `s_index ≤ bound`.
-    pub fn upper(dim: usize, index: usize, bound: f64) -> Self {
-        let mut coefficients = vec![0.0; dim];
-        if let Some(c) = coefficients.get_mut(index) {
-            *c = 1.0;
-        }
-        StateConstraint {
-            coefficients,
-            bound,
-        }
-    }
-
-    /// `s_index ≥ bound`.
-    pub fn lower(dim: usize, index: usize, bound: f64) -> Self {
-        let mut c = Self::upper(dim, index, -bound);
-        for v in &mut c.coefficients {
-            *v = -*v;
-        }
-        c
-    }
-
-    /// How far `state` is outside (0 inside).
-    pub fn violation(&self, state: &[f64]) -> f64 {
-        let v: f64 = self
-            .coefficients
-            .iter()
-            .zip(state)
-            .map(|(a, s)| a * s)
-            .sum();
-        (v - self.bound).max(0.0)
     }
 }
 

@@ -55,7 +55,8 @@ use crate::model::{Model, Prediction};
 use crate::plan::convex::{
     ConvexMpc, ConvexMpcConfig, Limits, Tracking, clip_rows, validate_constraint,
 };
-use crate::plan::{ConvexPlan, QpStatus, StateConstraint};
+use crate::plan::safety::StateConstraint;
+use crate::plan::{ConvexPlan, QpStatus};
 use crate::system::Bounds;
 
 /// Settings of the safety filter.

@@ -6,11 +6,12 @@ pub mod filter;
 pub mod icem;
 pub mod mpc;
 pub mod rhucrl;
+pub(crate) mod rollout;
+pub mod safety;
 
-pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, StateConstraint, Tracking};
+pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, Tracking};
 pub use filter::{FilterConfig, Filtered, SafetyFilter};
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
-pub use mpc::{
-    Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Safety, Strategy, information_gain,
-};
+pub use mpc::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, Strategy, information_gain};
 pub use rhucrl::{RobustMpc, RobustStrategy};
+pub use safety::{Safety, StateConstraint};

@@ -49,7 +49,8 @@ use rand::{RngExt, SeedableRng};
 use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::plan::icem::Icem;
-use crate::plan::mpc::{Decision, MpcConfig, Objective, Rollout, Strategy};
+use crate::plan::mpc::{Decision, MpcConfig, Objective, Strategy};
+use crate::plan::rollout::Rollout;
 use crate::system::Bounds;
 use crate::task::Task;
 
