@@ -11,8 +11,6 @@
 //! - each zero-shot task is solved with the model alone (MPC on the mean model with the task's
 //!   reward) on a fresh copy of the true system, and its return is recorded.
 
-use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use crate::data::Dataset;
@@ -27,50 +25,16 @@ use crate::seed;
 use crate::system::System;
 use crate::task::Task;
 
-/// The model family, by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelKind {
-    /// Exact GP.
-    Gp,
-    /// Sparse (VFE) GP.
-    SparseGp,
-    /// Probabilistic ensemble.
-    Ensemble,
-}
-
-impl ModelKind {
-    /// Every kind.
-    pub const ALL: [ModelKind; 3] = [ModelKind::Gp, ModelKind::SparseGp, ModelKind::Ensemble];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            ModelKind::Gp => "gp",
-            ModelKind::SparseGp => "sparse-gp",
-            ModelKind::Ensemble => "ensemble",
-        }
-    }
-}
-
-impl fmt::Display for ModelKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for ModelKind {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        let lower = s.trim().to_ascii_lowercase();
-        ModelKind::ALL
-            .into_iter()
-            .find(|k| k.name() == lower)
-            .ok_or_else(|| {
-                let names: Vec<&str> = ModelKind::ALL.iter().map(|k| k.name()).collect();
-                Error::unknown("model", s, &names)
-            })
+crate::name_enum! {
+    /// The model family, by name.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum ModelKind as "model" {
+        /// Exact GP.
+        Gp => "gp",
+        /// Sparse (VFE) GP.
+        SparseGp => "sparse-gp",
+        /// Probabilistic ensemble.
+        Ensemble => "ensemble",
     }
 }
 
@@ -110,31 +74,16 @@ impl ModelSpec {
     }
 }
 
-/// How zero-shot tasks are planned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ZeroShotPlanner {
-    /// On the mean model (what the reference does).
-    #[default]
-    Mean,
-    /// Max over actions of min over η ∈ [−1, 1]^{d_s} of the return under the calibrated
-    /// confidence set (the policy the theory guarantees), by alternating iCEM, 2 rounds.
-    Pessimistic,
-}
-
-impl FromStr for ZeroShotPlanner {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "mean" => Ok(ZeroShotPlanner::Mean),
-            "pessimistic" => Ok(ZeroShotPlanner::Pessimistic),
-            _ => Err(Error::unknown(
-                "zero-shot planner",
-                s,
-                &["mean", "pessimistic"],
-            )),
-        }
+crate::name_enum! {
+    /// How zero-shot tasks are planned.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+    pub enum ZeroShotPlanner as "zero-shot planner" {
+        /// On the mean model (what the reference does).
+        #[default]
+        Mean => "mean",
+        /// Max over actions of min over η ∈ [−1, 1]^{d_s} of the return under the calibrated
+        /// confidence set (the policy the theory guarantees), by alternating iCEM, 2 rounds.
+        Pessimistic => "pessimistic",
     }
 }
 

@@ -45,6 +45,7 @@ pub mod data;
 pub mod error;
 pub mod explore;
 pub mod model;
+pub mod names;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
@@ -64,3 +65,9 @@ pub use model::{
 };
 pub use system::{Body, Bounds, Disturbable, JointInputs, Step, System};
 pub use task::Task;
+
+/// What the exported macros need, re-exported so that crates using them need not depend on it.
+#[doc(hidden)]
+pub mod __private {
+    pub use serde;
+}

@@ -1,46 +1,28 @@
 //! The built-in systems by name, with their tasks: the registry the CLI and the Python module
 //! parse user strings with.
 
-use std::fmt;
-use std::str::FromStr;
-
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rfx_core::explore::{EvaluationSet, SigmaMap, ZeroShot};
-use rfx_core::{Error as CoreError, System, Task};
+use rfx_core::{System, Task};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::error::Result;
 use crate::pendulum::{Pendulum, PendulumConfig};
 use crate::tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
 
-/// A built-in system.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EnvKind {
-    /// [`Pendulum`] with [`PendulumConfig::default`].
-    Pendulum,
-    /// [`CartPole`] with [`CartPoleConfig::default`] (hanging start, clamped track).
-    CartPole,
+rfx_core::name_enum! {
+    /// A built-in system.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum EnvKind as "environment" {
+        /// [`Pendulum`] with [`PendulumConfig::default`].
+        Pendulum => "pendulum",
+        /// [`CartPole`] with [`CartPoleConfig::default`] (hanging start, clamped track).
+        CartPole => "cartpole" | "cart-pole",
+    }
 }
 
 impl EnvKind {
-    /// Every built-in system.
-    pub const ALL: [EnvKind; 2] = [EnvKind::Pendulum, EnvKind::CartPole];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            EnvKind::Pendulum => "pendulum",
-            EnvKind::CartPole => "cartpole",
-        }
-    }
-
-    /// Every valid name.
-    pub fn names() -> Vec<&'static str> {
-        EnvKind::ALL.iter().map(|e| e.name()).collect()
-    }
-
     /// The system with its default configuration.
     pub fn make(self) -> Result<Box<dyn System>> {
         Ok(match self {
@@ -178,20 +160,25 @@ impl EnvKind {
     }
 }
 
-impl fmt::Display for EnvKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
+#[cfg(test)]
+mod tests {
+    use super::EnvKind;
 
-impl FromStr for EnvKind {
-    type Err = CoreError;
-
-    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
-        let key = s.trim().to_ascii_lowercase();
-        EnvKind::ALL
-            .into_iter()
-            .find(|e| e.name() == key || (key == "cart-pole" && *e == EnvKind::CartPole))
-            .ok_or_else(|| CoreError::unknown("environment", s, &EnvKind::names()))
+    #[test]
+    fn names_parse_serialise_and_list_the_choices() {
+        for (kind, name) in EnvKind::ALL.into_iter().zip(["pendulum", "cartpole"]) {
+            assert_eq!(kind.name(), name);
+            assert_eq!(
+                format!(" {} ", name.to_uppercase()).parse::<EnvKind>().ok(),
+                Some(kind)
+            );
+        }
+        assert_eq!("Cart-Pole".parse::<EnvKind>().ok(), Some(EnvKind::CartPole));
+        let err = "acrobot".parse::<EnvKind>().err().map(|e| e.to_string());
+        assert!(
+            err.as_deref()
+                .is_some_and(|e| e.contains("pendulum") && e.contains("cartpole")),
+            "{err:?}"
+        );
     }
 }

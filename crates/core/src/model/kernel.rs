@@ -4,47 +4,19 @@
 //! lengthscale derivatives of the form `∂k/∂log ℓ_d = g(r) · (x_d − x'_d)² / ℓ_d²`, which lets
 //! the marginal-likelihood gradient be accumulated in one pass over the kernel matrix.
 
-use std::fmt;
-use std::str::FromStr;
-
 use super::simd;
 use crate::error::{Error, Result};
 
-/// The kernel family.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum KernelKind {
-    /// Squared exponential: `σ_f² exp(−r²/2)`. Infinitely smooth.
-    #[default]
-    Rbf,
-    /// Matérn ν = 5/2: `σ_f² (1 + √5 r + 5r²/3) exp(−√5 r)`. Twice differentiable, less
-    /// prone to over-smoothing sharp dynamics such as speed limits.
-    Matern52,
-}
-
-impl KernelKind {
-    /// Every accepted name.
-    pub const NAMES: [&'static str; 2] = ["rbf", "matern52"];
-}
-
-impl fmt::Display for KernelKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            KernelKind::Rbf => "rbf",
-            KernelKind::Matern52 => "matern52",
-        })
-    }
-}
-
-impl FromStr for KernelKind {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s.to_ascii_lowercase().as_str() {
-            "rbf" | "se" | "squared-exponential" => Ok(KernelKind::Rbf),
-            "matern52" | "matern-5/2" | "matern" => Ok(KernelKind::Matern52),
-            _ => Err(Error::unknown("kernel", s, &KernelKind::NAMES)),
-        }
+crate::name_enum! {
+    /// The kernel family.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+    pub enum KernelKind as "kernel" {
+        /// Squared exponential: `σ_f² exp(−r²/2)`. Infinitely smooth.
+        #[default]
+        Rbf => "rbf" | "se" | "squared-exponential",
+        /// Matérn ν = 5/2: `σ_f² (1 + √5 r + 5r²/3) exp(−√5 r)`. Twice differentiable, less
+        /// prone to over-smoothing sharp dynamics such as speed limits.
+        Matern52 => "matern52" | "matern-5/2" | "matern",
     }
 }
 

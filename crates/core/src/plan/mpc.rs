@@ -11,8 +11,6 @@
 //! scales the objective); the floor keeps a near-noise-free model from turning the ratio
 //! infinite.
 
-use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use rand::rngs::StdRng;
@@ -26,73 +24,32 @@ use crate::model::{Model, Prediction};
 use crate::system::Bounds;
 use crate::task::Task;
 
-/// How actions (and hallucinated noise η) are chosen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Strategy {
-    /// Optimistic active exploration: actions and η optimised jointly for information gain.
-    Opax,
-    /// Optimistic random exploration: η drawn uniformly per candidate and step, never
-    /// optimised.
-    Orx,
-    /// Information gain on the mean model (η = 0).
-    Mean,
-    /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
-    /// information gain from the members' disagreement.
-    Pets,
-    /// Uniform random actions, no planning.
-    Random,
-    /// H-UCRL: a task's reward with optimistic η (needs a task).
-    Hucrl,
+crate::name_enum! {
+    /// How actions (and hallucinated noise η) are chosen. [`Strategy::ALL`] is the order
+    /// tables list them in.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum Strategy as "strategy" {
+        /// Optimistic active exploration: actions and η optimised jointly for information gain.
+        Opax => "opax",
+        /// Optimistic random exploration: η drawn uniformly per candidate and step, never
+        /// optimised.
+        Orx => "orx",
+        /// Information gain on the mean model (η = 0).
+        Mean => "mean",
+        /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
+        /// information gain from the members' disagreement.
+        Pets => "pets",
+        /// Uniform random actions, no planning.
+        Random => "random",
+        /// H-UCRL: a task's reward with optimistic η (needs a task).
+        Hucrl => "hucrl",
+    }
 }
 
 impl Strategy {
-    /// Every strategy, in the order tables list them.
-    pub const ALL: [Strategy; 6] = [
-        Strategy::Opax,
-        Strategy::Orx,
-        Strategy::Mean,
-        Strategy::Pets,
-        Strategy::Random,
-        Strategy::Hucrl,
-    ];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            Strategy::Opax => "opax",
-            Strategy::Orx => "orx",
-            Strategy::Mean => "mean",
-            Strategy::Pets => "pets",
-            Strategy::Random => "random",
-            Strategy::Hucrl => "hucrl",
-        }
-    }
-
     /// `true` when η is part of the optimised sequence.
     pub fn optimises_eta(self) -> bool {
         matches!(self, Strategy::Opax | Strategy::Hucrl)
-    }
-}
-
-impl fmt::Display for Strategy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Strategy {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        let lower = s.trim().to_ascii_lowercase();
-        Strategy::ALL
-            .into_iter()
-            .find(|k| k.name() == lower)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Strategy::ALL.iter().map(|k| k.name()).collect();
-                Error::unknown("strategy", s, &names)
-            })
     }
 }
 

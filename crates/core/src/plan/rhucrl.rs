@@ -39,8 +39,6 @@
 //! [`RobustMpc::with_randomization`]) stand in for other physical parameters, a constant push
 //! being what a heavier cart or a slope does. Task rewards see the agent's action only.
 
-use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use rand::rngs::StdRng;
@@ -54,47 +52,33 @@ use crate::plan::rollout::Rollout;
 use crate::system::Bounds;
 use crate::task::Task;
 
-/// How agent and adversary treat the model's uncertainty.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RobustStrategy {
-    /// Optimistic agent, pessimistic adversary.
-    RhUcrl,
-    /// Both optimistic: the adversary answers under the agent's hallucination.
-    BestResponse,
-    /// Both on the mean model.
-    Maximin,
-    /// No adversary: the optimistic agent alone.
-    #[serde(rename = "h-ucrl", alias = "hucrl")]
-    Hucrl,
-    /// The mean return over random constant disturbances, on the mean model.
-    DomainRandomization,
-    /// EPOpt: the mean of the worst fraction of the returns over random constant
-    /// disturbances, on the mean model.
-    Epopt,
+crate::name_enum! {
+    /// How agent and adversary treat the model's uncertainty. [`RobustStrategy::ALL`] lists
+    /// them in the order the comparisons report them.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum RobustStrategy as "robust strategy" {
+        /// Optimistic agent, pessimistic adversary.
+        RhUcrl => "rh-ucrl" | "rhucrl" | "rh_ucrl",
+        /// Both optimistic: the adversary answers under the agent's hallucination.
+        BestResponse => "best-response" | "best_response",
+        /// Both on the mean model.
+        Maximin => "maximin",
+        /// No adversary: the optimistic agent alone.
+        Hucrl => "h-ucrl" | "hucrl" | "h_ucrl",
+        /// The mean return over random constant disturbances, on the mean model.
+        DomainRandomization => "domain-randomization"
+            | "domain_randomization"
+            | "domain-randomisation"
+            | "domain_randomisation"
+            | "dr",
+        /// EPOpt: the mean of the worst fraction of the returns over random constant
+        /// disturbances, on the mean model.
+        Epopt => "epopt",
+    }
+    order = [RhUcrl, Hucrl, Maximin, BestResponse, DomainRandomization, Epopt];
 }
 
 impl RobustStrategy {
-    /// Every strategy's name.
-    pub const NAMES: [&'static str; 6] = [
-        "rh-ucrl",
-        "best-response",
-        "maximin",
-        "h-ucrl",
-        "domain-randomization",
-        "epopt",
-    ];
-
-    /// Every strategy, in the order the comparisons report them.
-    pub const ALL: [RobustStrategy; 6] = [
-        RobustStrategy::RhUcrl,
-        RobustStrategy::Hucrl,
-        RobustStrategy::Maximin,
-        RobustStrategy::BestResponse,
-        RobustStrategy::DomainRandomization,
-        RobustStrategy::Epopt,
-    ];
-
     /// Whether the agent hallucinates optimistically (otherwise it plans on the mean model).
     pub fn agent_eta(self) -> bool {
         matches!(
@@ -137,36 +121,6 @@ impl RobustStrategy {
         returns.sort_by(f64::total_cmp);
         let m = ((fraction * n as f64).ceil() as usize).clamp(1, n);
         returns.iter().take(m).sum::<f64>() / m as f64
-    }
-}
-
-impl fmt::Display for RobustStrategy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            RobustStrategy::RhUcrl => "rh-ucrl",
-            RobustStrategy::BestResponse => "best-response",
-            RobustStrategy::Maximin => "maximin",
-            RobustStrategy::Hucrl => "h-ucrl",
-            RobustStrategy::DomainRandomization => "domain-randomization",
-            RobustStrategy::Epopt => "epopt",
-        })
-    }
-}
-
-impl FromStr for RobustStrategy {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s.trim().to_ascii_lowercase().replace('_', "-").as_str() {
-            "rh-ucrl" | "rhucrl" => Ok(RobustStrategy::RhUcrl),
-            "best-response" => Ok(RobustStrategy::BestResponse),
-            "maximin" => Ok(RobustStrategy::Maximin),
-            "h-ucrl" | "hucrl" => Ok(RobustStrategy::Hucrl),
-            "domain-randomization" | "domain-randomisation" | "dr" => {
-                Ok(RobustStrategy::DomainRandomization)
-            }
-            "epopt" => Ok(RobustStrategy::Epopt),
-            _ => Err(Error::unknown("robust strategy", s, &Self::NAMES)),
-        }
     }
 }
 

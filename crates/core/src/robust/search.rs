@@ -46,9 +46,6 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use std::fmt;
-use std::str::FromStr;
-
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -63,44 +60,18 @@ use crate::task::Task;
 /// Builds a fresh copy of the system a policy is evaluated on.
 pub type SystemFactory<'a> = dyn Fn() -> Result<Box<dyn System>> + Sync + 'a;
 
-/// The search algorithm.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SearchMethod {
-    /// Augmented random search (Mania et al., 2018): antithetic directions, the best
-    /// `elites` of them, steps scaled by the spread of their returns.
-    Ars,
-    /// Cross-entropy method: a diagonal Gaussian refitted to the elites each iteration.
-    Cem,
-    /// Genetic algorithm: truncation selection, uniform crossover, Gaussian mutation,
-    /// the best kept unchanged.
-    Ga,
-}
-
-impl SearchMethod {
-    /// Every method's name.
-    pub const NAMES: [&'static str; 3] = ["ars", "cem", "ga"];
-}
-
-impl fmt::Display for SearchMethod {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            SearchMethod::Ars => "ars",
-            SearchMethod::Cem => "cem",
-            SearchMethod::Ga => "ga",
-        })
-    }
-}
-
-impl FromStr for SearchMethod {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "ars" | "random-search" => Ok(SearchMethod::Ars),
-            "cem" => Ok(SearchMethod::Cem),
-            "ga" | "genetic" => Ok(SearchMethod::Ga),
-            _ => Err(Error::unknown("search method", s, &Self::NAMES)),
-        }
+crate::name_enum! {
+    /// The search algorithm.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum SearchMethod as "search method" {
+        /// Augmented random search (Mania et al., 2018): antithetic directions, the best
+        /// `elites` of them, steps scaled by the spread of their returns.
+        Ars => "ars" | "random-search",
+        /// Cross-entropy method: a diagonal Gaussian refitted to the elites each iteration.
+        Cem => "cem",
+        /// Genetic algorithm: truncation selection, uniform crossover, Gaussian mutation,
+        /// the best kept unchanged.
+        Ga => "ga" | "genetic",
     }
 }
 

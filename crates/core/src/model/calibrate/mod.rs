@@ -77,9 +77,6 @@ mod scale;
 #[cfg(test)]
 mod tests;
 
-use std::fmt;
-use std::str::FromStr;
-
 use serde::{Deserialize, Serialize};
 
 use self::isotonic::fit_isotonic;
@@ -102,61 +99,19 @@ pub const MIN_ROWS: usize = 2;
 // ---------------------------------------------------------------------------------------------
 // Options.
 
-/// How [`calibrate`] chooses the epistemic scale `α`; see the [module docs](self).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CalibrationMethod {
-    /// Per-dimension `α` minimising the calibration error.
-    #[default]
-    Scale,
-    /// Kuleshov's isotonic recalibration, with an equivalent `α` for the explorer.
-    Isotonic,
-    /// `α` supplied from outside (a GP's theoretical `β`); only measured.
-    GpBeta,
-    /// `α = 1`; only measured.
-    None,
-}
-
-impl CalibrationMethod {
-    /// Every method.
-    pub const ALL: [CalibrationMethod; 4] = [
-        CalibrationMethod::Scale,
-        CalibrationMethod::Isotonic,
-        CalibrationMethod::GpBeta,
-        CalibrationMethod::None,
-    ];
-
-    /// The name used in options and serialised data.
-    pub fn name(self) -> &'static str {
-        match self {
-            CalibrationMethod::Scale => "scale",
-            CalibrationMethod::Isotonic => "isotonic",
-            CalibrationMethod::GpBeta => "gp-beta",
-            CalibrationMethod::None => "none",
-        }
-    }
-
-    /// Every valid name.
-    pub fn names() -> Vec<&'static str> {
-        CalibrationMethod::ALL.iter().map(|m| m.name()).collect()
-    }
-}
-
-impl fmt::Display for CalibrationMethod {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for CalibrationMethod {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        let key = s.trim().to_ascii_lowercase();
-        CalibrationMethod::ALL
-            .into_iter()
-            .find(|m| m.name() == key)
-            .ok_or_else(|| Error::unknown("calibration method", s, &CalibrationMethod::names()))
+crate::name_enum! {
+    /// How [`calibrate`] chooses the epistemic scale `α`; see the [module docs](self).
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+    pub enum CalibrationMethod as "calibration method" {
+        /// Per-dimension `α` minimising the calibration error.
+        #[default]
+        Scale => "scale",
+        /// Kuleshov's isotonic recalibration, with an equivalent `α` for the explorer.
+        Isotonic => "isotonic",
+        /// `α` supplied from outside (a GP's theoretical `β`); only measured.
+        GpBeta => "gp-beta",
+        /// `α = 1`; only measured.
+        None => "none",
     }
 }
 
