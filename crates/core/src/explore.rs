@@ -16,63 +16,13 @@ use std::time::Instant;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::model::calibrate::{CalibrationConfig, calibrate};
-use crate::model::{
-    Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model, Prediction, Samples,
-    SparseGaussianProcess, SparseGpConfig,
-};
+use crate::model::{AnyModel, Model, Prediction, Samples};
 use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, SafetyFilter, Strategy};
 use crate::seed;
 use crate::system::System;
 use crate::task::Task;
 
-crate::name_enum! {
-    /// The model family, by name.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub enum ModelKind as "model" {
-        /// Exact GP.
-        Gp => "gp",
-        /// Sparse (VFE) GP.
-        SparseGp => "sparse-gp",
-        /// Probabilistic ensemble.
-        Ensemble => "ensemble",
-    }
-}
-
-/// Which model to build, with the settings of each family.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct ModelSpec {
-    /// The family used.
-    pub kind: ModelKind,
-    /// Exact GP settings.
-    pub gp: GpConfig,
-    /// Sparse GP settings.
-    pub sparse_gp: SparseGpConfig,
-    /// Ensemble settings.
-    pub ensemble: EnsembleConfig,
-}
-
-impl Default for ModelSpec {
-    fn default() -> Self {
-        ModelSpec {
-            kind: ModelKind::Ensemble,
-            gp: GpConfig::default(),
-            sparse_gp: SparseGpConfig::default(),
-            ensemble: EnsembleConfig::default(),
-        }
-    }
-}
-
-impl ModelSpec {
-    /// Builds the model (validating its settings).
-    pub fn build(&self) -> Result<Box<dyn Model>> {
-        Ok(match self.kind {
-            ModelKind::Gp => Box::new(GaussianProcess::new(self.gp.clone())?),
-            ModelKind::SparseGp => Box::new(SparseGaussianProcess::new(self.sparse_gp.clone())?),
-            ModelKind::Ensemble => Box::new(Ensemble::new(self.ensemble.clone())?),
-        })
-    }
-}
+pub use crate::model::{ModelKind, ModelSpec};
 
 crate::name_enum! {
     /// How zero-shot tasks are planned.
@@ -274,7 +224,7 @@ pub struct Explorer {
     system: Box<dyn System>,
     sets: Vec<EvaluationSet>,
     zero_shot: Vec<ZeroShot>,
-    model: Box<dyn Model>,
+    model: AnyModel,
     train: Dataset,
     holdout: Dataset,
     alpha: Vec<f64>,
@@ -345,13 +295,25 @@ impl Explorer {
         self.system.as_ref()
     }
 
-    /// The model as last fitted.
+    /// The model as last fitted, as its concrete type behind `dyn Model` (so it can be
+    /// downcast); [`Explorer::any_model`] gives it as an [`AnyModel`].
     pub fn model(&self) -> &dyn Model {
-        self.model.as_ref()
+        self.model.as_model()
     }
 
     /// The model as last fitted, taking it out of the finished explorer.
     pub fn into_model(self) -> Box<dyn Model> {
+        self.model.into_boxed()
+    }
+
+    /// The model as last fitted, as the built-in family it is (to save or pickle it).
+    pub fn any_model(&self) -> &AnyModel {
+        &self.model
+    }
+
+    /// The model as last fitted, as the built-in family it is, taking it out of the finished
+    /// explorer.
+    pub fn into_any_model(self) -> AnyModel {
         self.model
     }
 
@@ -430,7 +392,7 @@ impl Explorer {
         let bounds = self.system.action_bounds();
         for step in 0..c.steps {
             let mut decision = mpc.act(
-                self.model.as_ref(),
+                self.model.as_model(),
                 &self.alpha,
                 &obs,
                 Objective::InformationGain,
@@ -440,7 +402,7 @@ impl Explorer {
             {
                 let start = Instant::now();
                 let out = f.project(
-                    self.model.as_ref(),
+                    self.model.as_model(),
                     &self.alpha,
                     &obs,
                     &decision.action,
@@ -519,7 +481,7 @@ impl Explorer {
         let fit_seconds = fit_start.elapsed().as_secs_f64();
         on_event(Event::Fitted {
             episode,
-            model: self.model.as_ref(),
+            model: self.model.as_model(),
         })?;
 
         let mut uncertainty = Vec::new();
@@ -543,7 +505,7 @@ impl Explorer {
         if due {
             for (k, z) in self.zero_shot.iter_mut().enumerate() {
                 let ret = solve_zero_shot(
-                    self.model.as_ref(),
+                    self.model.as_model(),
                     z,
                     c.zero_shot_planner,
                     &self.alpha,

@@ -7,6 +7,7 @@
 //! Calibration ([`calibrate`]) turns the epistemic std into confidence intervals that hold on
 //! held-out transitions: `|f*(z) − μ(z)| ≤ α σ_ep(z)` per output dimension.
 
+pub mod any;
 pub mod calibrate;
 pub mod ensemble;
 pub mod gp;
@@ -15,11 +16,14 @@ pub(crate) mod linalg;
 pub mod nn;
 pub mod optim;
 pub(crate) mod simd;
+pub mod spec;
 
+pub use any::AnyModel;
 pub use calibrate::{Calibration, CalibrationConfig, CalibrationMethod, IsotonicMap};
 pub use ensemble::{Bootstrap, Ensemble, EnsembleConfig};
 pub use gp::{GaussianProcess, GpConfig, Hyperparameters, SparseGaussianProcess, SparseGpConfig};
 pub use kernel::{Kernel, KernelKind};
+pub use spec::{ModelKind, ModelSpec};
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};

@@ -1,0 +1,59 @@
+//! Model families by name ([`ModelKind`]) and what to build ([`ModelSpec`]): the family with
+//! the settings of each.
+
+use super::{
+    AnyModel, Ensemble, EnsembleConfig, GaussianProcess, GpConfig, SparseGaussianProcess,
+    SparseGpConfig,
+};
+use crate::error::Result;
+
+crate::name_enum! {
+    /// The model family, by name.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum ModelKind as "model" {
+        /// Exact GP.
+        Gp => "gp",
+        /// Sparse (VFE) GP.
+        SparseGp => "sparse-gp",
+        /// Probabilistic ensemble.
+        Ensemble => "ensemble",
+    }
+}
+
+/// Which model to build, with the settings of each family.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct ModelSpec {
+    /// The family used.
+    pub kind: ModelKind,
+    /// Exact GP settings.
+    pub gp: GpConfig,
+    /// Sparse GP settings.
+    pub sparse_gp: SparseGpConfig,
+    /// Ensemble settings.
+    pub ensemble: EnsembleConfig,
+}
+
+impl Default for ModelSpec {
+    fn default() -> Self {
+        ModelSpec {
+            kind: ModelKind::Ensemble,
+            gp: GpConfig::default(),
+            sparse_gp: SparseGpConfig::default(),
+            ensemble: EnsembleConfig::default(),
+        }
+    }
+}
+
+impl ModelSpec {
+    /// Builds the model (validating its settings), unfitted.
+    pub fn build(&self) -> Result<AnyModel> {
+        Ok(match self.kind {
+            ModelKind::Gp => AnyModel::Gp(GaussianProcess::new(self.gp.clone())?),
+            ModelKind::SparseGp => {
+                AnyModel::SparseGp(SparseGaussianProcess::new(self.sparse_gp.clone())?)
+            }
+            ModelKind::Ensemble => AnyModel::Ensemble(Ensemble::new(self.ensemble.clone())?),
+        })
+    }
+}
