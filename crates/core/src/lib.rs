@@ -6,8 +6,8 @@
 //! [`Standardizer`], the calibrated dynamics models of [`model`] (exact and sparse GPs, the
 //! probabilistic [`Ensemble`], [`calibrate`]), seed derivation and the crate's [`Error`].
 //!
-//! Each model's module docs show how to fit and query it: [`model::gp`], [`model::sparse`],
-//! [`model::ensemble`], [`model::calibrate`].
+//! Each model's module docs show how to fit and query it: [`model::gp::exact`],
+//! [`model::gp::sparse`], [`model::ensemble`], [`model::calibrate`].
 //!
 //! # Example
 //! A system is anything that can be reset and stepped; here a one-dimensional integrator:
@@ -45,6 +45,7 @@ pub mod data;
 pub mod error;
 pub mod explore;
 pub mod model;
+pub mod names;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
@@ -64,3 +65,9 @@ pub use model::{
 };
 pub use system::{Body, Bounds, Disturbable, JointInputs, Step, System};
 pub use task::Task;
+
+/// What the exported macros need, re-exported so that crates using them need not depend on it.
+#[doc(hidden)]
+pub mod __private {
+    pub use serde;
+}

@@ -11,87 +11,45 @@
 //! scales the objective); the floor keeps a near-noise-free model from turning the ratio
 //! infinite.
 
-use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rand_distr::{Distribution, StandardNormal};
 
 use super::icem::{Icem, IcemConfig};
+use super::rollout::Rollout;
+use super::safety::Safety;
 use crate::error::{Error, Result};
-use crate::model::{MemberPredictions, Model, Prediction};
+use crate::model::{Model, Prediction};
 use crate::system::Bounds;
 use crate::task::Task;
 
-/// How actions (and hallucinated noise η) are chosen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Strategy {
-    /// Optimistic active exploration: actions and η optimised jointly for information gain.
-    Opax,
-    /// Optimistic random exploration: η drawn uniformly per candidate and step, never
-    /// optimised.
-    Orx,
-    /// Information gain on the mean model (η = 0).
-    Mean,
-    /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
-    /// information gain from the members' disagreement.
-    Pets,
-    /// Uniform random actions, no planning.
-    Random,
-    /// H-UCRL: a task's reward with optimistic η (needs a task).
-    Hucrl,
+crate::name_enum! {
+    /// How actions (and hallucinated noise η) are chosen. [`Strategy::ALL`] is the order
+    /// tables list them in.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum Strategy as "strategy" {
+        /// Optimistic active exploration: actions and η optimised jointly for information gain.
+        Opax => "opax",
+        /// Optimistic random exploration: η drawn uniformly per candidate and step, never
+        /// optimised.
+        Orx => "orx",
+        /// Information gain on the mean model (η = 0).
+        Mean => "mean",
+        /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
+        /// information gain from the members' disagreement.
+        Pets => "pets",
+        /// Uniform random actions, no planning.
+        Random => "random",
+        /// H-UCRL: a task's reward with optimistic η (needs a task).
+        Hucrl => "hucrl",
+    }
 }
 
 impl Strategy {
-    /// Every strategy, in the order tables list them.
-    pub const ALL: [Strategy; 6] = [
-        Strategy::Opax,
-        Strategy::Orx,
-        Strategy::Mean,
-        Strategy::Pets,
-        Strategy::Random,
-        Strategy::Hucrl,
-    ];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            Strategy::Opax => "opax",
-            Strategy::Orx => "orx",
-            Strategy::Mean => "mean",
-            Strategy::Pets => "pets",
-            Strategy::Random => "random",
-            Strategy::Hucrl => "hucrl",
-        }
-    }
-
     /// `true` when η is part of the optimised sequence.
     pub fn optimises_eta(self) -> bool {
         matches!(self, Strategy::Opax | Strategy::Hucrl)
-    }
-}
-
-impl fmt::Display for Strategy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Strategy {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        let lower = s.trim().to_ascii_lowercase();
-        Strategy::ALL
-            .into_iter()
-            .find(|k| k.name() == lower)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Strategy::ALL.iter().map(|k| k.name()).collect();
-                Error::unknown("strategy", s, &names)
-            })
     }
 }
 
@@ -139,101 +97,6 @@ pub struct MpcConfig {
     pub sample_aleatoric: bool,
     /// State constraints to respect while planning (safe exploration); none by default.
     pub safety: Option<Safety>,
-}
-
-/// Safe planning: linear state constraints `c · s ≤ b`, checked pessimistically along every
-/// candidate's rollout.
-///
-/// At predicted step `t` the constraint must hold over the box `ŝ_t ± beta · α ∘ w_t`, with
-/// `w_t = Σ_{τ<t} σ_ep(ŝ_τ, a_τ)` the epistemic stds summed along the rollout: errors of
-/// successive steps add up (at worst linearly), so the box widens with the horizon and with
-/// distance from the data. The worst case is `c · ŝ_t + beta Σ_j |c_j| α_j w_t,j`. A
-/// candidate loses `penalty · (1 + v)` per step whose worst case exceeds the bound by `v`,
-/// so any safe candidate beats every unsafe one once `penalty` dwarfs the objective, and
-/// among unsafe ones the least unsafe wins. The box is centred on the rolled-out state (for
-/// OpAX the hallucinated one), which the planner may already have pushed by up to the same
-/// width: conservative by design. Summed stds ignore how the dynamics stretch or shrink
-/// earlier errors; a Lipschitz factor would make the bound rigorous and much wider.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct Safety {
-    /// The constraints, on observations.
-    pub constraints: Vec<crate::plan::StateConstraint>,
-    /// Confidence scale on the calibrated epistemic std.
-    pub beta: f64,
-    /// Score lost per possibly violating step.
-    pub penalty: f64,
-    /// A convex-MPC safety filter on the planner's chosen action (see
-    /// [`crate::plan::filter`]), with the same constraints and `beta`; none by default.
-    pub filter: Option<crate::plan::FilterConfig>,
-}
-
-impl Default for Safety {
-    fn default() -> Self {
-        Safety {
-            constraints: Vec::new(),
-            beta: 2.0,
-            penalty: 1e4,
-            filter: None,
-        }
-    }
-}
-
-impl Safety {
-    /// `|s_index| ≤ limit`, the usual box limit, as two constraints.
-    pub fn symmetric_limit(dim: usize, index: usize, limit: f64) -> Self {
-        Safety {
-            constraints: vec![
-                crate::plan::StateConstraint::upper(dim, index, limit),
-                crate::plan::StateConstraint::lower(dim, index, -limit),
-            ],
-            ..Default::default()
-        }
-    }
-
-    /// Checks every field against the observation dimension.
-    pub fn validate(&self, obs_dim: Option<usize>) -> Result<()> {
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::invalid("safety beta", self.beta, "finite and >= 0"));
-        }
-        if !(self.penalty.is_finite() && self.penalty > 0.0) {
-            return Err(Error::invalid(
-                "safety penalty",
-                self.penalty,
-                "finite and > 0",
-            ));
-        }
-        if let Some(filter) = &self.filter {
-            filter.validate(obs_dim)?;
-        }
-        for c in &self.constraints {
-            crate::error::check_finite("safety constraint", &c.coefficients, c.coefficients.len())?;
-            if c.bound.is_nan() {
-                return Err(Error::invalid(
-                    "safety constraint bound",
-                    c.bound,
-                    "not NaN",
-                ));
-            }
-            if let Some(d) = obs_dim
-                && c.coefficients.len() != d
-            {
-                return Err(Error::Dimension {
-                    what: "safety constraint coefficients",
-                    expected: d,
-                    got: c.coefficients.len(),
-                });
-            }
-        }
-        Ok(())
-    }
-
-    /// Whether the observation breaks any constraint.
-    pub fn violated(&self, observation: &[f64]) -> bool {
-        self.constraints
-            .iter()
-            .any(|c| c.violation(observation) > 0.0)
-    }
 }
 
 impl Default for MpcConfig {
@@ -432,195 +295,6 @@ impl Mpc {
             evaluated: plan.evaluated,
             seconds: start.elapsed().as_secs_f64(),
         })
-    }
-}
-
-/// Buffers for rolling out a population; reused across iterations.
-pub(crate) struct Rollout<'a> {
-    strategy: Strategy,
-    config: &'a MpcConfig,
-    ds: usize,
-    da: usize,
-    scale: &'a [f64],
-    states: Vec<f64>,
-    inputs: Vec<f64>,
-    actions: Vec<f64>,
-    rewards: Vec<f64>,
-    row_scores: Vec<f64>,
-    /// Summed epistemic stds per row and dimension (the safety box).
-    widths: Vec<f64>,
-    prediction: Prediction,
-    members: MemberPredictions,
-}
-
-impl<'a> Rollout<'a> {
-    pub(crate) fn new(
-        strategy: Strategy,
-        config: &'a MpcConfig,
-        ds: usize,
-        da: usize,
-        scale: &'a [f64],
-    ) -> Self {
-        Rollout {
-            strategy,
-            config,
-            ds,
-            da,
-            scale,
-            states: Vec::new(),
-            inputs: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            row_scores: Vec::new(),
-            widths: Vec::new(),
-            prediction: Prediction::default(),
-            members: MemberPredictions::default(),
-        }
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn evaluate(
-        &mut self,
-        model: &dyn Model,
-        start: &[f64],
-        candidates: &[f64],
-        n: usize,
-        objective: Objective<'_>,
-        rng: &mut StdRng,
-        scores: &mut [f64],
-    ) -> Result<()> {
-        let (ds, da) = (self.ds, self.da);
-        let step = if self.strategy.optimises_eta() {
-            da + ds
-        } else {
-            da
-        };
-        let horizon = candidates.len() / (n * step);
-        // Row r rolls out candidate r / particles.
-        let particles = self.config.particles;
-        let rows = n * particles;
-        self.states.clear();
-        for _ in 0..rows {
-            self.states.extend_from_slice(start);
-        }
-        self.row_scores.clear();
-        self.row_scores.resize(rows, 0.0);
-        if self.config.safety.is_some() {
-            self.widths.clear();
-            self.widths.resize(rows * ds, 0.0);
-        }
-        self.inputs.resize(rows * (ds + da), 0.0);
-        self.actions.resize(rows * da, 0.0);
-        self.rewards.resize(rows, 0.0);
-        let beta = self.config.beta;
-        let floor = self.config.noise_floor;
-        // A task on the mean model reads no std: η = 0, no noise, no information gain.
-        let mean_only = self.strategy == Strategy::Mean
-            && matches!(objective, Objective::Task(_))
-            && !self.config.sample_aleatoric;
-        for t in 0..horizon {
-            for r in 0..rows {
-                let i = r / particles;
-                let c = &candidates[(i * horizon + t) * step..(i * horizon + t) * step + da];
-                self.inputs[r * (ds + da)..r * (ds + da) + ds]
-                    .copy_from_slice(&self.states[r * ds..(r + 1) * ds]);
-                self.inputs[r * (ds + da) + ds..(r + 1) * (ds + da)].copy_from_slice(c);
-                self.actions[r * da..(r + 1) * da].copy_from_slice(c);
-            }
-            if mean_only {
-                model.predict_mean_into(&self.inputs, &mut self.prediction)?;
-            } else {
-                model.predict_into(&self.inputs, &mut self.prediction)?;
-            }
-            let p = &self.prediction;
-            match objective {
-                Objective::InformationGain => {
-                    for (r, score) in self.row_scores.iter_mut().enumerate() {
-                        *score += information_gain(p, r, floor);
-                    }
-                }
-                Objective::Task(task) => {
-                    task.reward_batch(&self.states, &self.actions, &mut self.rewards)?;
-                    for (score, r) in self.row_scores.iter_mut().zip(&self.rewards) {
-                        *score += r;
-                    }
-                }
-            }
-            if self.strategy == Strategy::Pets {
-                model.predict_members_into(&self.inputs, &mut self.members)?;
-                let k = self.members.members();
-                for r in 0..rows {
-                    let m = rng.random_range(0..k);
-                    let mean = self.members.member_mean(m, r);
-                    for (s, d) in self.states[r * ds..(r + 1) * ds].iter_mut().zip(mean) {
-                        *s += d;
-                    }
-                }
-            } else {
-                for r in 0..rows {
-                    let i = r / particles;
-                    for j in 0..ds {
-                        let eta = match self.strategy {
-                            Strategy::Opax | Strategy::Hucrl => {
-                                candidates[(i * horizon + t) * step + da + j]
-                            }
-                            Strategy::Orx => rng.random_range(-1.0..=1.0),
-                            _ => 0.0,
-                        };
-                        let k = r * ds + j;
-                        self.states[k] += if mean_only {
-                            p.mean[k]
-                        } else {
-                            p.mean[k] + beta * self.scale[j] * p.epistemic_std[k] * eta
-                        };
-                    }
-                }
-            }
-            if self.config.sample_aleatoric {
-                for (s, sd) in self.states.iter_mut().zip(&p.aleatoric_std) {
-                    let e: f64 = StandardNormal.sample(rng);
-                    *s += sd * e;
-                }
-            }
-            if let Some(safety) = &self.config.safety {
-                // Mean-only rollouts have no std: their box is the point itself.
-                if !mean_only {
-                    for (w, sd) in self.widths.iter_mut().zip(&p.epistemic_std) {
-                        *w += sd;
-                    }
-                }
-                for (r, score) in self.row_scores.iter_mut().enumerate() {
-                    let state = &self.states[r * ds..(r + 1) * ds];
-                    let width = &self.widths[r * ds..(r + 1) * ds];
-                    for c in &safety.constraints {
-                        let mut worst = -c.bound;
-                        for (j, a) in c.coefficients.iter().enumerate() {
-                            worst +=
-                                a * state[j] + safety.beta * a.abs() * self.scale[j] * width[j];
-                        }
-                        if worst > 0.0 {
-                            *score -= safety.penalty * (1.0 + worst);
-                        }
-                    }
-                }
-            }
-            if let Some(k) = self.states.iter().position(|v| !v.is_finite()) {
-                return Err(Error::Numerical {
-                    what: "model rollout",
-                    reason: format!(
-                        "candidate {} reached a non-finite state at step {t}",
-                        k / ds / particles
-                    ),
-                });
-            }
-        }
-        for (i, score) in scores[..n].iter_mut().enumerate() {
-            *score = self.row_scores[i * particles..(i + 1) * particles]
-                .iter()
-                .sum::<f64>()
-                / particles as f64;
-        }
-        Ok(())
     }
 }
 
