@@ -4,7 +4,7 @@
 //! `cargo run --release --example cartpole_orx [-- EPISODES [SEED]]` (default 6 episodes,
 //! seed 0). Writes `cartpole_orx.csv`.
 
-use rfx::core::explore::ModelKind;
+use rfx::core::model::ModelKind;
 use rfx::core::plan::Strategy;
 use rfx::lab::preset::preset;
 use rfx::lab::report::{episode_line, table, write};

@@ -5,7 +5,7 @@
 //! seed 0; about two to three minutes on 2 cores). Writes `pendulum_opax.csv` with the
 //! per-episode metrics of both runs.
 
-use rfx::core::explore::ModelKind;
+use rfx::core::model::ModelKind;
 use rfx::core::plan::Strategy;
 use rfx::lab::preset::preset;
 use rfx::lab::report::{episode_line, write};

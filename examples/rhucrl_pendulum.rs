@@ -13,7 +13,8 @@
 //! 3 seeds from 0, 10 episodes). Writes `rhucrl_pendulum.csv`; `python -m rfx.plot
 //! rhucrl_pendulum.csv` draws the mass sweep.
 
-use rfx::core::explore::{Explorer, ModelKind};
+use rfx::core::explore::Explorer;
+use rfx::core::model::ModelKind;
 use rfx::core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy, Strategy};
 use rfx::core::{Bounds, Disturbable, JointInputs, Model, System};
 use rfx::sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};

@@ -7,7 +7,8 @@ mod run;
 use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand};
-use rfx_core::explore::{ExplorerConfig, ModelKind};
+use rfx_core::explore::ExplorerConfig;
+use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_lab::preset::preset;
 use rfx_lab::session::default_log_path;
@@ -203,7 +204,7 @@ impl Settings {
         set("strategy", strategy.map(|s| s.name().into()));
         set("seed", seed.map(Into::into));
         layers.push(Layer::json("flags", flags.into()));
-        Ok(rfx::lab::settings::explorer(&base, layers)?)
+        rfx::lab::settings::explorer(&base, layers)
     }
 
     /// The log file of a run with `config`: `file` names it (explore), otherwise a dated name

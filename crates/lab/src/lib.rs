@@ -14,7 +14,7 @@
 //! ```
 //! use rfx_lab::settings::Layer;
 //! use rfx_lab::{preset, report, session};
-//! use rfx_core::explore::ModelKind;
+//! use rfx_core::model::ModelKind;
 //! use rfx_core::plan::Strategy;
 //! use rfx_sim::EnvKind;
 //!

@@ -1,6 +1,7 @@
 //! Settings that finish a run in minutes on 2 cores, per system.
 
-use rfx_core::explore::{ExplorerConfig, ModelKind};
+use rfx_core::explore::ExplorerConfig;
+use rfx_core::model::ModelKind;
 use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
 use rfx_sim::EnvKind;
 

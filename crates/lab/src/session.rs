@@ -8,8 +8,8 @@
 
 use std::path::{Path, PathBuf};
 
-use rfx_core::Model;
 use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig};
+use rfx_core::model::AnyModel;
 use rfx_core::record::Recorder;
 use rfx_sim::EnvKind;
 
@@ -31,7 +31,7 @@ pub struct RunResult {
     /// Seconds spent writing the log (serialising, compressing, flushing).
     pub log_seconds: f64,
     /// The model as fitted after the last episode.
-    pub model: Box<dyn Model>,
+    pub model: AnyModel,
 }
 
 /// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
@@ -78,7 +78,7 @@ pub fn run_target(
         seconds: start.elapsed().as_secs_f64(),
         log,
         log_seconds,
-        model: open.explorer.into_model(),
+        model: open.explorer.into_any_model(),
     })
 }
 

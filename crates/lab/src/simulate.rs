@@ -2,7 +2,6 @@
 //! example.
 
 use std::fmt;
-use std::str::FromStr;
 use std::time::Instant;
 
 use rand::rngs::StdRng;
@@ -11,46 +10,14 @@ use rfx_core::{Error as CoreError, System, Task, seed};
 
 use crate::error::Result;
 
-/// A policy that needs no model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Policy {
-    /// Uniform random actions within the action bounds.
-    Random,
-    /// The zero action.
-    Zero,
-}
-
-impl Policy {
-    /// Every policy, by name.
-    pub const ALL: [Policy; 2] = [Policy::Random, Policy::Zero];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            Policy::Random => "random",
-            Policy::Zero => "zero",
-        }
-    }
-}
-
-impl fmt::Display for Policy {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Policy {
-    type Err = CoreError;
-
-    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
-        let key = s.trim().to_ascii_lowercase();
-        Policy::ALL
-            .into_iter()
-            .find(|p| p.name() == key)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Policy::ALL.iter().map(|p| p.name()).collect();
-                CoreError::unknown("policy", s, &names)
-            })
+rfx_core::name_enum! {
+    /// A policy that needs no model.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum Policy as "policy" {
+        /// Uniform random actions within the action bounds.
+        Random => "random",
+        /// The zero action.
+        Zero => "zero",
     }
 }
 

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx_core::explore::{EvaluationSet, Event, ExplorerConfig, ModelKind};
+use rfx_core::explore::{EvaluationSet, Event, ExplorerConfig};
+use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_core::{Bounds, System};
 use rfx_lab::preset;
@@ -11,7 +12,9 @@ use rfx_lab::{RunResult, Target};
 use rfx_sim::EnvKind;
 
 use crate::env::Env;
-use crate::model::{AnyModel, Model};
+use rfx_core::model::AnyModel;
+
+use crate::model::Model;
 use crate::system::{PySystem, Raised};
 use crate::{conv, errors, settings};
 
@@ -175,6 +178,6 @@ fn run(
         seconds: r.seconds,
         log: r.log.clone(),
         log_seconds: r.log_seconds,
-        model: AnyModel::from_dyn(r.model.as_ref()),
+        model: Some(r.model.clone()),
     })
 }

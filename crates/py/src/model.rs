@@ -1,56 +1,14 @@
 //! The three model families as one Python class, `rfx._rfx.Model`; `rfx.models` gives each
 //! family its own class.
 
-use std::any::Any;
-
 use pyo3::prelude::*;
+use rfx_core::Prediction;
 use rfx_core::model::{
-    CalibrationConfig, Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Samples,
-    SparseGaussianProcess, SparseGpConfig,
+    AnyModel, CalibrationConfig, Ensemble, EnsembleConfig, GaussianProcess, GpConfig, ModelKind,
+    Samples, SparseGaussianProcess, SparseGpConfig,
 };
-use rfx_core::{Model as CoreModel, Prediction};
 
 use crate::{conv, errors, settings};
-
-/// A concrete model: what pickling saves (its full serde state).
-#[derive(Clone, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "kind", content = "state", rename_all = "kebab-case")]
-pub(crate) enum AnyModel {
-    Gp(GaussianProcess),
-    SparseGp(SparseGaussianProcess),
-    Ensemble(Ensemble),
-}
-
-impl AnyModel {
-    fn as_model(&self) -> &dyn CoreModel {
-        match self {
-            AnyModel::Gp(m) => m,
-            AnyModel::SparseGp(m) => m,
-            AnyModel::Ensemble(m) => m,
-        }
-    }
-
-    fn as_model_mut(&mut self) -> &mut dyn CoreModel {
-        match self {
-            AnyModel::Gp(m) => m,
-            AnyModel::SparseGp(m) => m,
-            AnyModel::Ensemble(m) => m,
-        }
-    }
-
-    /// The concrete model behind a `dyn Model` the explorer hands back.
-    pub(crate) fn from_dyn(model: &dyn CoreModel) -> Option<Self> {
-        let any: &dyn Any = model;
-        if let Some(m) = any.downcast_ref::<GaussianProcess>() {
-            Some(AnyModel::Gp(m.clone()))
-        } else if let Some(m) = any.downcast_ref::<SparseGaussianProcess>() {
-            Some(AnyModel::SparseGp(m.clone()))
-        } else {
-            any.downcast_ref::<Ensemble>()
-                .map(|m| AnyModel::Ensemble(m.clone()))
-        }
-    }
-}
 
 /// A model of one family with its settings; fitted, queried and calibrated on numpy arrays.
 #[pyclass(module = "rfx._rfx", name = "Model")]
@@ -65,12 +23,13 @@ impl Model {
     #[new]
     #[pyo3(signature = (kind, config = "{}"))]
     fn new(kind: &str, config: &str) -> PyResult<Self> {
+        let kind: ModelKind = kind.parse().map_err(errors::core)?;
         let inner = match kind {
-            "gp" => AnyModel::Gp(
+            ModelKind::Gp => AnyModel::Gp(
                 GaussianProcess::new(settings::merged("gp", &GpConfig::default(), config)?)
                     .map_err(errors::core)?,
             ),
-            "sparse-gp" => AnyModel::SparseGp(
+            ModelKind::SparseGp => AnyModel::SparseGp(
                 SparseGaussianProcess::new(settings::merged(
                     "sparse-gp",
                     &SparseGpConfig::default(),
@@ -78,7 +37,7 @@ impl Model {
                 )?)
                 .map_err(errors::core)?,
             ),
-            "ensemble" => AnyModel::Ensemble(
+            ModelKind::Ensemble => AnyModel::Ensemble(
                 Ensemble::new(settings::merged(
                     "ensemble",
                     &EnsembleConfig::default(),
@@ -86,13 +45,6 @@ impl Model {
                 )?)
                 .map_err(errors::core)?,
             ),
-            other => {
-                return Err(errors::core(rfx_core::Error::unknown(
-                    "model",
-                    other,
-                    &["gp", "sparse-gp", "ensemble"],
-                )));
-            }
         };
         Ok(Model { inner })
     }

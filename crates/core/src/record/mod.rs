@@ -28,7 +28,8 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::explore::{EvaluationSet, Explorer, ExplorerConfig, ModelKind};
+//! use rfx_core::explore::{EvaluationSet, Explorer, ExplorerConfig};
+//! use rfx_core::model::ModelKind;
 //! use rfx_core::plan::IcemConfig;
 //! use rfx_core::record::{Recorder, RunLog};
 //! # use rfx_core::{Bounds, Result, Step, System};

@@ -267,57 +267,18 @@ pub fn config_toml(config: &RobustConfig) -> Result<String> {
     crate::settings::to_toml(config)
 }
 
-/// The experiments of `rfx robust`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Experiment {
-    /// The observation-noise table φ.
-    Noise,
-    /// The parameter sweep.
-    Sweep,
-    /// Average against worst-case return.
-    Adversary,
-    /// RH-UCRL and its baselines on a learned model: worst case and sweep on the true system.
-    Model,
-}
-
-impl Experiment {
-    /// Every experiment.
-    pub const ALL: [Experiment; 4] = [
-        Experiment::Noise,
-        Experiment::Sweep,
-        Experiment::Adversary,
-        Experiment::Model,
-    ];
-
-    /// The name users type.
-    pub fn name(self) -> &'static str {
-        match self {
-            Experiment::Noise => "noise",
-            Experiment::Sweep => "sweep",
-            Experiment::Adversary => "adversary",
-            Experiment::Model => "model",
-        }
-    }
-}
-
-impl std::fmt::Display for Experiment {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for Experiment {
-    type Err = rfx_core::Error;
-    fn from_str(s: &str) -> rfx_core::Result<Self> {
-        let lower = s.trim().to_ascii_lowercase();
-        Experiment::ALL
-            .into_iter()
-            .find(|e| e.name() == lower)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Experiment::ALL.iter().map(|e| e.name()).collect();
-                rfx_core::Error::unknown("robust experiment", s, &names)
-            })
+rfx_core::name_enum! {
+    /// The experiments of `rfx robust`.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub enum Experiment as "robust experiment" {
+        /// The observation-noise table φ.
+        Noise => "noise",
+        /// The parameter sweep.
+        Sweep => "sweep",
+        /// Average against worst-case return.
+        Adversary => "adversary",
+        /// RH-UCRL and its baselines on a learned model: worst case and sweep on the true system.
+        Model => "model",
     }
 }
 

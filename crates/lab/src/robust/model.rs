@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use rfx_core::explore::ModelKind;
+use rfx_core::model::{AnyModel, ModelKind};
 use rfx_core::plan::{RobustStrategy, Strategy};
 use rfx_core::record::Recorder;
 use rfx_core::robust::{self, RobustPolicy, SearchConfig, SearchMethod, SweepPoint, WorstCase};
@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 /// A learned model of the disturbed cart-pole, and the log of the run that learned it.
 pub struct LearnedModel {
     /// `(s, a, d) → Δs`.
-    pub model: Box<dyn Model>,
+    pub model: AnyModel,
     /// Its calibration per state dimension.
     pub alpha: Vec<f64>,
     /// The exploration's run log, still open for results ([`Recorder::record_result`]).
@@ -64,7 +64,7 @@ pub fn learn_model(
     }
     let alpha = run.explorer.alpha().to_vec();
     Ok(LearnedModel {
-        model: run.explorer.into_model(),
+        model: run.explorer.into_any_model(),
         alpha,
         log: run.recorder,
     })
@@ -178,7 +178,7 @@ pub(super) fn model_seed(
     for &m in methods {
         let found = check()
             .map_err(Error::from)
-            .and_then(|()| model_runs(config, learned.model.as_ref(), &learned.alpha, m, seed))
+            .and_then(|()| model_runs(config, learned.model.as_model(), &learned.alpha, m, seed))
             .and_then(|found| {
                 if let Some(log) = log.as_mut() {
                     for r in &found {
