@@ -14,9 +14,9 @@
 //! variance returns to the prior (the subset-of-regressors approximation would shrink it to
 //! zero there). With the training data explained well by `M` points the predictions match the
 //! exact GP; with too few points the variance is mostly larger than the exact GP's (measured in
-//! `tests/model_sparse.rs`: 30 inducing points for 400 points give a median std ratio of 4.8,
-//! a minimum of 0.94, and 0.2 % of queries below the exact std), so calibration on held-out
-//! data matters for it as for any model. Hyperparameters are those of an exact GP fitted on
+//! `tests/integration/model_sparse.rs`: 30 inducing points for 400 points give a median std
+//! ratio of 4.8, a minimum of 0.94, and 0.2 % of queries below the exact std), so calibration
+//! on held-out data matters for it as for any model. Hyperparameters are those of an exact GP fitted on
 //! a subset of at most `gp.max_optimization_points` points.
 //!
 //! # Example

@@ -17,7 +17,8 @@
 //! this step (a plan answering only the latest one is undone by the next), and that set
 //! starts with the warm start and the two constant corners of the adversary's box (all
 //! inputs at −1, all at +1), bang-bang pushes being the usual worst case. Without them the
-//! edge test in `tests/plan_rhucrl.rs` fails: RH-UCRL is pushed off like H-UCRL.
+//! edge test in `tests/integration/plan_rhucrl.rs` fails: RH-UCRL is pushed off like
+//! H-UCRL.
 //!
 //! The agent stays optimistic about the model, as in RH-UCRL, where the optimism drives
 //! exploration; a controller deployed on a model that is still uncertain should be judged

@@ -3,11 +3,9 @@
 //! an adversary. H-UCRL, which ignores the adversary, walks up to the edge and is pushed off;
 //! RH-UCRL keeps the adversary's reach as a margin, and a wider one when the model is unsure.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy};
-use rfx::core::{Bounds, Error, Task};
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy};
+use rfx_core::{Bounds, Error, Task};
 
 /// `Δx = 0.1 a + 0.05 d`, with a constant epistemic std.
 struct Pushed {
@@ -24,10 +22,10 @@ impl Model for Pushed {
     fn output_dim(&self) -> Option<usize> {
         Some(1)
     }
-    fn fit(&mut self, _: Samples<'_>) -> rfx::core::Result<FitReport> {
+    fn fit(&mut self, _: Samples<'_>) -> rfx_core::Result<FitReport> {
         Ok(FitReport::default())
     }
-    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx::core::Result<()> {
+    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx_core::Result<()> {
         out.resize(x.len() / 3, 1);
         for (r, row) in x.chunks_exact(3).enumerate() {
             out.mean[r] = 0.1 * row[1] + 0.05 * row[2];
@@ -50,7 +48,7 @@ impl Task for Edge {
     fn action_dim(&self) -> usize {
         1
     }
-    fn reward_batch(&self, obs: &[f64], _: &[f64], out: &mut [f64]) -> rfx::core::Result<()> {
+    fn reward_batch(&self, obs: &[f64], _: &[f64], out: &mut [f64]) -> rfx_core::Result<()> {
         for (r, x) in out.iter_mut().zip(obs) {
             *r = if *x <= 1.0 { *x } else { -10.0 };
         }
@@ -211,10 +209,10 @@ fn bad_settings_are_typed_errors() {
         fn output_dim(&self) -> Option<usize> {
             Some(1)
         }
-        fn fit(&mut self, _: Samples<'_>) -> rfx::core::Result<FitReport> {
+        fn fit(&mut self, _: Samples<'_>) -> rfx_core::Result<FitReport> {
             Ok(FitReport::default())
         }
-        fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx::core::Result<()> {
+        fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx_core::Result<()> {
             out.resize(x.len() / 2, 1);
             Ok(())
         }

@@ -2,15 +2,14 @@
 //! predicted mean, are really used (not the trait's finite-difference default), reject bad
 //! queries with typed errors and do not depend on the thread count.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
+use crate::common::with_threads;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::model::{
+use rfx_core::model::{
     Ensemble, EnsembleConfig, FitReport, GaussianProcess, GpConfig, KernelKind, Model, Prediction,
     Samples, SparseGaussianProcess, SparseGpConfig,
 };
-use rfx::core::{Error, Result};
+use rfx_core::{Error, Result};
 
 const D_IN: usize = 3;
 const D_OUT: usize = 2;
@@ -260,11 +259,7 @@ fn jacobians_do_not_depend_on_the_thread_count() {
     ];
     for model in &models {
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let jac = pool.install(|| jacobian(model.as_ref(), &q));
+            let jac = with_threads(threads, || jacobian(model.as_ref(), &q));
             jac.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()
         };
         assert_eq!(run(1), run(2), "{}", model.name());

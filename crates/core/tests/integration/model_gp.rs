@@ -1,13 +1,12 @@
 //! The exact GP against closed forms, its invariants, hyperparameter recovery, incremental
 //! updates and bad input.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
+use crate::common::{sine_problem, with_threads};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
-use rfx::core::Error;
-use rfx::core::model::{
+use rfx_core::Error;
+use rfx_core::model::{
     GaussianProcess, GpConfig, Hyperparameters, Kernel, KernelKind, Model, Samples,
 };
 
@@ -145,23 +144,10 @@ fn posterior_matches_the_closed_form() {
     }
 }
 
-fn random_problem(seed: u64, n: usize, d: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let x: Vec<f64> = (0..n * d).map(|_| rng.random_range(-2.0..2.0)).collect();
-    let y: Vec<f64> = x
-        .chunks(d)
-        .flat_map(|r| {
-            let a = (2.0 * r[0]).sin() + 0.5 * r[1 % d];
-            [a, a * a - r[0]]
-        })
-        .collect();
-    (x, y)
-}
-
 #[test]
 fn posterior_variance_never_exceeds_the_prior_and_returns_to_it_far_away() {
     for seed in 0..6 {
-        let (x, y) = random_problem(seed, 40, 3);
+        let (x, y) = sine_problem(seed, 40, 3);
         let mut gp = GaussianProcess::new(GpConfig {
             optimize_every: seed as usize % 2,
             ..fixed_config(KernelKind::Rbf)
@@ -231,7 +217,7 @@ fn hyperparameter_fit_recovers_lengthscales_of_a_gp_prior_sample() {
 
 #[test]
 fn an_extended_factor_equals_a_full_refactorisation() {
-    let (x, y) = random_problem(3, 150, 3);
+    let (x, y) = sine_problem(3, 150, 3);
     for kind in [KernelKind::Rbf, KernelKind::Matern52] {
         let mut gp = GaussianProcess::new(GpConfig {
             optimize_every: 0,
@@ -248,7 +234,7 @@ fn an_extended_factor_equals_a_full_refactorisation() {
         assert_eq!(gp.len(), 150);
         let mut full = gp.clone();
         full.refactor().unwrap();
-        let q: Vec<f64> = random_problem(9, 200, 3).0;
+        let q: Vec<f64> = sine_problem(9, 200, 3).0;
         let a = gp.predict(&q).unwrap();
         let b = full.predict(&q).unwrap();
         for i in 0..a.mean.len() {
@@ -268,7 +254,7 @@ fn an_extended_factor_equals_a_full_refactorisation() {
 
 #[test]
 fn hyperparameters_are_re_optimised_on_schedule_and_warm_started() {
-    let (x, y) = random_problem(4, 120, 3);
+    let (x, y) = sine_problem(4, 120, 3);
     let mut gp = GaussianProcess::new(GpConfig {
         optimize_every: 2,
         ..Default::default()
@@ -297,30 +283,26 @@ fn hyperparameters_are_re_optimised_on_schedule_and_warm_started() {
 
 #[test]
 fn predictions_are_bit_identical_whatever_the_thread_count() {
-    let (x, y) = random_problem(5, 300, 3);
-    let q = random_problem(6, 1000, 3).0;
+    let (x, y) = sine_problem(5, 300, 3);
+    let q = sine_problem(6, 1000, 3).0;
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut gp = GaussianProcess::new(GpConfig::default()).unwrap();
-                gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
-                let p = gp.predict(&q).unwrap();
-                [p.mean, p.epistemic_std, p.aleatoric_std]
-                    .concat()
-                    .iter()
-                    .map(|v| v.to_bits())
-                    .collect::<Vec<_>>()
-            })
+        with_threads(threads, || {
+            let mut gp = GaussianProcess::new(GpConfig::default()).unwrap();
+            gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
+            let p = gp.predict(&q).unwrap();
+            [p.mean, p.epistemic_std, p.aleatoric_std]
+                .concat()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        })
     };
     assert_eq!(run(1), run(2));
 }
 
 #[test]
 fn theoretical_beta_grows_with_data() {
-    let (x, y) = random_problem(7, 200, 3);
+    let (x, y) = sine_problem(7, 200, 3);
     let mut gp = GaussianProcess::new(fixed_config(KernelKind::Rbf)).unwrap();
     gp.fit(Samples::new(&x[..50 * 3], &y[..50 * 2], 3, 2).unwrap())
         .unwrap();
@@ -384,7 +366,7 @@ fn bad_input_gives_typed_errors() {
             Err(Error::InvalidOption { .. })
         ));
     }
-    let (x, y) = random_problem(8, 20, 3);
+    let (x, y) = sine_problem(8, 20, 3);
     let mut gp = GaussianProcess::new(GpConfig::default()).unwrap();
     gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
     assert!(matches!(
@@ -461,7 +443,7 @@ fn a_kernel_matrix_singular_beyond_the_jitter_limit_is_an_error() {
 
 #[test]
 fn mean_only_prediction_is_the_full_predictions_mean_bit_for_bit() {
-    use rfx::core::model::{Prediction, SparseGaussianProcess, SparseGpConfig};
+    use rfx_core::model::{Prediction, SparseGaussianProcess, SparseGpConfig};
     let mut rng = StdRng::seed_from_u64(9);
     let x: Vec<f64> = (0..600).map(|_| rng.random_range(-2.0..2.0)).collect();
     let y: Vec<f64> = x

@@ -1,10 +1,9 @@
 //! Same seed, same observations, bit for bit; different seeds differ; the batch API gives the
 //! same numbers whatever the thread count.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::{Batch, System};
-use rfx::sim::{
+use crate::common::with_threads;
+use rfx_core::{Batch, System};
+use rfx_sim::{
     CartPole, CartPoleConfig, CartPoleStart, Multiplier, ObservationNoise, Pendulum,
     PendulumConfig, PendulumStart, Randomization,
 };
@@ -91,11 +90,7 @@ fn different_seeds_differ() {
 }
 
 fn batch_run(threads: usize) -> Vec<u64> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    with_threads(threads, || {
         let systems: Vec<Pendulum> = (0..64).map(|_| noisy_random_pendulum()).collect();
         let mut batch = Batch::new(systems).unwrap();
         let seeds: Vec<u64> = (0..64).collect();

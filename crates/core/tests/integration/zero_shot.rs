@@ -1,15 +1,13 @@
 //! Zero-shot control: with a model fitted on plenty of data, planning the swing-up reward on
 //! the mean model swings the true pendulum up.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::explore::{ZeroShot, ZeroShotPlanner, solve_zero_shot};
-use rfx::core::model::{Model, Samples, SparseGaussianProcess, SparseGpConfig};
-use rfx::core::plan::{IcemConfig, MpcConfig};
-use rfx::core::{Dataset, System};
-use rfx::sim::{EnvKind, Pendulum, PendulumConfig};
+use rfx_core::explore::{ZeroShot, ZeroShotPlanner, solve_zero_shot};
+use rfx_core::model::{Model, Samples, SparseGaussianProcess, SparseGpConfig};
+use rfx_core::plan::{IcemConfig, MpcConfig};
+use rfx_core::{Dataset, System};
+use rfx_sim::{EnvKind, Pendulum, PendulumConfig};
 
 #[test]
 fn a_well_fitted_model_swings_the_true_pendulum_up() {

@@ -1,13 +1,11 @@
 //! The strategies differ only in how η is chosen: optimised (opax), uniform (orx), zero (mean).
 //! Checked on hand-made models whose uncertainty is known.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::sync::Mutex;
 
-use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{Decision, IcemConfig, Mpc, MpcConfig, Objective, Strategy};
-use rfx::core::{Bounds, Error, Result};
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{Decision, IcemConfig, Mpc, MpcConfig, Objective, Strategy};
+use rfx_core::{Bounds, Error, Result};
 
 /// Mean change 0; epistemic std `0.1·exp(s₀)` in both dimensions, aleatoric 0.01: moving
 /// s₀ up is what raises future information gain, and only η can move it.
@@ -224,7 +222,7 @@ fn strategy_names_and_bad_configurations_are_typed_errors() {
 
 #[test]
 fn pets_follows_ensemble_members() {
-    use rfx::core::model::{Ensemble, EnsembleConfig};
+    use rfx_core::model::{Ensemble, EnsembleConfig};
     let x: Vec<f64> = (0..300)
         .map(|i| ((i * 37 % 101) as f64 / 50.0) - 1.0)
         .collect();
@@ -300,7 +298,7 @@ impl Model for Pushable {
 /// Reward −s², the task of staying at 0.
 struct StayAtZero;
 
-impl rfx::core::Task for StayAtZero {
+impl rfx_core::Task for StayAtZero {
     fn name(&self) -> &str {
         "stay"
     }
@@ -320,7 +318,7 @@ impl rfx::core::Task for StayAtZero {
 
 #[test]
 fn pessimistic_planning_is_the_worst_case_over_eta() {
-    use rfx::core::plan::PessimisticMpc;
+    use rfx_core::plan::PessimisticMpc;
     let config = MpcConfig {
         icem: IcemConfig {
             horizon: 6,

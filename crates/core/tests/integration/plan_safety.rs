@@ -1,11 +1,9 @@
 //! Safe planning: with `MpcConfig::safety`, exploration that would drive a state past a limit
 //! keeps it inside, with a margin that grows with the model's uncertainty.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Safety, Strategy};
-use rfx::core::{Bounds, Error};
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Safety, Strategy};
+use rfx_core::{Bounds, Error};
 
 /// A point that moves by `0.1 u` per step, whose epistemic std grows to the right: the
 /// information gain pulls exploration towards large `x`.
@@ -23,10 +21,10 @@ impl Model for Rightward {
     fn output_dim(&self) -> Option<usize> {
         Some(1)
     }
-    fn fit(&mut self, _: Samples<'_>) -> rfx::core::Result<FitReport> {
+    fn fit(&mut self, _: Samples<'_>) -> rfx_core::Result<FitReport> {
         Ok(FitReport::default())
     }
-    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx::core::Result<()> {
+    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx_core::Result<()> {
         out.resize(x.len() / 2, 1);
         for (r, row) in x.chunks_exact(2).enumerate() {
             out.mean[r] = 0.1 * row[1];

@@ -1,4 +1,3 @@
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! Calibration of synthetic predictions whose epistemic std is wrong by a known factor.
 //!
 //! Targets are drawn from `N(μ, (k σ_ep)² + σ_al²)`: the true epistemic scale is `k`. The
@@ -7,8 +6,8 @@
 
 use rand::{RngExt, SeedableRng, rngs::StdRng};
 use rand_distr::Normal;
-use rfx::core::model::calibrate::{calibration_error, coverage};
-use rfx::core::{
+use rfx_core::model::calibrate::{calibration_error, coverage};
+use rfx_core::{
     Calibration, CalibrationConfig, CalibrationMethod, Error, Prediction, calibrate,
     calibrate_with_alpha,
 };

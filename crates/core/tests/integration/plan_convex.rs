@@ -2,11 +2,9 @@
 //! holds active constraints to solver tolerance, handles an infeasible start as documented,
 //! and rejects bad settings with typed errors.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{ConvexMpc, ConvexMpcConfig, QpStatus, StateConstraint, Tracking};
-use rfx::core::{Bounds, Error};
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{ConvexMpc, ConvexMpcConfig, QpStatus, StateConstraint, Tracking};
+use rfx_core::{Bounds, Error};
 
 const A: [[f64; 2]; 2] = [[1.0, 0.1], [0.0, 1.0]];
 const B: [f64; 2] = [0.005, 0.1];
@@ -24,10 +22,10 @@ impl Model for Linear {
     fn output_dim(&self) -> Option<usize> {
         Some(2)
     }
-    fn fit(&mut self, _: Samples<'_>) -> rfx::core::Result<FitReport> {
+    fn fit(&mut self, _: Samples<'_>) -> rfx_core::Result<FitReport> {
         Ok(FitReport::default())
     }
-    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx::core::Result<()> {
+    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx_core::Result<()> {
         out.resize(x.len() / 3, 2);
         for (r, row) in x.chunks_exact(3).enumerate() {
             for j in 0..2 {

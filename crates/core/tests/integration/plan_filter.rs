@@ -2,11 +2,9 @@
 //! proposal while a safe continuation exists, brakes in time when there is none, widens its
 //! margin with the model's uncertainty, and handles a start outside the constraints.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::Bounds;
-use rfx::core::model::{FitReport, Model, Prediction, Samples};
-use rfx::core::plan::{FilterConfig, SafetyFilter, StateConstraint};
+use rfx_core::Bounds;
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{FilterConfig, SafetyFilter, StateConstraint};
 
 const DT: f64 = 0.1;
 
@@ -25,10 +23,10 @@ impl Model for Integrator {
     fn output_dim(&self) -> Option<usize> {
         Some(2)
     }
-    fn fit(&mut self, _: Samples<'_>) -> rfx::core::Result<FitReport> {
+    fn fit(&mut self, _: Samples<'_>) -> rfx_core::Result<FitReport> {
         Ok(FitReport::default())
     }
-    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx::core::Result<()> {
+    fn predict_into(&self, x: &[f64], out: &mut Prediction) -> rfx_core::Result<()> {
         out.resize(x.len() / 3, 2);
         for (r, row) in x.chunks_exact(3).enumerate() {
             out.mean[2 * r] = DT * row[1];
@@ -168,7 +166,7 @@ fn bad_settings_are_typed_errors() {
     ] {
         let err = SafetyFilter::new(config).unwrap_err();
         assert!(
-            matches!(err, rfx::core::Error::InvalidOption { .. }),
+            matches!(err, rfx_core::Error::InvalidOption { .. }),
             "{err}"
         );
     }
@@ -186,7 +184,7 @@ fn bad_settings_are_typed_errors() {
             &Bounds::symmetric_unit(1),
         )
         .unwrap_err();
-    assert!(matches!(err, rfx::core::Error::Dimension { .. }), "{err}");
+    assert!(matches!(err, rfx_core::Error::Dimension { .. }), "{err}");
     let err = f
         .project(
             &model,

@@ -1,36 +1,13 @@
 //! Models calibrated on held-out transitions of a known noisy function: the calibrated 90 %
 //! intervals cover 85–95 % of fresh points.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
-use rand_distr::{Distribution, Normal};
-use rfx::core::model::calibrate::{calibration_error, coverage};
-use rfx::core::model::{
+use crate::common::noisy_sine_2d;
+use rfx_core::model::calibrate::{calibration_error, coverage};
+use rfx_core::model::{
     CalibrationConfig, Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model,
     SparseGaussianProcess, SparseGpConfig,
 };
-use rfx::core::{Prediction, Samples, calibrate};
-
-const NOISE: f64 = 0.1;
-
-/// `y = (sin 2x₀ + 0.5 x₁, x₀ x₁)` plus Gaussian noise, inputs uniform in [−2, 2]².
-pub fn noisy(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let noise = Normal::new(0.0, NOISE).unwrap();
-    let x: Vec<f64> = (0..2 * n).map(|_| rng.random_range(-2.0..2.0)).collect();
-    let y = x
-        .chunks(2)
-        .flat_map(|r| {
-            [
-                (2.0 * r[0]).sin() + 0.5 * r[1] + noise.sample(&mut rng),
-                r[0] * r[1] + noise.sample(&mut rng),
-            ]
-        })
-        .collect();
-    (x, y)
-}
+use rfx_core::{Prediction, Samples, calibrate};
 
 /// Coverage of 90 % intervals and calibration error, uncalibrated and calibrated.
 pub struct Outcome {
@@ -42,12 +19,12 @@ pub struct Outcome {
 
 /// Fits on one set, calibrates on a second, measures on a third.
 pub fn held_out(model: &mut dyn Model, train: usize) -> Outcome {
-    let (x, y) = noisy(1, train);
+    let (x, y) = noisy_sine_2d(1, train);
     model.fit(Samples::new(&x, &y, 2, 2).unwrap()).unwrap();
-    let (xc, yc) = noisy(2, 400);
+    let (xc, yc) = noisy_sine_2d(2, 400);
     let config = CalibrationConfig::default();
     let cal = calibrate(&model.predict(&xc).unwrap(), &yc, &config).unwrap();
-    let (xt, yt) = noisy(3, 2000);
+    let (xt, yt) = noisy_sine_2d(3, 2000);
     let mut p: Prediction = model.predict(&xt).unwrap();
     let before = coverage(&p, &yt, 0.9).unwrap();
     let error_before = calibration_error(&p, &yt, &config.levels).unwrap();

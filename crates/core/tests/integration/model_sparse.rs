@@ -1,28 +1,14 @@
 //! The sparse GP converges to the exact GP as the inducing set grows, keeps its variance
 //! honest away from the inducing points, and is deterministic.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
+use crate::common::{noisy_sine_3d, with_threads};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::model::{
+use rfx_core::model::{
     GaussianProcess, GpConfig, Model, Samples, SparseGaussianProcess, SparseGpConfig,
 };
-use rfx::core::{Dataset, Error, System};
-use rfx::sim::{Pendulum, PendulumConfig};
-
-fn problem(seed: u64, n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let x: Vec<f64> = (0..n * 3).map(|_| rng.random_range(-2.0..2.0)).collect();
-    let y = x
-        .chunks(3)
-        .flat_map(|r| {
-            let e: f64 = rng.random_range(-0.05..0.05);
-            [(1.5 * r[0]).sin() * r[1].cos() + e, 0.3 * r[2] * r[0] - e]
-        })
-        .collect();
-    (x, y)
-}
+use rfx_core::{Dataset, Error, System};
+use rfx_sim::{Pendulum, PendulumConfig};
 
 fn fixed() -> GpConfig {
     GpConfig {
@@ -43,11 +29,11 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 #[test]
 fn converges_to_the_exact_gp_as_the_inducing_set_grows() {
     let n = 200;
-    let (x, y) = problem(1, n);
+    let (x, y) = noisy_sine_3d(1, n);
     let data = Samples::new(&x, &y, 3, 2).unwrap();
     let mut exact = GaussianProcess::new(fixed()).unwrap();
     exact.fit(data).unwrap();
-    let q = problem(2, 500).0;
+    let q = noisy_sine_3d(2, 500).0;
     let e = exact.predict(&q).unwrap();
     let mut errors = Vec::new();
     for m in [10, 40, 100, n] {
@@ -79,7 +65,7 @@ fn converges_to_the_exact_gp_as_the_inducing_set_grows() {
 
 #[test]
 fn variance_is_not_overconfident_and_returns_to_the_prior_far_away() {
-    let (x, y) = problem(3, 400);
+    let (x, y) = noisy_sine_3d(3, 400);
     let data = Samples::new(&x, &y, 3, 2).unwrap();
     let mut exact = GaussianProcess::new(fixed()).unwrap();
     exact.fit(data).unwrap();
@@ -89,7 +75,7 @@ fn variance_is_not_overconfident_and_returns_to_the_prior_far_away() {
     })
     .unwrap();
     sparse.fit(data).unwrap();
-    let q = problem(4, 500).0;
+    let q = noisy_sine_3d(4, 500).0;
     let e = exact.predict(&q).unwrap();
     let s = sparse.predict(&q).unwrap();
     // With 30 inducing points for 400 points, VFE is broadly more uncertain than the exact
@@ -116,7 +102,7 @@ fn variance_is_not_overconfident_and_returns_to_the_prior_far_away() {
 
 #[test]
 fn hyperparameters_match_the_exact_gp_on_the_same_subset() {
-    let (x, y) = problem(5, 300);
+    let (x, y) = noisy_sine_3d(5, 300);
     let data = Samples::new(&x, &y, 3, 2).unwrap();
     let config = GpConfig {
         max_optimization_points: 150,
@@ -153,27 +139,23 @@ fn duplicates_and_few_distinct_points_use_fewer_inducing_points() {
 
 #[test]
 fn predictions_are_bit_identical_whatever_the_thread_count() {
-    let (x, y) = problem(6, 300);
-    let q = problem(7, 2000).0;
+    let (x, y) = noisy_sine_3d(6, 300);
+    let q = noisy_sine_3d(7, 2000).0;
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut gp = SparseGaussianProcess::new(SparseGpConfig {
-                    inducing_points: 60,
-                    ..Default::default()
-                })
-                .unwrap();
-                gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
-                let p = gp.predict(&q).unwrap();
-                [p.mean, p.epistemic_std]
-                    .concat()
-                    .iter()
-                    .map(|v| v.to_bits())
-                    .collect::<Vec<_>>()
+        with_threads(threads, || {
+            let mut gp = SparseGaussianProcess::new(SparseGpConfig {
+                inducing_points: 60,
+                ..Default::default()
             })
+            .unwrap();
+            gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
+            let p = gp.predict(&q).unwrap();
+            [p.mean, p.epistemic_std]
+                .concat()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        })
     };
     assert_eq!(run(1), run(2));
 }

@@ -1,28 +1,9 @@
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! The probabilistic ensemble on a known noisy function: accuracy, uncertainty where there is
 //! no data, noise estimate, units, determinism across thread counts, and typed errors.
 
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
-use rfx::core::model::{Bootstrap, MemberPredictions};
-use rfx::core::{Ensemble, EnsembleConfig, Error, Model, Samples};
-
-const NOISE: f64 = 0.1;
-
-/// `n` points of `sin x + N(0, 0.1²)` with `x` uniform on [−2, 2].
-fn noisy_sine(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let x: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
-    let y = x
-        .iter()
-        .map(|v| {
-            // Box–Muller.
-            let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random());
-            v.sin() + NOISE * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        })
-        .collect();
-    (x, y)
-}
+use crate::common::{NOISE, noisy_sine, with_threads};
+use rfx_core::model::{Bootstrap, MemberPredictions};
+use rfx_core::{Ensemble, EnsembleConfig, Error, Model, Samples};
 
 fn small() -> EnsembleConfig {
     EnsembleConfig {
@@ -175,13 +156,7 @@ fn same_seed_gives_bit_identical_models_whatever_the_thread_count() {
             validation_fraction: 0.2,
             ..small()
         };
-        let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| fit_and_predict(&config, &x, &y))
-        };
+        let run = |threads: usize| with_threads(threads, || fit_and_predict(&config, &x, &y));
         let one = run(1);
         assert_eq!(one, run(2), "{bootstrap:?}: 1 vs 2 threads");
         assert_eq!(one, run(2), "{bootstrap:?}: repeat");

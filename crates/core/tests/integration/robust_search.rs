@@ -2,17 +2,16 @@
 //! within the stated budget, deterministically whatever the thread count; bad settings are
 //! typed errors.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::robust::{
+use crate::common::with_threads;
+use rfx_core::robust::{
     PolicyKind, SearchConfig, SearchMethod, episode_return, search, search_from,
 };
-use rfx::core::{Error, System};
-use rfx::sim::{CartPole, CartPoleBalance, CartPoleConfig};
+use rfx_core::{Error, System};
+use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig};
 
-fn cartpole() -> rfx::core::Result<Box<dyn System>> {
+fn cartpole() -> rfx_core::Result<Box<dyn System>> {
     Ok(Box::new(CartPole::new(CartPoleConfig::balance()).map_err(
-        |e| rfx::core::Error::System {
+        |e| rfx_core::Error::System {
             system: "cartpole".into(),
             source: Box::new(e),
         },
@@ -82,19 +81,15 @@ fn a_warm_start_is_kept_when_no_candidate_beats_it() {
 fn the_result_does_not_depend_on_the_thread_count() {
     let task = CartPoleBalance::default();
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let c = SearchConfig {
-                    iterations: 4,
-                    alpha_r: 0.5,
-                    alpha_pi: 0.5,
-                    ..config(SearchMethod::Cem)
-                };
-                search(&cartpole, &task, PolicyKind::Mlp { hidden: 4 }, &c).unwrap()
-            })
+        with_threads(threads, || {
+            let c = SearchConfig {
+                iterations: 4,
+                alpha_r: 0.5,
+                alpha_pi: 0.5,
+                ..config(SearchMethod::Cem)
+            };
+            search(&cartpole, &task, PolicyKind::Mlp { hidden: 4 }, &c).unwrap()
+        })
     };
     assert_eq!(run(1), run(2));
 }

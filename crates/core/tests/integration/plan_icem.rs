@@ -1,11 +1,9 @@
 //! iCEM: optimisation quality, the colored-noise spectrum, warm starts and bad settings.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use rfx::core::Error;
-use rfx::core::plan::{ColoredNoise, Icem, IcemConfig};
+use rfx_core::Error;
+use rfx_core::plan::{ColoredNoise, Icem, IcemConfig};
 
 fn config(horizon: usize, population: usize, iterations: usize) -> IcemConfig {
     IcemConfig {

@@ -1,0 +1,26 @@
+//! Integration tests of rfx-core: models, planners, policy search, zero-shot control and
+//! determinism, on hand-made models and on the rfx-sim systems. One test binary; each module
+//! was one test file, and `common` holds the helpers they share.
+//!
+//! Run one module with its path as the filter, e.g.
+//! `cargo test -p rfx-core --test integration model_calibrated:: -- --nocapture`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+mod determinism;
+mod model_calibrated;
+mod model_calibration;
+mod model_ensemble;
+mod model_gp;
+mod model_jacobian;
+mod model_sparse;
+mod plan_convex;
+mod plan_filter;
+mod plan_icem;
+mod plan_rhucrl;
+mod plan_safety;
+mod plan_strategies;
+mod robust_search;
+mod zero_shot;
