@@ -3,21 +3,14 @@
 //! rapier's symplectic integrator does not drift: its energy error oscillates with an
 //! amplitude of order `dt·k⁻¹` and stays bounded over thousands of steps.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::System;
-use rfx::sim::ode::{CartPoleOde, PendulumOde};
-use rfx::sim::{
-    CartPole, CartPoleConfig, CartPoleParams, Pendulum, PendulumConfig, PendulumParams,
-};
+use crate::common::{cartpole, pendulum};
+use rfx_core::System;
+use rfx_sim::ode::{CartPoleOde, PendulumOde};
+use rfx_sim::{CartPoleParams, Pendulum, PendulumConfig, PendulumParams};
 
 /// Largest energy error of the unforced pendulum in steps `0..200` and `200..2000`.
 fn pendulum_energy_error(substeps: usize, theta: f64, speed: f64) -> (f64, f64) {
-    let mut sim = Pendulum::new(PendulumConfig {
-        substeps,
-        ..Default::default()
-    })
-    .unwrap();
+    let mut sim = pendulum(substeps);
     let ode = PendulumOde::new(PendulumParams::default());
     sim.set_state(theta, speed).unwrap();
     let e0 = ode.energy(&sim.state().unwrap());
@@ -91,11 +84,7 @@ fn damping_removes_energy() {
 
 /// Largest energy error of the unforced cart-pole over `steps` steps from `state`.
 fn cartpole_energy_error(substeps: usize, state: [f64; 4], steps: usize) -> f64 {
-    let mut sim = CartPole::new(CartPoleConfig {
-        substeps,
-        ..CartPoleConfig::swing_up()
-    })
-    .unwrap();
+    let mut sim = cartpole(substeps);
     let ode = CartPoleOde::new(CartPoleParams::default());
     sim.set_state(state).unwrap();
     let e0 = ode.energy(&sim.state().unwrap());

@@ -1,10 +1,8 @@
 //! The simulator options: observation noise, parameter randomisation, the disturbance input,
 //! and the cart-pole's track ends.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::{Disturbable, System};
-use rfx::sim::{
+use rfx_core::{Disturbable, System};
+use rfx_sim::{
     CartPole, CartPoleConfig, CartPoleParams, Multiplier, ObservationNoise, Pendulum,
     PendulumConfig, Randomization, TrackMode,
 };
@@ -167,12 +165,12 @@ fn clamped_track_stops_the_cart_and_counts_hits() {
 #[test]
 fn impact_transfers_momentum_to_the_pole() {
     // Upright pole on a cart moving at +1 m/s hitting the stop: Δθ̇ = 3 cos θ/(4L) · 1 = 1.5.
-    let after = rfx::sim::cartpole::track_impact([2.45, 1.0, 0.0, 0.0], 2.4, 0.5);
+    let after = rfx_sim::cartpole::track_impact([2.45, 1.0, 0.0, 0.0], 2.4, 0.5);
     assert_eq!(after[0], 2.4);
     assert_eq!(after[1], 0.0);
     assert!((after[3] - 1.5).abs() < 1e-12);
     // Moving back inwards past the stop: only the position is corrected.
-    let back = rfx::sim::cartpole::track_impact([2.45, -1.0, 0.0, 0.0], 2.4, 0.5);
+    let back = rfx_sim::cartpole::track_impact([2.45, -1.0, 0.0, 0.0], 2.4, 0.5);
     assert_eq!(back, [2.4, -1.0, 0.0, 0.0]);
 }
 

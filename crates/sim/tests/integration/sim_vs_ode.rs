@@ -5,32 +5,13 @@
 //! each time `k` doubles, and trajectories must agree to a tolerance that is a small multiple
 //! of the measured first-order error.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
+use crate::common::{cartpole, pendulum};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
-use rfx::core::System;
-use rfx::sim::ode::{CartPoleOde, PendulumOde};
-use rfx::sim::pendulum::wrap;
-use rfx::sim::{
-    CartPole, CartPoleConfig, CartPoleParams, Pendulum, PendulumConfig, PendulumParams,
-};
-
-fn pendulum(substeps: usize) -> Pendulum {
-    Pendulum::new(PendulumConfig {
-        substeps,
-        ..Default::default()
-    })
-    .unwrap()
-}
-
-fn cartpole(substeps: usize) -> CartPole {
-    CartPole::new(CartPoleConfig {
-        substeps,
-        ..CartPoleConfig::swing_up()
-    })
-    .unwrap()
-}
+use rfx_core::System;
+use rfx_sim::ode::{CartPoleOde, PendulumOde};
+use rfx_sim::pendulum::wrap;
+use rfx_sim::{CartPoleParams, PendulumParams};
 
 fn pendulum_err(a: [f64; 2], b: [f64; 2]) -> f64 {
     wrap(a[0] - b[0]).abs().max((a[1] - b[1]).abs())

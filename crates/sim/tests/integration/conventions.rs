@@ -1,9 +1,7 @@
 //! Sign conventions against Gymnasium: which way things fall and which way actions push.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::System;
-use rfx::sim::{CartPole, CartPoleConfig, Pendulum, PendulumConfig, PendulumStart};
+use rfx_core::System;
+use rfx_sim::{CartPole, CartPoleConfig, Pendulum, PendulumConfig, PendulumStart};
 
 #[test]
 fn pendulum_released_near_upright_falls_away_from_upright() {

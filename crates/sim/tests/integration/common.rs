@@ -1,0 +1,22 @@
+//! Helpers shared by the rfx-sim integration tests: the simulators at a given number of
+//! physics sub-steps per control step.
+
+use rfx_sim::{CartPole, CartPoleConfig, Pendulum, PendulumConfig};
+
+/// The default pendulum with `substeps` physics sub-steps per control step.
+pub fn pendulum(substeps: usize) -> Pendulum {
+    Pendulum::new(PendulumConfig {
+        substeps,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+/// The swing-up cart-pole with `substeps` physics sub-steps per control step.
+pub fn cartpole(substeps: usize) -> CartPole {
+    CartPole::new(CartPoleConfig {
+        substeps,
+        ..CartPoleConfig::swing_up()
+    })
+    .unwrap()
+}
