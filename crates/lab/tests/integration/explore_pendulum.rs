@@ -3,14 +3,14 @@
 //! test of the suite (about two minutes in the dev profile); episodes are 80 steps and the
 //! planner small to keep it there.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx_sim::EnvKind;
 
-use rfx::core::explore::{EpisodeMetrics, Explorer, ExplorerConfig, ModelKind};
-use rfx::core::plan::{IcemConfig, MpcConfig, Strategy};
-use rfx::sim::EnvKind;
+use crate::common::with_threads;
 
 fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
-    let mut c = rfx::lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
+    let mut c = rfx_lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
     c.steps = 80;
     c.model.gp.max_optimization_points = 300;
     c.zero_shot_every = 0;
@@ -92,7 +92,7 @@ fn bad_explorer_settings_are_typed_errors() {
     ] {
         assert!(Explorer::new(bad, env.make().unwrap(), vec![], vec![]).is_err());
     }
-    let wrong = rfx::core::explore::EvaluationSet {
+    let wrong = rfx_core::explore::EvaluationSet {
         name: "x".into(),
         inputs: vec![0.0; 3],
     };
@@ -117,40 +117,35 @@ fn bad_explorer_settings_are_typed_errors() {
 #[test]
 fn exploration_is_bit_identical_whatever_the_thread_count() {
     let run_with = |threads: usize, strategy: Strategy| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let mut c = config(strategy, 4);
-                c.episodes = 3;
-                c.steps = 30;
-                c.model.kind = ModelKind::Ensemble;
-                c.model.ensemble.hidden = vec![16];
-                c.model.ensemble.epochs = 5;
-                let env = EnvKind::Pendulum;
-                let mut explorer =
-                    Explorer::new(c, env.make().unwrap(), env.evaluation_sets(500, 1), vec![])
-                        .unwrap();
-                let metrics = explorer.run(|_| Ok(())).unwrap();
-                let u: Vec<u64> = metrics
-                    .iter()
-                    .flat_map(|m| {
-                        m.uncertainty
-                            .iter()
-                            .flat_map(|u| [u.1.to_bits(), u.2.to_bits()])
-                    })
-                    .collect();
-                (
-                    u,
-                    explorer
-                        .dataset()
-                        .inputs()
+        with_threads(threads, || {
+            let mut c = config(strategy, 4);
+            c.episodes = 3;
+            c.steps = 30;
+            c.model.kind = ModelKind::Ensemble;
+            c.model.ensemble.hidden = vec![16];
+            c.model.ensemble.epochs = 5;
+            let env = EnvKind::Pendulum;
+            let mut explorer =
+                Explorer::new(c, env.make().unwrap(), env.evaluation_sets(500, 1), vec![]).unwrap();
+            let metrics = explorer.run(|_| Ok(())).unwrap();
+            let u: Vec<u64> = metrics
+                .iter()
+                .flat_map(|m| {
+                    m.uncertainty
                         .iter()
-                        .map(|v| v.to_bits())
-                        .collect::<Vec<_>>(),
-                )
-            })
+                        .flat_map(|u| [u.1.to_bits(), u.2.to_bits()])
+                })
+                .collect();
+            (
+                u,
+                explorer
+                    .dataset()
+                    .inputs()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>(),
+            )
+        })
     };
     for strategy in [Strategy::Opax, Strategy::Pets] {
         assert_eq!(run_with(1, strategy), run_with(2, strategy), "{strategy}");

@@ -1,19 +1,12 @@
 //! Bad input gets a typed error naming what was wrong; nothing panics.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::{Batch, Disturbable, Error as CoreError, System};
-use rfx::sim::{
-    CartPole, CartPoleConfig, CartPoleParams, EnvKind, Error as SimError, Multiplier,
-    ObservationNoise, Pendulum, PendulumConfig, PendulumParams, Randomization,
+use rfx_core::{Batch, Disturbable, Error as CoreError, System};
+use rfx_sim::{
+    CartPole, CartPoleConfig, CartPoleParams, EnvKind, Multiplier, ObservationNoise, Pendulum,
+    PendulumConfig, PendulumParams, Randomization,
 };
 
-fn invalid_name(e: SimError) -> String {
-    match e {
-        SimError::InvalidParameter { name, .. } => name,
-        other => panic!("expected InvalidParameter, got {other:?}"),
-    }
-}
+use crate::common::invalid_name;
 
 #[test]
 fn wrong_action_size_names_the_expected_size() {
@@ -246,7 +239,7 @@ fn unknown_names_list_the_choices() {
     assert!(err.to_string().contains("pendulum, cartpole"));
     assert_eq!("CartPole".parse::<EnvKind>().unwrap(), EnvKind::CartPole);
     assert!(matches!(
-        "spin".parse::<rfx::lab::simulate::Policy>().unwrap_err(),
+        "spin".parse::<rfx_lab::simulate::Policy>().unwrap_err(),
         CoreError::UnknownName { kind: "policy", .. }
     ));
 }

@@ -3,12 +3,10 @@
 //! never helps and does nothing at bound 0; a sweep at scale 1 is the nominal evaluation;
 //! bad settings are typed errors.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::robust::{self, PolicyKind, SearchMethod};
-use rfx::core::{Error, System, Task};
-use rfx::lab::robust::{RobustConfig, Training};
-use rfx::sim::{CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise};
+use rfx_core::robust::{self, PolicyKind, SearchMethod};
+use rfx_core::{Error, System, Task};
+use rfx_lab::robust::{RobustConfig, Training};
+use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise};
 
 /// Small enough for the dev profile: 15 iterations of 12 candidates, 10 evaluation episodes.
 fn small() -> RobustConfig {
@@ -25,7 +23,7 @@ fn small() -> RobustConfig {
 #[test]
 fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
     let config = small();
-    let t = rfx::lab::robust::noise_table(&config, SearchMethod::Ga, 0).unwrap();
+    let t = rfx_lab::robust::noise_table(&config, SearchMethod::Ga, 0).unwrap();
     let n = config.noise_levels.len();
     assert_eq!((t.returns.len(), t.phi.len()), (n, n));
     for (j, row) in t.phi.iter().enumerate() {
@@ -39,7 +37,7 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
 
     // Re-derive φ[3][0] (trained without noise, tested at β = 1) with a hand-written loop:
     // the linear policy, the balance reward and the noisy cart-pole, episode by episode.
-    let policy = rfx::lab::robust::train(
+    let policy = rfx_lab::robust::train(
         &config,
         SearchMethod::Ga,
         0,
@@ -54,7 +52,7 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
             let mut cfg = CartPoleConfig::balance();
             cfg.noise = Some(ObservationNoise::new(t.std.clone(), beta));
             let mut system = CartPole::new(cfg).unwrap();
-            let seed = rfx::core::seed::derive(rfx::core::seed::derive(0, 7000), e as u64);
+            let seed = rfx_core::seed::derive(rfx_core::seed::derive(0, 7000), e as u64);
             let mut obs = system.reset(seed).unwrap();
             for _ in 0..config.search.steps {
                 let (w, b) = policy.params.split_at(5);
@@ -82,14 +80,14 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
 #[test]
 fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
     let mut config = small();
-    let (_, wc) = rfx::lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, wc) = rfx_lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
     assert!(wc.worst <= wc.average, "{} > {}", wc.worst, wc.average);
     assert!(
         wc.worst < wc.average - 1.0,
         "a 2 N adversary found nothing: {wc:?}"
     );
     config.adversary_bound = 0.0;
-    let (_, none) = rfx::lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, none) = rfx_lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
     assert_eq!(none.worst, none.average);
 }
 
@@ -97,8 +95,8 @@ fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
 fn a_sweep_at_scale_one_is_the_nominal_evaluation() {
     let mut config = small();
     config.scales = vec![0.5, 1.0];
-    let (trained, points) = rfx::lab::robust::sweep(&config, SearchMethod::Ars, 2).unwrap();
-    let nominal = rfx::lab::robust::evaluate(&config, &trained.params, None, 1.0, 2).unwrap();
+    let (trained, points) = rfx_lab::robust::sweep(&config, SearchMethod::Ars, 2).unwrap();
+    let nominal = rfx_lab::robust::evaluate(&config, &trained.params, None, 1.0, 2).unwrap();
     assert_eq!(points[1].mean, nominal.mean);
     assert_eq!(points.len(), 2);
 }
@@ -118,7 +116,7 @@ fn domain_randomisation_and_epopt_train() {
         },
     ] {
         config.training = training.clone();
-        let (_, points) = rfx::lab::robust::sweep(&config, SearchMethod::Cem, 0).unwrap();
+        let (_, points) = rfx_lab::robust::sweep(&config, SearchMethod::Cem, 0).unwrap();
         assert!(points.iter().all(|p| p.mean.is_finite()), "{training:?}");
     }
 }
@@ -128,7 +126,7 @@ fn bad_settings_are_typed_errors() {
     let invalid = |c: RobustConfig| {
         let err = c.validate().unwrap_err();
         assert!(
-            matches!(err, rfx::Error::Core(Error::InvalidOption { .. })),
+            matches!(err, rfx_lab::Error::Core(Error::InvalidOption { .. })),
             "{err}"
         );
         err.to_string()
@@ -151,7 +149,7 @@ fn bad_settings_are_typed_errors() {
     assert!(invalid(c).contains("fraction"));
 
     // The library functions check their own inputs.
-    let make = || -> rfx::core::Result<Box<dyn System>> {
+    let make = || -> rfx_core::Result<Box<dyn System>> {
         Ok(Box::new(CartPole::new(CartPoleConfig::balance()).unwrap()))
     };
     let at = |_: f64| make();

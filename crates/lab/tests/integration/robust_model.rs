@@ -3,12 +3,12 @@
 //! seeds. Also: the search does not depend on the thread count, and bad settings are typed
 //! errors.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+use rfx_core::plan::RobustStrategy;
+use rfx_core::robust::{ModelSearchConfig, search_on_model};
+use rfx_core::{Error, FitReport, Model, Prediction, Result, Samples, Task};
+use rfx_lab::robust::{RobustConfig, learn_model, model_runs};
 
-use rfx::core::plan::RobustStrategy;
-use rfx::core::robust::{ModelSearchConfig, search_on_model};
-use rfx::core::{Error, FitReport, Model, Prediction, Result, Samples, Task};
-use rfx::lab::robust::{RobustConfig, learn_model, model_runs};
+use crate::common::with_threads;
 
 #[test]
 fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
@@ -26,7 +26,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
                         config,
                         learned.model.as_ref(),
                         &learned.alpha,
-                        rfx::core::robust::SearchMethod::Ars,
+                        rfx_core::robust::SearchMethod::Ars,
                         seed,
                     )
                     .unwrap();
@@ -121,12 +121,10 @@ fn every_strategy_runs_and_the_result_does_not_depend_on_the_thread_count() {
     for name in RobustStrategy::NAMES {
         let strategy: RobustStrategy = name.parse().unwrap();
         let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| search_on_model(&Drift, &[1.0], &Home, &starts, 1, 1, &small(strategy)))
-                .unwrap()
+            with_threads(threads, || {
+                search_on_model(&Drift, &[1.0], &Home, &starts, 1, 1, &small(strategy))
+            })
+            .unwrap()
         };
         let one = run(1);
         assert_eq!(one, run(2), "{name}");
@@ -286,10 +284,10 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     }
     let dir = std::env::temp_dir().join(format!("rfx-robust-log-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
-    let methods = [rfx::core::robust::SearchMethod::Ars];
+    let methods = [rfx_core::robust::SearchMethod::Ars];
     let mut checks = 0;
-    let report = rfx::lab::robust::run(
-        rfx::lab::robust::Experiment::Model,
+    let report = rfx_lab::robust::run(
+        rfx_lab::robust::Experiment::Model,
         &config,
         &methods,
         3..4,
@@ -301,12 +299,9 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         },
     )
     .unwrap();
-    let log = rfx::core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
+    let log = rfx_core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
     assert_eq!(log.episodes.len(), 2);
-    assert!(matches!(
-        log.end,
-        Some(rfx::core::record::RunEnd::Completed)
-    ));
+    assert!(matches!(log.end, Some(rfx_core::record::RunEnd::Completed)));
     let results = log.messages("/results");
     assert_eq!(results.len(), 2);
     let runs: serde_json::Value = serde_json::from_str(&report.json().unwrap()).unwrap();
@@ -317,7 +312,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     }
     assert_eq!(results[1].1["result"]["strategy"], "epopt");
     // `rfx inspect` lists them.
-    let shown = rfx::lab::inspect::inspect(&log).unwrap();
+    let shown = rfx_lab::inspect::inspect(&log).unwrap();
     let worst = runs[0]["worst_case"]["worst"].as_f64().unwrap();
     assert!(shown.contains("[results] 2"), "{shown}");
     assert!(
@@ -327,8 +322,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         "{shown}"
     );
     // Other experiments run no exploration: a log directory is refused, not ignored.
-    let err = rfx::lab::robust::run(
-        rfx::lab::robust::Experiment::Sweep,
+    let err = rfx_lab::robust::run(
+        rfx_lab::robust::Experiment::Sweep,
         &config,
         &methods,
         0..1,
@@ -346,11 +341,11 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     // seed as above, so the same events).
     let mut calls = 0;
     let both = [
-        rfx::core::robust::SearchMethod::Ars,
-        rfx::core::robust::SearchMethod::Cem,
+        rfx_core::robust::SearchMethod::Ars,
+        rfx_core::robust::SearchMethod::Cem,
     ];
-    let err = rfx::lab::robust::run(
-        rfx::lab::robust::Experiment::Model,
+    let err = rfx_lab::robust::run(
+        rfx_lab::robust::Experiment::Model,
         &config,
         &both,
         3..4,
@@ -359,7 +354,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         || {
             calls += 1;
             if calls > checks {
-                Err(rfx::core::Error::Interrupted {
+                Err(rfx_core::Error::Interrupted {
                     reason: "test".into(),
                 })
             } else {
@@ -370,9 +365,9 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     .err()
     .expect("interrupted");
     assert!(err.to_string().contains("interrupted"), "{err}");
-    let log = rfx::core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
+    let log = rfx_core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
     assert!(
-        matches!(&log.end, Some(rfx::core::record::RunEnd::Failed(e)) if e.contains("interrupted")),
+        matches!(&log.end, Some(rfx_core::record::RunEnd::Failed(e)) if e.contains("interrupted")),
         "{:?}",
         log.end
     );

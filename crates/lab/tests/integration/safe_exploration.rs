@@ -5,22 +5,19 @@
 //! smaller than the preset's (population 50, 2 iterations) to keep the test near two minutes
 //! in the dev profile on 2 cores; RESULTS.md has the full-size runs.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::plan::Strategy;
+use rfx_sim::EnvKind;
 
-use std::path::Path;
-
-use rfx::core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
-use rfx::core::plan::Strategy;
-use rfx::sim::EnvKind;
+use crate::common::example_configs;
 
 const LIMIT: f64 = 2.0;
 
 fn config(strategy: Strategy, seed: u64, safe: bool, episodes: usize) -> ExplorerConfig {
-    let base = rfx::lab::preset::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
+    let base = rfx_lab::preset::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
     let mut c = if safe {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/configs/cartpole_safe.toml");
-        rfx::lab::settings::explorer_file(&path, base).unwrap()
+        let path = example_configs().join("cartpole_safe.toml");
+        rfx_lab::settings::explorer_file(&path, base).unwrap()
     } else {
         base
     };

@@ -2,12 +2,10 @@
 //! disturbance torque as extra action entries) sees the disturbance with the right strength,
 //! and RH-UCRL plans with it on the true pendulum.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use rfx::core::explore::{Explorer, ModelKind};
-use rfx::core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy, Strategy};
-use rfx::core::{Disturbable, JointInputs, System};
-use rfx::sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};
+use rfx_core::explore::{Explorer, ModelKind};
+use rfx_core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy, Strategy};
+use rfx_core::{Disturbable, JointInputs, System};
+use rfx_sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};
 
 const BOUND: f64 = 1.0;
 
@@ -26,7 +24,7 @@ fn the_joint_model_sees_the_disturbance_and_rh_ucrl_plans_with_it() {
     let joint = JointInputs::new(pendulum()).unwrap();
     assert_eq!((joint.action_dim(), joint.agent_dim()), (2, 1));
     let mut config =
-        rfx::lab::preset::preset(EnvKind::Pendulum, Strategy::Random, ModelKind::Gp, 2, 0);
+        rfx_lab::preset::preset(EnvKind::Pendulum, Strategy::Random, ModelKind::Gp, 2, 0);
     config.steps = 100;
     config.zero_shot_every = 0;
     let mut explorer = Explorer::new(config, Box::new(joint), vec![], vec![]).unwrap();
@@ -65,7 +63,7 @@ fn the_joint_model_sees_the_disturbance_and_rh_ucrl_plans_with_it() {
             ..Default::default()
         },
         3,
-        rfx::core::Bounds::symmetric_unit(1),
+        rfx_core::Bounds::symmetric_unit(1),
         1,
         2,
         0,
