@@ -1,15 +1,6 @@
 //! The `rfx` binary: `simulate`, its errors, and `--help`.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use std::process::Command;
-
-fn rfx(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_rfx"))
-        .args(args)
-        .output()
-        .expect("run rfx")
-}
+use crate::common::rfx;
 
 #[test]
 fn simulate_prints_a_table_and_a_summary() {

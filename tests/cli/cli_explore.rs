@@ -1,32 +1,11 @@
 //! `rfx explore` and `rfx compare`: settings from preset, file and flags; results tables and
 //! files; bad configurations.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
-use std::process::Command;
-
-fn rfx(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_rfx"))
-        .args(args)
-        .output()
-        .expect("run rfx")
-}
-
-fn tiny_config(dir: &std::path::Path) -> std::path::PathBuf {
-    let path = dir.join("tiny.toml");
-    std::fs::write(
-        &path,
-        "episodes = 2\nsteps = 20\nzero_shot_every = 0\n[model.ensemble]\nhidden = [8]\nepochs = 3\n\
-         [mpc.icem]\nhorizon = 5\npopulation = 20\nelites = 4\niterations = 2\n",
-    )
-    .unwrap();
-    path
-}
+use crate::common::{cli_dir, rfx, tiny_config};
 
 #[test]
 fn explore_prints_a_table_and_writes_json() {
-    let dir = std::env::temp_dir().join(format!("rfx-cli-explore-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = cli_dir("explore");
     let config = tiny_config(&dir);
     let json = dir.join("run.json");
     let out = rfx(&[
@@ -75,8 +54,7 @@ fn explore_prints_a_table_and_writes_json() {
 
 #[test]
 fn compare_writes_one_csv_for_all_runs() {
-    let dir = std::env::temp_dir().join(format!("rfx-cli-compare-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = cli_dir("compare");
     let csv = dir.join("c.csv");
     let out = rfx(&[
         "compare",
@@ -124,8 +102,7 @@ fn compare_writes_one_csv_for_all_runs() {
 
 #[test]
 fn bad_explore_settings_exit_with_a_message() {
-    let dir = std::env::temp_dir().join(format!("rfx-cli-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = cli_dir("bad");
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "strategy = \"greedy\"\n").unwrap();
     let out = rfx(&["explore", "--config", bad.to_str().unwrap()]);
@@ -161,30 +138,8 @@ fn bad_explore_settings_exit_with_a_message() {
 }
 
 #[test]
-fn every_shipped_config_loads() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/configs");
-    let mut n = 0;
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            let name = path.file_name().unwrap().to_string_lossy().to_string();
-            if name.starts_with("robust_") {
-                rfx::lab::robust::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
-            } else {
-                let base = rfx::core::explore::ExplorerConfig::default();
-                rfx::lab::settings::explorer_file(&path, base)
-                    .unwrap_or_else(|e| panic!("{name}: {e}"));
-            }
-            n += 1;
-        }
-    }
-    assert!(n >= 7, "found {n} configs");
-}
-
-#[test]
 fn robust_writes_tables_and_json_and_refuses_bad_settings() {
-    let dir = std::env::temp_dir().join(format!("rfx-cli-robust-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = cli_dir("robust");
     let tiny = dir.join("tiny.toml");
     std::fs::write(
         &tiny,

@@ -1,7 +1,5 @@
 //! The `simulate` example runs and prints its summary line.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
-
 use std::path::PathBuf;
 use std::process::Command;
 
