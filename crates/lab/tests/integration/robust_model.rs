@@ -331,8 +331,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         |_| {},
         || Ok(()),
     )
-    .err()
-    .expect("sweep has no log");
+    .expect_err("sweep has no log");
     assert!(err.to_string().contains("log directory"), "{err}");
     // A stop asked for between the two methods' searches: the first method's results are in
     // the log, which is finished with the interruption.
@@ -362,8 +361,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
             }
         },
     )
-    .err()
-    .expect("interrupted");
+    .expect_err("interrupted");
     assert!(err.to_string().contains("interrupted"), "{err}");
     let log = rfx_core::record::RunLog::open(&dir.join("model_seed3.mcap")).unwrap();
     assert!(
