@@ -1,0 +1,422 @@
+//! The strategies differ only in how η is chosen: optimised (opax), uniform (orx), zero (mean).
+//! Checked on hand-made models whose uncertainty is known.
+
+use std::sync::Mutex;
+
+use rfx_core::model::{FitReport, Model, Prediction, Samples};
+use rfx_core::plan::{Decision, IcemConfig, Mpc, MpcConfig, Objective, Strategy};
+use rfx_core::{Bounds, Error, Result};
+
+/// Mean change 0; epistemic std `0.1·exp(s₀)` in both dimensions, aleatoric 0.01: moving
+/// s₀ up is what raises future information gain, and only η can move it.
+struct Anisotropic;
+
+impl Model for Anisotropic {
+    fn name(&self) -> &'static str {
+        "anisotropic"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(3)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let n = inputs.len() / 3;
+        out.resize(n, 2);
+        for i in 0..n {
+            let s = 0.1 * inputs[3 * i].exp();
+            for j in 0..2 {
+                out.mean[2 * i + j] = 0.0;
+                out.epistemic_std[2 * i + j] = s;
+                out.aleatoric_std[2 * i + j] = 0.01;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Mean 0, epistemic std 1: a state moves by exactly β·η per step. Records every batch.
+struct Recorder(Mutex<Vec<Vec<f64>>>);
+
+impl Model for Recorder {
+    fn name(&self) -> &'static str {
+        "recorder"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.0.lock().unwrap().push(inputs.to_vec());
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        out.mean.fill(0.0);
+        out.epistemic_std.fill(1.0);
+        out.aleatoric_std.fill(0.1);
+        Ok(())
+    }
+}
+
+fn mpc(strategy: Strategy, obs: usize, seed: u64) -> Mpc {
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 8,
+            population: 200,
+            elites: 20,
+            iterations: 5,
+            ..Default::default()
+        },
+        beta: 1.0,
+        ..Default::default()
+    };
+    Mpc::new(strategy, config, obs, Bounds::symmetric_unit(1), seed).unwrap()
+}
+
+#[test]
+fn opax_optimises_eta_and_beats_orx_on_an_anisotropic_model() {
+    let start = [0.0, 0.0];
+    let mut opax_values = Vec::new();
+    let mut orx_values = Vec::new();
+    for seed in 0..3 {
+        let d = mpc(Strategy::Opax, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &start,
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert_eq!(d.eta.len(), 2);
+        // Raising s₀ is the only way to more information: η₀ is pushed to its bound.
+        assert!(d.eta[0] > 0.8, "seed {seed}: η = {:?}", d.eta);
+        opax_values.push(d.value);
+        let o = mpc(Strategy::Orx, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &start,
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert!(o.eta.is_empty());
+        orx_values.push(o.value);
+    }
+    for (a, b) in opax_values.iter().zip(&orx_values) {
+        assert!(a > b, "opax {opax_values:?} vs orx {orx_values:?}");
+    }
+}
+
+#[test]
+fn mean_uses_eta_zero() {
+    // With η = 0 and a zero mean the state never moves: the value is H times the reward at
+    // the start, whatever the seed or the actions.
+    let r0 = 2.0 * 0.5 * (1.0f64 + (0.1f64 / 0.01).powi(2)).ln();
+    for seed in 0..3 {
+        let d = mpc(Strategy::Mean, 2, seed)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain,
+            )
+            .unwrap();
+        assert!(
+            (d.value - 8.0 * r0).abs() < 1e-9,
+            "{} vs {}",
+            d.value,
+            8.0 * r0
+        );
+    }
+}
+
+#[test]
+fn orx_draws_eta_uniformly_in_the_unit_box() {
+    let model = Recorder(Mutex::new(Vec::new()));
+    let mut m = mpc(Strategy::Orx, 1, 5);
+    m.act(&model, &[1.0], &[0.0], Objective::InformationGain)
+        .unwrap();
+    let calls = model.0.lock().unwrap();
+    // Horizon 8: the second call of each iteration sees the states after one step, s = η.
+    let etas: Vec<f64> = calls
+        .iter()
+        .skip(1)
+        .step_by(8)
+        .flat_map(|c| c.chunks(2).map(|r| r[0]).collect::<Vec<_>>())
+        .collect();
+    assert!(etas.len() > 500);
+    assert!(etas.iter().all(|e| (-1.0..=1.0).contains(e)));
+    let n = etas.len() as f64;
+    let mean = etas.iter().sum::<f64>() / n;
+    let var = etas.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n;
+    assert!(
+        mean.abs() < 0.06 && (var - 1.0 / 3.0).abs() < 0.04,
+        "mean {mean}, var {var}"
+    );
+    let below = etas.iter().filter(|e| **e < -0.5).count() as f64 / n;
+    assert!((below - 0.25).abs() < 0.05, "{below}");
+}
+
+#[test]
+fn strategy_names_and_bad_configurations_are_typed_errors() {
+    for s in Strategy::ALL {
+        assert_eq!(s.name().parse::<Strategy>().unwrap(), s);
+    }
+    let err = "greedy".parse::<Strategy>().unwrap_err().to_string();
+    assert!(err.contains("opax") && err.contains("random"), "{err}");
+    let bad = MpcConfig {
+        beta: -1.0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        Mpc::new(Strategy::Opax, bad, 2, Bounds::symmetric_unit(1), 0),
+        Err(Error::InvalidOption { .. })
+    ));
+    let bad = MpcConfig {
+        icem: IcemConfig {
+            horizon: 0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(Mpc::new(Strategy::Opax, bad, 2, Bounds::symmetric_unit(1), 0).is_err());
+    // PETS needs members; H-UCRL needs a task.
+    let e = mpc(Strategy::Pets, 2, 0)
+        .act(
+            &Anisotropic,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            Objective::InformationGain,
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("members"), "{e}");
+    assert!(
+        mpc(Strategy::Hucrl, 2, 0)
+            .act(
+                &Anisotropic,
+                &[1.0, 1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain
+            )
+            .is_err()
+    );
+    assert!(
+        mpc(Strategy::Opax, 2, 0)
+            .act(
+                &Anisotropic,
+                &[1.0],
+                &[0.0, 0.0],
+                Objective::InformationGain
+            )
+            .is_err()
+    );
+}
+
+#[test]
+fn pets_follows_ensemble_members() {
+    use rfx_core::model::{Ensemble, EnsembleConfig};
+    let x: Vec<f64> = (0..300)
+        .map(|i| ((i * 37 % 101) as f64 / 50.0) - 1.0)
+        .collect();
+    let y: Vec<f64> = x
+        .chunks(3)
+        .flat_map(|r| [0.1 * r[2], 0.05 * r[0]])
+        .collect();
+    let mut model = Ensemble::new(EnsembleConfig {
+        members: 3,
+        hidden: vec![16],
+        epochs: 20,
+        ..Default::default()
+    })
+    .unwrap();
+    model.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
+    let a = mpc(Strategy::Pets, 2, 1)
+        .act(
+            &model,
+            &[1.0, 1.0],
+            &[0.1, -0.2],
+            Objective::InformationGain,
+        )
+        .unwrap();
+    let b = mpc(Strategy::Pets, 2, 1)
+        .act(
+            &model,
+            &[1.0, 1.0],
+            &[0.1, -0.2],
+            Objective::InformationGain,
+        )
+        .unwrap();
+    assert_eq!(
+        a,
+        Decision {
+            seconds: a.seconds,
+            ..b.clone()
+        }
+    );
+    assert!(a.value.is_finite() && a.value > 0.0 && a.action[0].abs() <= 1.0);
+}
+
+/// Δs = 0.1·a with epistemic std `sigma`: the agent can cancel an adversary when
+/// `sigma ≤ 0.1`, not when it is larger.
+struct Pushable {
+    sigma: f64,
+}
+
+impl Model for Pushable {
+    fn name(&self) -> &'static str {
+        "pushable"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        for i in 0..n {
+            out.mean[i] = 0.1 * inputs[2 * i + 1];
+            out.epistemic_std[i] = self.sigma;
+            out.aleatoric_std[i] = 0.01;
+        }
+        Ok(())
+    }
+}
+
+/// Reward −s², the task of staying at 0.
+struct StayAtZero;
+
+impl rfx_core::Task for StayAtZero {
+    fn name(&self) -> &str {
+        "stay"
+    }
+    fn observation_dim(&self) -> usize {
+        1
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn reward_batch(&self, obs: &[f64], _: &[f64], out: &mut [f64]) -> Result<()> {
+        for (o, s) in out.iter_mut().zip(obs) {
+            *o = -s * s;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn pessimistic_planning_is_the_worst_case_over_eta() {
+    use rfx_core::plan::PessimisticMpc;
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 6,
+            population: 100,
+            elites: 10,
+            iterations: 4,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let bounds = Bounds::symmetric_unit(1);
+    // The agent can cancel any push of 0.05: the max-min value stays near 0 (alternating
+    // best responses over 2 rounds leave it slightly below).
+    let mut p = PessimisticMpc::new(config.clone(), 1, bounds.clone(), 2, 0).unwrap();
+    let weak = p
+        .act(&Pushable { sigma: 0.05 }, &[1.0], &[0.0], &StayAtZero)
+        .unwrap();
+    assert!(weak.value <= 1e-12 && weak.value > -0.15, "{}", weak.value);
+    // Pushes of 0.5 overwhelm the agent's 0.1: the worst case is clearly negative, and worse
+    // than what the mean model promises (0, by doing nothing).
+    let mut p = PessimisticMpc::new(config.clone(), 1, bounds.clone(), 2, 0).unwrap();
+    let strong = p
+        .act(&Pushable { sigma: 0.5 }, &[1.0], &[0.0], &StayAtZero)
+        .unwrap();
+    let mean = mpc_with(config.clone(), Strategy::Mean)
+        .act(
+            &Pushable { sigma: 0.5 },
+            &[1.0],
+            &[0.0],
+            Objective::Task(&StayAtZero),
+        )
+        .unwrap();
+    assert!(
+        strong.value < -0.5 && mean.value > -1e-3,
+        "pessimistic {} mean {}",
+        strong.value,
+        mean.value
+    );
+    // β = 0 removes the adversary's lever: pessimistic equals the mean model.
+    let flat = MpcConfig {
+        beta: 0.0,
+        ..config
+    };
+    let mut p = PessimisticMpc::new(flat, 1, bounds, 2, 0).unwrap();
+    assert!(
+        p.act(&Pushable { sigma: 0.5 }, &[1.0], &[0.0], &StayAtZero)
+            .unwrap()
+            .value
+            > -1e-3
+    );
+}
+
+fn mpc_with(config: MpcConfig, strategy: Strategy) -> Mpc {
+    Mpc::new(strategy, config, 1, Bounds::symmetric_unit(1), 0).unwrap()
+}
+
+#[test]
+fn particles_sample_aleatoric_noise_and_average_their_scores() {
+    let model = Recorder(Mutex::new(Vec::new()));
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 8,
+            population: 50,
+            elites: 5,
+            iterations: 1,
+            ..Default::default()
+        },
+        particles: 4,
+        sample_aleatoric: true,
+        ..Default::default()
+    };
+    let d = Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 3)
+        .unwrap()
+        .act(&model, &[1.0], &[0.0], Objective::InformationGain)
+        .unwrap();
+    // σ is constant, so every particle scores H·½ln(1 + 1/0.1²): the mean, not the sum.
+    let per_step = 0.5 * (1.0f64 + 100.0).ln();
+    assert!((d.value - 8.0 * per_step).abs() < 1e-9, "{}", d.value);
+    let calls = model.0.lock().unwrap();
+    // The second call sees s = σ_al·ε for 4 particles of each of 50 candidates.
+    let rows: Vec<&[f64]> = calls[1].chunks(2).collect();
+    assert_eq!(rows.len(), 200);
+    for c in rows.chunks(4) {
+        assert!(
+            c.iter().all(|r| r[1] == c[0][1]),
+            "one action per candidate"
+        );
+        assert!(c[0][0] != c[1][0], "particles differ");
+    }
+    let n = rows.len() as f64;
+    let var = rows.iter().map(|r| r[0] * r[0]).sum::<f64>() / n;
+    assert!((var.sqrt() - 0.1).abs() < 0.02, "std {}", var.sqrt());
+    let bad = MpcConfig {
+        particles: 0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        Mpc::new(Strategy::Mean, bad, 1, Bounds::symmetric_unit(1), 0),
+        Err(Error::InvalidOption { .. })
+    ));
+}

@@ -1,0 +1,153 @@
+//! Exploration on the true pendulum with a GP model: after 10 episodes OpAX and ORX leave less
+//! epistemic uncertainty on the reference set than random actions, for 3 seeds. The slowest
+//! test of the suite (about two minutes in the dev profile); episodes are 80 steps and the
+//! planner small to keep it there.
+
+use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx_sim::EnvKind;
+
+use crate::common::with_threads;
+
+fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
+    let mut c = rfx_lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
+    c.steps = 80;
+    c.model.gp.max_optimization_points = 300;
+    c.zero_shot_every = 0;
+    c.model.sparse_gp.inducing_points = 200;
+    c.model.sparse_gp.gp.max_optimization_points = 300;
+    c.model.sparse_gp.gp.optimize_every = 1;
+    c.mpc = MpcConfig {
+        icem: IcemConfig {
+            horizon: 10,
+            population: 40,
+            elites: 5,
+            iterations: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    c
+}
+
+fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
+    let env = EnvKind::Pendulum;
+    let sets = env.evaluation_sets(2000, 77);
+    let mut explorer =
+        Explorer::new(config(strategy, seed), env.make().unwrap(), sets, vec![]).unwrap();
+    explorer.run(|_| Ok(())).unwrap()
+}
+
+#[test]
+fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
+    for seed in 0..3 {
+        let max = |m: &[EpisodeMetrics]| m.last().unwrap().uncertainty[0].1;
+        let random = run(Strategy::Random, seed);
+        let opax = run(Strategy::Opax, seed);
+        let orx = run(Strategy::Orx, seed);
+        let curve = |m: &[EpisodeMetrics]| {
+            m.iter()
+                .map(|e| format!("{:.3}", e.uncertainty[0].1))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        eprintln!(
+            "seed {seed} opax   {}\nseed {seed} orx    {}\nseed {seed} random {}",
+            curve(&opax),
+            curve(&orx),
+            curve(&random)
+        );
+        eprintln!(
+            "seed {seed}: max Σσ_ep after 10 episodes: opax {:.4}, orx {:.4}, random {:.4}",
+            max(&opax),
+            max(&orx),
+            max(&random)
+        );
+        // Episode 0 is random for every strategy: the same data, the same model.
+        assert_eq!(opax[0].uncertainty, random[0].uncertainty);
+        assert!(max(&opax) < max(&random), "seed {seed}");
+        assert!(max(&orx) < max(&random), "seed {seed}");
+    }
+}
+
+#[test]
+fn bad_explorer_settings_are_typed_errors() {
+    let env = EnvKind::Pendulum;
+    for bad in [
+        ExplorerConfig {
+            episodes: 0,
+            ..Default::default()
+        },
+        ExplorerConfig {
+            strategy: Strategy::Hucrl,
+            ..Default::default()
+        },
+        ExplorerConfig {
+            mpc: MpcConfig {
+                beta: -1.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+    ] {
+        assert!(Explorer::new(bad, env.make().unwrap(), vec![], vec![]).is_err());
+    }
+    let wrong = rfx_core::explore::EvaluationSet {
+        name: "x".into(),
+        inputs: vec![0.0; 3],
+    };
+    assert!(
+        Explorer::new(
+            ExplorerConfig::default(),
+            env.make().unwrap(),
+            vec![wrong],
+            vec![]
+        )
+        .is_err()
+    );
+    assert!(
+        "gpx"
+            .parse::<ModelKind>()
+            .unwrap_err()
+            .to_string()
+            .contains("sparse-gp")
+    );
+}
+
+#[test]
+fn exploration_is_bit_identical_whatever_the_thread_count() {
+    let run_with = |threads: usize, strategy: Strategy| {
+        with_threads(threads, || {
+            let mut c = config(strategy, 4);
+            c.episodes = 3;
+            c.steps = 30;
+            c.model.kind = ModelKind::Ensemble;
+            c.model.ensemble.hidden = vec![16];
+            c.model.ensemble.epochs = 5;
+            let env = EnvKind::Pendulum;
+            let mut explorer =
+                Explorer::new(c, env.make().unwrap(), env.evaluation_sets(500, 1), vec![]).unwrap();
+            let metrics = explorer.run(|_| Ok(())).unwrap();
+            let u: Vec<u64> = metrics
+                .iter()
+                .flat_map(|m| {
+                    m.uncertainty
+                        .iter()
+                        .flat_map(|u| [u.1.to_bits(), u.2.to_bits()])
+                })
+                .collect();
+            (
+                u,
+                explorer
+                    .dataset()
+                    .inputs()
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>(),
+            )
+        })
+    };
+    for strategy in [Strategy::Opax, Strategy::Pets] {
+        assert_eq!(run_with(1, strategy), run_with(2, strategy), "{strategy}");
+    }
+}
