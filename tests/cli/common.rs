@@ -71,3 +71,8 @@ pub fn untimed(m: &[EpisodeMetrics]) -> Vec<EpisodeMetrics> {
         })
         .collect()
 }
+
+/// The repository's root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}

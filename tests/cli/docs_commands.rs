@@ -1,16 +1,13 @@
 //! Every shell command of README.md and docs/*.md still runs: each line of a ```sh block is
 //! checked against what it needs. `cargo run --release -- ARGS` must parse with the CLI's
-//! parser and name existing input files; `--example NAME`, `cargo test --test NAME`,
+//! parser and name existing input files; `--example NAME`, `cargo test [-p PACKAGE] --test NAME [MODULE::]`,
 //! `python -m MODULE`, `python SCRIPT.py`, `bash SCRIPT.sh` and the Python set-up commands
 //! must name files of this repository. Any other command fails the test, so a new kind of
 //! command cannot slip into the docs unchecked.
 
 use std::path::{Path, PathBuf};
 
-/// The repository's root.
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::root;
 
 /// README.md and every `docs/*.md`, in a fixed order.
 fn doc_pages(root: &Path) -> Vec<PathBuf> {
@@ -242,23 +239,63 @@ fn check_cargo_run(root: &Path, rest: &[&str]) -> Result<(), String> {
     }
 }
 
-/// `cargo test --test NAME [-- ARGS]`: the test file exists at the root or in a crate.
+/// `cargo test [-p PACKAGE] --test NAME [MODULE::] [-- ARGS]`: the package is the root or a
+/// crate of `crates/`, the test target exists in it (`tests/NAME.rs` or `tests/NAME/main.rs`)
+/// and a module filter names a module file of that target.
 fn check_cargo_test(root: &Path, rest: &[&str]) -> Result<(), String> {
-    let name = match rest {
-        ["--test", name, tail @ ..] if tail.first().is_none_or(|w| *w == "--") => *name,
-        _ => return Err("only `cargo test --test NAME [-- ARGS]` is covered".to_string()),
+    let (package, rest) = match rest {
+        ["-p", package, rest @ ..] => (Some(*package), rest),
+        rest => (None, rest),
     };
-    let mut candidates = vec![root.join("tests").join(format!("{name}.rs"))];
-    if let Ok(crates) = std::fs::read_dir(root.join("crates")) {
-        for entry in crates.flatten() {
-            candidates.push(entry.path().join("tests").join(format!("{name}.rs")));
+    let (name, filter) = match rest {
+        ["--test", name, tail @ ..] if tail.first().is_none_or(|w| *w == "--") => (*name, None),
+        ["--test", name, filter, tail @ ..] if tail.first().is_none_or(|w| *w == "--") => {
+            (*name, Some(*filter))
         }
+        _ => {
+            return Err(
+                "only `cargo test [-p PACKAGE] --test NAME [MODULE::] [-- ARGS]` is covered"
+                    .to_string(),
+            );
+        }
+    };
+    let dir = match package {
+        None | Some("rfx") => root.to_path_buf(),
+        Some(package) => {
+            package_dir(root, package).ok_or_else(|| format!("no package {package} in crates/"))?
+        }
+    };
+    let tests = dir.join("tests");
+    if tests.join(format!("{name}.rs")).is_file() {
+        return match filter {
+            None => Ok(()),
+            Some(f) => Err(format!(
+                "{name}.rs is one module; the filter {f} is not checked"
+            )),
+        };
     }
-    if candidates.iter().any(|p| p.is_file()) {
-        Ok(())
-    } else {
-        Err(format!("no test {name}.rs in tests/ or crates/*/tests/"))
+    let target = tests.join(name);
+    if !target.join("main.rs").is_file() {
+        return Err(format!("no test target {name} in {}", tests.display()));
     }
+    match filter.map(|f| f.trim_end_matches("::")) {
+        Some(module) if !target.join(format!("{module}.rs")).is_file() => Err(format!(
+            "the test target {name} has no module {module} ({})",
+            target.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The folder of the workspace crate whose manifest names `package`.
+fn package_dir(root: &Path, package: &str) -> Option<PathBuf> {
+    let crates = std::fs::read_dir(root.join("crates")).ok()?;
+    crates.flatten().map(|e| e.path()).find(|dir| {
+        std::fs::read_to_string(dir.join("Cargo.toml")).is_ok_and(|m| {
+            m.lines()
+                .any(|l| l.trim() == format!("name = \"{package}\""))
+        })
+    })
 }
 
 /// Parses `args` with the `rfx` CLI's own parser; asking for help or the version is fine.
@@ -445,6 +482,8 @@ fn the_checks_accept_the_known_kinds_and_refuse_the_rest() {
         "RAYON_NUM_THREADS=1 cargo run --release -- robust noise --print-config",
         "bash scripts/test.sh",
         ".venv/bin/python -m rfx.plot runs/*.mcap --out figures",
+        "cargo test -p rfx-sim --test integration sim_vs_ode:: -- --nocapture",
+        "cargo test --test cli layering::",
     ] {
         assert_eq!(check_text(ok), Ok(()), "{ok}");
     }
@@ -459,6 +498,15 @@ fn the_checks_accept_the_known_kinds_and_refuse_the_rest() {
         ("cargo run -- simulate", "--release"),
         ("python -m json.tool", "no module json.tool"),
         ("cargo run --release -- simulate | head", "pipelines"),
+        (
+            "cargo test -p rfx-sim --test integration nope::",
+            "no module nope",
+        ),
+        (
+            "cargo test -p rfx-nope --test integration",
+            "no package rfx-nope",
+        ),
+        ("cargo test --test sim_vs_ode", "no test target sim_vs_ode"),
     ] {
         let e = check_text(bad).expect_err(bad);
         assert!(e.contains(why), "{bad}: {e}");
