@@ -22,7 +22,7 @@ use crate::seed;
 use crate::system::System;
 use crate::task::Task;
 
-pub use crate::model::{ModelKind, ModelSpec};
+use crate::model::ModelSpec;
 
 crate::name_enum! {
     /// How zero-shot tasks are planned.

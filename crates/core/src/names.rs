@@ -342,7 +342,8 @@ mod tests {
 
     #[test]
     fn the_crate_enums_keep_their_names_and_messages() {
-        use crate::explore::{ModelKind, ZeroShotPlanner};
+        use crate::explore::ZeroShotPlanner;
+        use crate::model::ModelKind;
         use crate::model::{CalibrationMethod, KernelKind};
         use crate::plan::{RobustStrategy, Strategy};
         use crate::robust::SearchMethod;

@@ -4,7 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use rfx_core::explore::{ExplorerConfig, ModelKind};
+use rfx_core::explore::ExplorerConfig;
+use rfx_core::model::ModelKind;
 use rfx_core::plan::{IcemConfig, Strategy};
 use rfx_core::{Error, LogProblem};
 use rfx_sim::{EnvKind, Error as SimError};

@@ -3,7 +3,8 @@
 //! test of the suite (about two minutes in the dev profile); episodes are 80 steps and the
 //! planner small to keep it there.
 
-use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig};
+use rfx_core::model::ModelKind;
 use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
 use rfx_sim::EnvKind;
 

@@ -2,7 +2,8 @@
 //! disturbance torque as extra action entries) sees the disturbance with the right strength,
 //! and RH-UCRL plans with it on the true pendulum.
 
-use rfx_core::explore::{Explorer, ModelKind};
+use rfx_core::explore::Explorer;
+use rfx_core::model::ModelKind;
 use rfx_core::plan::{IcemConfig, MpcConfig, RobustMpc, RobustStrategy, Strategy};
 use rfx_core::{Disturbable, JointInputs, System};
 use rfx_sim::{EnvKind, Pendulum, PendulumConfig, PendulumSwingUp};

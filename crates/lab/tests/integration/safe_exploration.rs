@@ -5,7 +5,8 @@
 //! smaller than the preset's (population 50, 2 iterations) to keep the test near two minutes
 //! in the dev profile on 2 cores; RESULTS.md has the full-size runs.
 
-use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ModelKind};
+use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig};
+use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_sim::EnvKind;
 
