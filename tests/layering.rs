@@ -29,7 +29,9 @@ fn nothing_in_crates_imports_the_root_package() {
         for line in manifest.lines() {
             let line = line.trim();
             assert!(
-                !(line.starts_with("rfx ") || line.starts_with("rfx=") || line.contains("\"../..\"")),
+                !(line.starts_with("rfx ")
+                    || line.starts_with("rfx=")
+                    || line.contains("\"../..\"")),
                 "crates/{krate}/Cargo.toml depends on the root package: {line}"
             );
         }
@@ -53,11 +55,17 @@ fn nothing_in_crates_imports_the_root_package() {
 fn the_python_module_builds_no_terminal_crates() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .args(["tree", "-p", "rfx-py", "-e", "normal", "--prefix", "none", "--locked"])
+        .args([
+            "tree", "-p", "rfx-py", "-e", "normal", "--prefix", "none", "--locked",
+        ])
         .current_dir(root())
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let tree = String::from_utf8_lossy(&out.stdout);
     assert!(tree.contains("rfx-lab"), "{tree}");
     for name in ["clap", "indicatif", "console", "anstream", "crossterm"] {
