@@ -2,7 +2,8 @@
 //! `mcap` readers, or with [`RunLog`].
 //!
 //! Messages are JSON with a JSON Schema per channel (draft 2020-12, stored in the file), in
-//! zstd-compressed chunks. Channels:
+//! zstd-compressed chunks. Each channel's messages are one type of [`message`], and its schema
+//! is derived from that type. Channels:
 //!
 //! | topic | when | content |
 //! |---|---|---|
@@ -65,6 +66,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
+pub mod message;
 mod read;
 mod schema;
 
@@ -73,7 +75,9 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use serde_json::{Value, json};
+use serde_json::Value;
+
+use message::{ChannelMessage, Quaternion, Time, Vector3};
 
 pub use read::{ChannelStats, RunEnd, RunLog};
 pub use schema::SCHEMA_VERSION;
@@ -142,25 +146,25 @@ impl Recorder {
         let config = explorer.config();
         let system = explorer.system();
         let bounds = system.action_bounds();
-        let header = json!({
-            "schema_version": SCHEMA_VERSION,
-            "rfx_version": env!("CARGO_PKG_VERSION"),
-            "seed": config.seed,
-            "strategy": config.strategy.name(),
-            "system": {
-                "name": system.name(),
-                "observation_dim": system.observation_dim(),
-                "action_dim": system.action_dim(),
-                "dt": system.dt(),
-                "action_low": bounds.low(),
-                "action_high": bounds.high(),
-            },
-            "model": explorer.model().name(),
-            "tasks": explorer.task_names(),
-            "evaluation_sets": explorer.set_names(),
-            "config": serde_json::to_value(config)
+        let header = message::RunConfig {
+            config: serde_json::to_value(config)
                 .map_err(|e| log_error(&part, LogProblem::Write, e))?,
-        });
+            evaluation_sets: explorer.set_names(),
+            model: explorer.model().name().to_string(),
+            rfx_version: env!("CARGO_PKG_VERSION").to_string(),
+            schema_version: SCHEMA_VERSION,
+            seed: config.seed,
+            strategy: config.strategy.name().to_string(),
+            system: message::SystemInfo {
+                action_dim: system.action_dim(),
+                action_high: bounds.high().to_vec(),
+                action_low: bounds.low().to_vec(),
+                dt: system.dt(),
+                name: system.name().to_string(),
+                observation_dim: system.observation_dim(),
+            },
+            tasks: explorer.task_names(),
+        };
         let mut recorder = Recorder {
             writer: Some(writer),
             channels: BTreeMap::new(),
@@ -175,7 +179,7 @@ impl Recorder {
             prediction: Prediction::default(),
         };
         recorder.register()?;
-        recorder.write("/run/config", 0.0, &header)?;
+        recorder.write(0.0, &header)?;
         recorder.flush()?;
         Ok(recorder)
     }
@@ -206,7 +210,8 @@ impl Recorder {
         Ok(())
     }
 
-    fn write(&mut self, topic: &'static str, time: f64, message: &Value) -> Result<()> {
+    fn write<M: ChannelMessage>(&mut self, time: f64, message: &M) -> Result<()> {
+        let topic = M::TOPIC;
         let Some(&channel_id) = self.channels.get(topic) else {
             return Err(log_error(
                 &self.part,
@@ -263,21 +268,24 @@ impl Recorder {
                 bodies,
             } => {
                 self.time = *time;
-                let reward_map: serde_json::Map<String, Value> = self
+                let rewards = self
                     .task_names
                     .iter()
                     .zip(rewards.iter())
-                    .map(|(n, r)| (n.clone(), json!(r)))
+                    .map(|(n, r)| (n.clone(), *r))
                     .collect();
                 self.write(
-                    "/trajectory",
                     *time,
-                    &json!({
-                        "episode": episode, "step": step, "time": time,
-                        "observation": observation, "action": decision.action,
-                        "next_observation": next, "terminated": terminated,
-                        "rewards": reward_map,
-                    }),
+                    &message::Transition {
+                        action: decision.action.clone(),
+                        episode: *episode,
+                        next_observation: next.to_vec(),
+                        observation: observation.to_vec(),
+                        rewards,
+                        step: *step,
+                        terminated: *terminated,
+                        time: *time,
+                    },
                 )?;
                 if let (Some(p), Some(gain)) = (prediction, information_gain) {
                     let error: Vec<f64> = next
@@ -287,27 +295,37 @@ impl Recorder {
                         .map(|((n, o), m)| n - o - m)
                         .collect();
                     self.write(
-                        "/uncertainty",
                         *time,
-                        &json!({
-                            "episode": episode, "step": step, "time": time,
-                            "epistemic_std": p.epistemic_std, "aleatoric_std": p.aleatoric_std,
-                            "predicted_delta": p.mean, "prediction_error": error,
-                            "information_gain": gain,
-                        }),
+                        &message::Uncertainty {
+                            aleatoric_std: p.aleatoric_std.clone(),
+                            episode: *episode,
+                            epistemic_std: p.epistemic_std.clone(),
+                            information_gain: *gain,
+                            predicted_delta: p.mean.clone(),
+                            prediction_error: error,
+                            step: *step,
+                            time: *time,
+                        },
                     )?;
                 }
-                let strategy = self.strategy.clone();
+                let strategy = if decision.iterations == 0 {
+                    "random".to_string()
+                } else {
+                    self.strategy.clone()
+                };
                 self.write(
-                    "/plan",
                     *time,
-                    &json!({
-                        "episode": episode, "step": step, "time": time,
-                        "strategy": if decision.iterations == 0 { "random" } else { &strategy },
-                        "value": decision.value, "iterations": decision.iterations,
-                        "candidates": decision.evaluated, "seconds": decision.seconds,
-                        "eta": decision.eta,
-                    }),
+                    &message::Plan {
+                        candidates: decision.evaluated,
+                        episode: *episode,
+                        eta: decision.eta.clone(),
+                        iterations: decision.iterations,
+                        seconds: decision.seconds,
+                        step: *step,
+                        strategy,
+                        time: *time,
+                        value: decision.value,
+                    },
                 )?;
                 self.write_scene(*time, bodies)?;
             }
@@ -330,37 +348,8 @@ impl Recorder {
 
     fn write_episode(&mut self, m: &EpisodeMetrics) -> Result<()> {
         let time = self.time;
-        self.write(
-            "/model",
-            time,
-            &json!({
-                "episode": m.episode, "time": time,
-                "train_size": m.train_size, "holdout_size": m.holdout_size,
-                "loss": m.fit_loss, "alpha": m.alpha, "coverage": m.coverage,
-                "fit_seconds": m.fit_seconds,
-            }),
-        )?;
-        let uncertainty: Vec<Value> = m
-            .uncertainty
-            .iter()
-            .map(|(set, max, mean)| json!({"set": set, "max": max, "mean": mean}))
-            .collect();
-        let zero_shot: Vec<Value> = m
-            .zero_shot
-            .iter()
-            .map(|(task, ret)| json!({"task": task, "return": ret}))
-            .collect();
-        self.write(
-            "/metrics",
-            time,
-            &json!({
-                "episode": m.episode, "time": time,
-                "uncertainty": uncertainty, "zero_shot": zero_shot,
-                "information_gain": m.information_gain, "plan_seconds": m.plan_seconds,
-                "zero_shot_seconds": m.zero_shot_seconds, "violations": m.violations,
-                "interventions": m.interventions,
-            }),
-        )
+        self.write(time, &message::ModelFit::new(m, time))?;
+        self.write(time, &message::EpisodeMetrics::new(m, time))
     }
 
     fn write_map(&mut self, episode: usize, model: &dyn Model, map: &SigmaMap) -> Result<()> {
@@ -372,15 +361,22 @@ impl Recorder {
             .chunks_exact(d)
             .map(|r| r.iter().sum())
             .collect();
-        let rows: Vec<&[f64]> = sums.chunks(map.x.len().max(1)).collect();
+        let sigma = sums
+            .chunks(map.x.len().max(1))
+            .map(<[f64]>::to_vec)
+            .collect();
         let time = self.time;
         self.write(
-            "/sigma_map",
             time,
-            &json!({
-                "episode": episode, "time": time, "x_name": map.x_name, "y_name": map.y_name,
-                "x": map.x, "y": map.y, "sigma": rows,
-            }),
+            &message::SigmaMap {
+                episode,
+                sigma,
+                time,
+                x: map.x.clone(),
+                x_name: map.x_name.clone(),
+                y: map.y.clone(),
+                y_name: map.y_name.clone(),
+            },
         )
     }
 
@@ -388,43 +384,55 @@ impl Recorder {
         if bodies.is_empty() {
             return Ok(());
         }
-        let nanos = nanoseconds(time);
-        let stamp = json!({"sec": nanos / 1_000_000_000, "nsec": nanos % 1_000_000_000});
-        let rotation = |angle: f64| json!({"x": 0.0, "y": (0.5 * angle).sin(), "z": 0.0, "w": (0.5 * angle).cos()});
-        let transforms: Vec<Value> = bodies
+        let timestamp = Time::from_nanos(nanoseconds(time));
+        let transforms = bodies
             .iter()
-            .map(|b| {
-                json!({
-                    "timestamp": stamp, "parent_frame_id": "world", "child_frame_id": b.name,
-                    "translation": {"x": b.position[0], "y": b.position[1], "z": b.position[2]},
-                    "rotation": rotation(b.angle),
-                })
+            .map(|b| message::FrameTransform {
+                child_frame_id: b.name.to_string(),
+                parent_frame_id: "world".to_string(),
+                rotation: Quaternion::about_y(b.angle),
+                timestamp,
+                translation: Vector3::from(b.position),
             })
             .collect();
-        self.write("/tf", time, &json!({ "transforms": transforms }))?;
-        let entities: Vec<Value> = bodies
+        self.write(time, &message::FrameTransforms { transforms })?;
+        let entities = bodies
             .iter()
-            .map(|b| {
-                json!({
-                    "timestamp": stamp, "frame_id": "world", "id": b.name,
-                    "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": false,
-                    "metadata": [], "arrows": [], "spheres": [], "cylinders": [], "lines": [],
-                    "triangles": [], "texts": [], "models": [],
-                    "cubes": [{
-                        "pose": {
-                            "position": {"x": b.position[0], "y": b.position[1], "z": b.position[2]},
-                            "orientation": rotation(b.angle),
-                        },
-                        "size": {"x": b.size[0], "y": b.size[1], "z": b.size[2]},
-                        "color": {"r": 0.2, "g": 0.5, "b": 0.9, "a": 1.0},
-                    }],
-                })
+            .map(|b| message::SceneEntity {
+                arrows: Vec::new(),
+                cubes: vec![message::CubePrimitive {
+                    color: message::Color {
+                        a: 1.0,
+                        b: 0.9,
+                        g: 0.5,
+                        r: 0.2,
+                    },
+                    pose: message::Pose {
+                        orientation: Quaternion::about_y(b.angle),
+                        position: Vector3::from(b.position),
+                    },
+                    size: Vector3::from(b.size),
+                }],
+                cylinders: Vec::new(),
+                frame_id: "world".to_string(),
+                frame_locked: false,
+                id: b.name.to_string(),
+                lifetime: Time::default(),
+                lines: Vec::new(),
+                metadata: Vec::new(),
+                models: Vec::new(),
+                spheres: Vec::new(),
+                texts: Vec::new(),
+                timestamp,
+                triangles: Vec::new(),
             })
             .collect();
         self.write(
-            "/scene",
             time,
-            &json!({"deletions": [], "entities": entities}),
+            &message::SceneUpdate {
+                deletions: Vec::new(),
+                entities,
+            },
         )
     }
 
@@ -441,9 +449,12 @@ impl Recorder {
         }
         let time = self.time;
         self.write(
-            "/results",
             time,
-            &json!({"kind": kind, "time": time, "result": result}),
+            &message::AnalysisResult {
+                kind: kind.to_string(),
+                result: result.clone(),
+                time,
+            },
         )?;
         self.flush()
     }
@@ -451,13 +462,17 @@ impl Recorder {
     /// Writes `/run/end` (`completed` when `error` is `None`), the summary and index, and
     /// renames `NAME.part` to `NAME`; returns the final path.
     pub fn finish(mut self, error: Option<&Error>) -> Result<PathBuf> {
-        let end = json!({
-            "status": if error.is_none() { "completed" } else { "failed" },
-            "episodes": self.episodes,
-            "error": error.map(|e| e.to_string()),
-        });
+        let end = message::RunEnd {
+            episodes: self.episodes,
+            error: error.map(|e| e.to_string()),
+            status: if error.is_none() {
+                message::Status::Completed
+            } else {
+                message::Status::Failed
+            },
+        };
         let time = self.time;
-        self.write("/run/end", time, &end)?;
+        self.write(time, &end)?;
         if let Some(mut w) = self.writer.take() {
             w.finish()
                 .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;

@@ -1,9 +1,17 @@
 //! The channels of a run log and their JSON Schemas (draft 2020-12), written into the file so
-//! that any MCAP reader can decode and check the messages without rfx.
+//! that any MCAP reader can decode and check the messages without rfx. Each schema is derived
+//! from its channel's message type in [`message`](super::message) by
+//! [`schemars::schema_for!`], so a message and its schema cannot disagree.
 
-use serde_json::{Value, json};
+use schemars::schema_for;
+use serde_json::Value;
 
-/// The version of the message layout below; readers refuse files with a larger one.
+use super::message::{
+    AnalysisResult, ChannelMessage, EpisodeMetrics, FrameTransforms, ModelFit, Plan, RunConfig,
+    RunEnd, SceneUpdate, SigmaMap, Transition, Uncertainty,
+};
+
+/// The version of the message layout; readers refuse files with a larger one.
 pub const SCHEMA_VERSION: u32 = 1;
 
 /// One channel: its topic, schema name and schema.
@@ -13,281 +21,326 @@ pub(crate) struct ChannelSpec {
     pub schema: Value,
 }
 
-fn numbers() -> Value {
-    json!({"type": "array", "items": {"type": "number"}})
-}
-
-fn count() -> Value {
-    json!({"type": "integer", "minimum": 0})
-}
-
-fn object(title: &str, properties: Value) -> Value {
-    let required: Vec<String> = properties
-        .as_object()
-        .map(|o| o.keys().cloned().collect())
-        .unwrap_or_default();
-    json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
-}
-
-fn time() -> Value {
-    json!({
-        "type": "object",
-        "properties": {"sec": count(), "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}},
-        "required": ["sec", "nsec"],
-    })
-}
-
-fn vector3() -> Value {
-    json!({
-        "type": "object",
-        "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}},
-        "required": ["x", "y", "z"],
-    })
-}
-
-fn quaternion() -> Value {
-    json!({
-        "type": "object",
-        "properties": {
-            "x": {"type": "number"}, "y": {"type": "number"},
-            "z": {"type": "number"}, "w": {"type": "number"}
-        },
-        "required": ["x", "y", "z", "w"],
-    })
+/// The channel of messages `M`.
+fn channel<M: ChannelMessage>() -> ChannelSpec {
+    ChannelSpec {
+        topic: M::TOPIC,
+        schema_name: M::SCHEMA_NAME,
+        schema: schema_for!(M).to_value(),
+    }
 }
 
 /// Every channel rfx writes, in the order they are registered.
 pub(crate) fn channels() -> Vec<ChannelSpec> {
-    let episode_step = |extra: Value| {
-        let mut p = json!({"episode": count(), "step": count(), "time": {"type": "number"}});
-        if let (Some(p), Some(e)) = (p.as_object_mut(), extra.as_object()) {
-            p.extend(e.clone());
-        }
-        p
-    };
     vec![
-        ChannelSpec {
-            topic: "/run/config",
-            schema_name: "rfx.RunConfig",
-            schema: object(
-                "rfx.RunConfig",
-                json!({
-                    "schema_version": count(),
-                    "rfx_version": {"type": "string"},
-                    "seed": count(),
-                    "strategy": {"type": "string"},
-                    "system": {
-                        "type": "object",
-                        "properties": {
-                            "name": {"type": "string"},
-                            "observation_dim": count(),
-                            "action_dim": count(),
-                            "dt": {"type": "number"},
-                            "action_low": numbers(),
-                            "action_high": numbers()
-                        },
-                        "required": ["name", "observation_dim", "action_dim", "dt"]
-                    },
-                    "model": {"type": "string"},
-                    "tasks": {"type": "array", "items": {"type": "string"}},
-                    "evaluation_sets": {"type": "array", "items": {"type": "string"}},
-                    "config": {"type": "object"}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/trajectory",
-            schema_name: "rfx.Transition",
-            schema: object(
-                "rfx.Transition",
-                episode_step(json!({
-                    "observation": numbers(),
-                    "action": numbers(),
-                    "next_observation": numbers(),
-                    "terminated": {"type": "boolean"},
-                    "rewards": {"type": "object", "additionalProperties": {"type": "number"}}
-                })),
-            ),
-        },
-        ChannelSpec {
-            topic: "/uncertainty",
-            schema_name: "rfx.Uncertainty",
-            schema: object(
-                "rfx.Uncertainty",
-                episode_step(json!({
-                    "epistemic_std": numbers(),
-                    "aleatoric_std": numbers(),
-                    "predicted_delta": numbers(),
-                    "prediction_error": numbers(),
-                    "information_gain": {"type": "number"}
-                })),
-            ),
-        },
-        ChannelSpec {
-            topic: "/plan",
-            schema_name: "rfx.Plan",
-            schema: object(
-                "rfx.Plan",
-                episode_step(json!({
-                    "strategy": {"type": "string"},
-                    "value": {"type": "number"},
-                    "iterations": count(),
-                    "candidates": count(),
-                    "seconds": {"type": "number"},
-                    "eta": numbers()
-                })),
-            ),
-        },
-        ChannelSpec {
-            topic: "/model",
-            schema_name: "rfx.ModelFit",
-            schema: object(
-                "rfx.ModelFit",
-                json!({
-                    "episode": count(),
-                    "time": {"type": "number"},
-                    "train_size": count(),
-                    "holdout_size": count(),
-                    "loss": {"type": "number"},
-                    "alpha": numbers(),
-                    "coverage": numbers(),
-                    "fit_seconds": {"type": "number"}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/metrics",
-            schema_name: "rfx.EpisodeMetrics",
-            schema: object(
-                "rfx.EpisodeMetrics",
-                json!({
-                    "episode": count(),
-                    "time": {"type": "number"},
-                    "uncertainty": {"type": "array", "items": {
-                        "type": "object",
-                        "properties": {
-                            "set": {"type": "string"},
-                            "max": {"type": "number"},
-                            "mean": {"type": "number"}
-                        },
-                        "required": ["set", "max", "mean"]
-                    }},
-                    "zero_shot": {"type": "array", "items": {
-                        "type": "object",
-                        "properties": {"task": {"type": "string"}, "return": {"type": "number"}},
-                        "required": ["task", "return"]
-                    }},
-                    "information_gain": {"type": "number"},
-                    "plan_seconds": {"type": "number"},
-                    "zero_shot_seconds": {"type": "number"},
-                    "violations": {"type": ["integer", "null"], "minimum": 0},
-                    "interventions": {"type": ["integer", "null"], "minimum": 0}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/sigma_map",
-            schema_name: "rfx.SigmaMap",
-            schema: object(
-                "rfx.SigmaMap",
-                json!({
-                    "episode": count(),
-                    "time": {"type": "number"},
-                    "x_name": {"type": "string"},
-                    "y_name": {"type": "string"},
-                    "x": numbers(),
-                    "y": numbers(),
-                    "sigma": {"type": "array", "items": numbers()}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/results",
-            schema_name: "rfx.Result",
-            schema: object(
-                "rfx.Result",
-                json!({
-                    "kind": {"type": "string"},
-                    "time": {"type": "number"},
-                    "result": {"type": "object"}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/run/end",
-            schema_name: "rfx.RunEnd",
-            schema: object(
-                "rfx.RunEnd",
-                json!({
-                    "status": {"enum": ["completed", "failed"]},
-                    "episodes": count(),
-                    "error": {"type": ["string", "null"]}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/tf",
-            schema_name: "foxglove.FrameTransforms",
-            schema: object(
-                "foxglove.FrameTransforms",
-                json!({
-                    "transforms": {"type": "array", "items": {
-                        "type": "object",
-                        "properties": {
-                            "timestamp": time(),
-                            "parent_frame_id": {"type": "string"},
-                            "child_frame_id": {"type": "string"},
-                            "translation": vector3(),
-                            "rotation": quaternion()
-                        },
-                        "required": ["timestamp", "parent_frame_id", "child_frame_id",
-                                     "translation", "rotation"]
-                    }}
-                }),
-            ),
-        },
-        ChannelSpec {
-            topic: "/scene",
-            schema_name: "foxglove.SceneUpdate",
-            schema: object(
-                "foxglove.SceneUpdate",
-                json!({
-                    "deletions": {"type": "array"},
-                    "entities": {"type": "array", "items": {
-                        "type": "object",
-                        "properties": {
-                            "timestamp": time(),
-                            "frame_id": {"type": "string"},
-                            "id": {"type": "string"},
-                            "lifetime": time(),
-                            "frame_locked": {"type": "boolean"},
-                            "cubes": {"type": "array", "items": {
-                                "type": "object",
-                                "properties": {
-                                    "pose": {
-                                        "type": "object",
-                                        "properties": {
-                                            "position": vector3(),
-                                            "orientation": quaternion()
-                                        },
-                                        "required": ["position", "orientation"]
-                                    },
-                                    "size": vector3(),
-                                    "color": {"type": "object"}
-                                },
-                                "required": ["pose", "size", "color"]
-                            }}
-                        },
-                        "required": ["timestamp", "frame_id", "id", "cubes"]
-                    }}
-                }),
-            ),
-        },
+        channel::<RunConfig>(),
+        channel::<Transition>(),
+        channel::<Uncertainty>(),
+        channel::<Plan>(),
+        channel::<ModelFit>(),
+        channel::<EpisodeMetrics>(),
+        channel::<SigmaMap>(),
+        channel::<AnalysisResult>(),
+        channel::<RunEnd>(),
+        channel::<FrameTransforms>(),
+        channel::<SceneUpdate>(),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use std::collections::{BTreeMap, BTreeSet};
+
+    use serde::de::DeserializeOwned;
+    use serde_json::{Value, json};
+
+    use super::channels;
+    use crate::record::message::*;
+
+    fn stamp() -> Time {
+        Time::from_nanos(1_250_000_000)
+    }
+
+    /// One message of every channel, with every list non-empty where rfx fills it.
+    /// Each with its text and its text read back as a `Value`.
+    fn samples() -> Vec<(&'static str, String, Value)> {
+        fn sample<M: ChannelMessage + DeserializeOwned + PartialEq + std::fmt::Debug>(
+            m: M,
+        ) -> (&'static str, String, Value) {
+            let text = serde_json::to_string(&m).unwrap();
+            let back: M = serde_json::from_str(&text).unwrap();
+            assert_eq!(back, m, "{} does not round-trip", M::TOPIC);
+            (M::TOPIC, text.clone(), serde_json::from_str(&text).unwrap())
+        }
+        vec![
+            sample(RunConfig {
+                config: json!({"episodes": 2, "seed": 3}),
+                evaluation_sets: vec!["reference".into()],
+                model: "ensemble".into(),
+                rfx_version: "0.1.0".into(),
+                schema_version: super::SCHEMA_VERSION,
+                seed: 3,
+                strategy: "opax".into(),
+                system: SystemInfo {
+                    action_dim: 1,
+                    action_high: vec![1.0],
+                    action_low: vec![-1.0],
+                    dt: 0.05,
+                    name: "pendulum".into(),
+                    observation_dim: 3,
+                },
+                tasks: vec!["swing-up".into()],
+            }),
+            sample(Transition {
+                action: vec![0.5],
+                episode: 0,
+                next_observation: vec![1.0, 0.0, 0.1],
+                observation: vec![1.0, 0.0, 0.0],
+                rewards: BTreeMap::from([("swing-up".to_string(), -1.5)]),
+                step: 4,
+                terminated: false,
+                time: 0.25,
+            }),
+            sample(Uncertainty {
+                aleatoric_std: vec![0.01],
+                episode: 1,
+                epistemic_std: vec![0.2],
+                information_gain: 0.3,
+                predicted_delta: vec![0.1],
+                prediction_error: vec![-0.02],
+                step: 2,
+                time: 1.5,
+            }),
+            sample(Plan {
+                candidates: 40,
+                episode: 1,
+                eta: vec![0.1, -0.2],
+                iterations: 2,
+                seconds: 0.01,
+                step: 2,
+                strategy: "opax".into(),
+                time: 1.5,
+                value: 3.5,
+            }),
+            sample(ModelFit {
+                alpha: vec![1.2],
+                coverage: vec![0.9],
+                episode: 1,
+                fit_seconds: 0.5,
+                holdout_size: 10,
+                loss: 0.03,
+                time: 3.0,
+                train_size: 50,
+            }),
+            sample(EpisodeMetrics {
+                episode: 1,
+                information_gain: 4.0,
+                interventions: Some(2),
+                plan_seconds: 0.2,
+                time: 3.0,
+                uncertainty: vec![SetUncertainty {
+                    max: 0.9,
+                    mean: 0.4,
+                    set: "reference".into(),
+                }],
+                violations: None,
+                zero_shot: vec![ZeroShotReturn {
+                    value: -120.0,
+                    task: "swing-up".into(),
+                }],
+                zero_shot_seconds: 0.3,
+            }),
+            sample(SigmaMap {
+                episode: 1,
+                sigma: vec![vec![0.1, 0.2], vec![0.3, 0.4]],
+                time: 3.0,
+                x: vec![0.0, 1.0],
+                x_name: "theta".into(),
+                y: vec![-1.0, 1.0],
+                y_name: "omega".into(),
+            }),
+            sample(AnalysisResult {
+                kind: "robust_model".into(),
+                result: json!({"strategy": "opax", "returns": [1.0, 2.0]}),
+                time: 3.0,
+            }),
+            sample(RunEnd {
+                episodes: 2,
+                error: Some("stopped".into()),
+                status: Status::Failed,
+            }),
+            sample(FrameTransforms {
+                transforms: vec![FrameTransform {
+                    child_frame_id: "pole".into(),
+                    parent_frame_id: "world".into(),
+                    rotation: Quaternion::about_y(0.3),
+                    timestamp: stamp(),
+                    translation: Vector3::from([0.1, 0.0, 0.5]),
+                }],
+            }),
+            sample(SceneUpdate {
+                deletions: vec![],
+                entities: vec![SceneEntity {
+                    arrows: vec![],
+                    cubes: vec![CubePrimitive {
+                        color: Color {
+                            a: 1.0,
+                            b: 0.9,
+                            g: 0.5,
+                            r: 0.2,
+                        },
+                        pose: Pose {
+                            orientation: Quaternion::about_y(0.3),
+                            position: Vector3::from([0.1, 0.0, 0.5]),
+                        },
+                        size: Vector3::from([0.05, 0.05, 1.0]),
+                    }],
+                    cylinders: vec![],
+                    frame_id: "world".into(),
+                    frame_locked: false,
+                    id: "pole".into(),
+                    lifetime: Time::default(),
+                    lines: vec![],
+                    metadata: vec![],
+                    models: vec![],
+                    spheres: vec![],
+                    texts: vec![],
+                    timestamp: stamp(),
+                    triangles: vec![],
+                }],
+            }),
+        ]
+    }
+
+    /// Fields that may be absent when a message is read (`Option`s and `#[serde(default)]`),
+    /// as paths from the message's root.
+    const OPTIONAL: &[&str] = &[
+        "/system/action_high",
+        "/system/action_low",
+        "/interventions",
+        "/violations",
+        "/error",
+        "/entities[]/arrows",
+        "/entities[]/cylinders",
+        "/entities[]/frame_locked",
+        "/entities[]/lifetime",
+        "/entities[]/lines",
+        "/entities[]/metadata",
+        "/entities[]/models",
+        "/entities[]/spheres",
+        "/entities[]/texts",
+        "/entities[]/triangles",
+    ];
+
+    fn resolve<'a>(root: &'a Value, schema: &'a Value) -> &'a Value {
+        match schema["$ref"].as_str() {
+            Some(r) => {
+                let name = r.strip_prefix("#/$defs/").expect("a local definition");
+                &root["$defs"][name]
+            }
+            None => schema,
+        }
+    }
+
+    fn json_type(value: &Value) -> &'static str {
+        match value {
+            Value::Null => "null",
+            Value::Bool(_) => "boolean",
+            Value::Number(n) if n.is_u64() || n.is_i64() => "integer",
+            Value::Number(_) => "number",
+            Value::String(_) => "string",
+            Value::Array(_) => "array",
+            Value::Object(_) => "object",
+        }
+    }
+
+    /// Walks `value` and its schema together: types agree, an object's `properties` are its
+    /// keys, and `required` is every key but the optional ones.
+    fn check(root: &Value, schema: &Value, value: &Value, at: &str, seen: &mut BTreeSet<String>) {
+        let schema = resolve(root, schema);
+        if let Some(t) = schema.get("type") {
+            let types: Vec<&str> = match t {
+                Value::String(s) => vec![s.as_str()],
+                Value::Array(a) => a.iter().filter_map(Value::as_str).collect(),
+                _ => panic!("{at}: bad type {t}"),
+            };
+            let ty = json_type(value);
+            assert!(
+                types.contains(&ty) || (ty == "integer" && types.contains(&"number")),
+                "{at}: a {ty} against {types:?}"
+            );
+        }
+        match value {
+            Value::Object(map) => {
+                let Some(properties) = schema.get("properties").and_then(Value::as_object) else {
+                    // A free-form object or a map (`additionalProperties`).
+                    assert_eq!(schema["type"], "object", "{at}");
+                    return;
+                };
+                let keys: Vec<&String> = map.keys().collect();
+                let props: Vec<&String> = properties.keys().collect();
+                assert_eq!(props, keys, "{at}: properties and serialized keys");
+                let required: BTreeSet<&str> = schema["required"]
+                    .as_array()
+                    .map(|r| r.iter().filter_map(Value::as_str).collect())
+                    .unwrap_or_default();
+                let non_optional: BTreeSet<&str> = map
+                    .keys()
+                    .filter(|k| !OPTIONAL.contains(&format!("{at}/{k}").as_str()))
+                    .map(String::as_str)
+                    .collect();
+                assert_eq!(required, non_optional, "{at}: required");
+                assert_eq!(schema["additionalProperties"], Value::Null, "{at}");
+                for (k, v) in map {
+                    let path = format!("{at}/{k}");
+                    check(root, &properties[k], v, &path, seen);
+                    seen.insert(path);
+                }
+            }
+            Value::Array(items) => {
+                for item in items {
+                    check(root, &schema["items"], item, &format!("{at}[]"), seen);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn record_every_channel_has_a_derived_schema_that_matches_its_messages() {
+        let specs = channels();
+        let samples = samples();
+        let topics: Vec<&str> = specs.iter().map(|s| s.topic).collect();
+        let sampled: Vec<&str> = samples.iter().map(|s| s.0).collect();
+        assert_eq!(topics, sampled);
+        let unique: BTreeSet<&str> = topics.iter().copied().collect();
+        assert_eq!(unique.len(), topics.len());
+        let mut seen = BTreeSet::new();
+        for (spec, (_, _, message)) in specs.iter().zip(&samples) {
+            let schema = &spec.schema;
+            assert_eq!(
+                schema["$schema"], "https://json-schema.org/draft/2020-12/schema",
+                "{}",
+                spec.topic
+            );
+            assert_eq!(schema["title"], spec.schema_name, "{}", spec.topic);
+            assert_eq!(schema["type"], "object", "{}", spec.topic);
+            check(schema, schema, message, "", &mut seen);
+        }
+        for path in OPTIONAL {
+            assert!(seen.contains(*path), "{path} is in no sample");
+        }
+    }
+
+    #[test]
+    fn record_messages_serialize_with_sorted_keys() {
+        // Logs written before the message types were `serde_json::Value`s, whose keys are
+        // sorted: a message's text is the same as its `Value`'s when its fields are declared
+        // in that order, at every level.
+        for (topic, text, value) in samples() {
+            assert_eq!(serde_json::to_string(&value).unwrap(), text, "{topic}");
+        }
+    }
 }
