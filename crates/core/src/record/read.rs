@@ -3,11 +3,13 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use serde::de::DeserializeOwned;
 use serde_json::Value;
 
+use super::message::{self, ModelFit};
 use super::schema::SCHEMA_VERSION;
 use super::{log_error, part_path};
-use crate::error::{Error, LogProblem, Result};
+use crate::error::{LogProblem, Result};
 use crate::explore::{EpisodeMetrics, ExplorerConfig};
 
 /// Per-channel statistics of a log.
@@ -217,26 +219,9 @@ fn check_version(path: &Path, version: Option<u64>) -> Result<()> {
     }
 }
 
-fn bad(path: &Path, what: &str) -> Error {
-    log_error(path, LogProblem::Corrupt, what.to_string())
-}
-
-fn numbers(path: &Path, v: &Value, what: &str) -> Result<Vec<f64>> {
-    v.as_array()
-        .ok_or_else(|| bad(path, what))?
-        .iter()
-        .map(|x| x.as_f64().ok_or_else(|| bad(path, what)))
-        .collect()
-}
-
-fn number(path: &Path, v: &Value, what: &str) -> Result<f64> {
-    v.as_f64().ok_or_else(|| bad(path, what))
-}
-
-fn index(path: &Path, v: &Value, what: &str) -> Result<usize> {
-    v.as_u64()
-        .and_then(|x| usize::try_from(x).ok())
-        .ok_or_else(|| bad(path, what))
+/// The message `value` of `topic` as its type.
+fn typed<M: DeserializeOwned>(path: &Path, topic: &str, value: &Value) -> Result<M> {
+    M::deserialize(value).map_err(|e| log_error(path, LogProblem::Corrupt, format!("{topic}: {e}")))
 }
 
 /// Joins `/model` and `/metrics` by episode (both are flushed together).
@@ -247,67 +232,20 @@ fn episodes(
     let empty = Vec::new();
     let models = messages.get("/model").unwrap_or(&empty);
     let metrics = messages.get("/metrics").unwrap_or(&empty);
-    let mut out = Vec::new();
-    for ((_, model), (_, m)) in models.iter().zip(metrics) {
-        let episode = index(path, &m["episode"], "/metrics episode")?;
-        if index(path, &model["episode"], "/model episode")? != episode {
-            return Err(bad(
-                path,
-                "/model and /metrics disagree on the episode order",
-            ));
-        }
-        let uncertainty = m["uncertainty"]
-            .as_array()
-            .ok_or_else(|| bad(path, "/metrics uncertainty"))?
-            .iter()
-            .map(|u| {
-                Ok((
-                    u["set"]
-                        .as_str()
-                        .ok_or_else(|| bad(path, "/metrics uncertainty set"))?
-                        .to_string(),
-                    number(path, &u["max"], "/metrics uncertainty max")?,
-                    number(path, &u["mean"], "/metrics uncertainty mean")?,
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let zero_shot = m["zero_shot"]
-            .as_array()
-            .ok_or_else(|| bad(path, "/metrics zero_shot"))?
-            .iter()
-            .map(|z| {
-                Ok((
-                    z["task"]
-                        .as_str()
-                        .ok_or_else(|| bad(path, "/metrics zero_shot task"))?
-                        .to_string(),
-                    number(path, &z["return"], "/metrics zero_shot return")?,
-                ))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.push(EpisodeMetrics {
-            episode,
-            train_size: index(path, &model["train_size"], "/model train_size")?,
-            holdout_size: index(path, &model["holdout_size"], "/model holdout_size")?,
-            fit_loss: number(path, &model["loss"], "/model loss")?,
-            alpha: numbers(path, &model["alpha"], "/model alpha")?,
-            coverage: numbers(path, &model["coverage"], "/model coverage")?,
-            uncertainty,
-            zero_shot,
-            information_gain: number(path, &m["information_gain"], "/metrics information_gain")?,
-            plan_seconds: number(path, &m["plan_seconds"], "/metrics plan_seconds")?,
-            fit_seconds: number(path, &model["fit_seconds"], "/model fit_seconds")?,
-            zero_shot_seconds: number(path, &m["zero_shot_seconds"], "/metrics zero_shot_seconds")?,
-            // Absent from logs written before safe exploration existed.
-            violations: match m.get("violations") {
-                Some(Value::Null) | None => None,
-                Some(v) => Some(index(path, v, "/metrics violations")?),
-            },
-            interventions: match m.get("interventions") {
-                Some(Value::Null) | None => None,
-                Some(v) => Some(index(path, v, "/metrics interventions")?),
-            },
-        });
-    }
-    Ok(out)
+    models
+        .iter()
+        .zip(metrics)
+        .map(|((_, fit), (_, m))| {
+            let fit: ModelFit = typed(path, "/model", fit)?;
+            let m: message::EpisodeMetrics = typed(path, "/metrics", m)?;
+            if fit.episode != m.episode {
+                return Err(log_error(
+                    path,
+                    LogProblem::Corrupt,
+                    "/model and /metrics disagree on the episode order",
+                ));
+            }
+            Ok(m.join(fit))
+        })
+        .collect()
 }
