@@ -124,6 +124,25 @@ fn a_log_read_back_reproduces_the_metrics_exactly() {
             - u["predicted_delta"][j].as_f64().unwrap();
         assert!((u["prediction_error"][j].as_f64().unwrap() - expect).abs() < 1e-12);
     }
+    // Every message has the keys of the (derived) schema stored with its channel.
+    let bytes = std::fs::read(&path).unwrap();
+    let mut topics = std::collections::BTreeSet::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let stored = m.channel.schema.as_ref().unwrap();
+        let schema: serde_json::Value = serde_json::from_slice(&stored.data).unwrap();
+        let message: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let topic = &m.channel.topic;
+        assert_eq!(schema["title"], stored.name.as_str(), "{topic}");
+        let properties: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+        let keys: Vec<&String> = message.as_object().unwrap().keys().collect();
+        assert_eq!(properties, keys, "{topic}");
+        for r in schema["required"].as_array().unwrap() {
+            assert!(message.get(r.as_str().unwrap()).is_some(), "{topic}: {r}");
+        }
+        topics.insert(topic.clone());
+    }
+    assert_eq!(topics.len(), log.channels.len());
     std::fs::remove_dir_all(&d).ok();
 }
 
