@@ -159,3 +159,35 @@ pub fn default_log_path(dir: &Path, config: &ExplorerConfig, env: EnvKind) -> Pa
     }
     path
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_log_names_are_dated_and_never_taken() -> std::io::Result<()> {
+        let dir = std::env::temp_dir().join(format!("rfx-log-names-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        let config = ExplorerConfig::default();
+        let first = default_log_path(&dir, &config, EnvKind::CartPole);
+        let name = first
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default()
+            .to_string();
+        // YYYYMMDD-HHMMSS_cartpole_opax_s0.mcap, in UTC.
+        let (date, rest) = name.split_at(15);
+        assert_eq!(rest, "_cartpole_opax_s0.mcap", "{name}");
+        assert!(
+            date.chars()
+                .enumerate()
+                .all(|(i, c)| (i == 8 && c == '-') || (i != 8 && c.is_ascii_digit()))
+        );
+        assert!(date.starts_with("20"), "{name}");
+        std::fs::write(&first, b"")?;
+        let second = default_log_path(&dir, &config, EnvKind::CartPole);
+        assert_ne!(first, second);
+        std::fs::remove_dir_all(&dir)?;
+        Ok(())
+    }
+}
