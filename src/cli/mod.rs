@@ -203,7 +203,7 @@ impl Settings {
         set("zero_shot_every", self.zero_shot_every.map(Into::into));
         set("strategy", strategy.map(|s| s.name().into()));
         set("seed", seed.map(Into::into));
-        layers.push(Layer::json("flags", flags.into()));
+        layers.push(Layer::new("flags", flags));
         rfx::lab::settings::explorer(&base, layers)
     }
 

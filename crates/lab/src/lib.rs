@@ -21,7 +21,7 @@
 //! let base = preset::preset(EnvKind::Pendulum, Strategy::Orx, ModelKind::Ensemble, 2, 0);
 //! let flags = Layer::json("flags", serde_json::json!({
 //!     "steps": 20, "zero_shot_every": 0, "model": {"ensemble": {"epochs": 2}},
-//! }));
+//! }))?;
 //! let config = rfx_lab::settings::merge(&base, [flags])?;
 //! let result = session::run(EnvKind::Pendulum, config, None, |_| {})?;
 //! assert_eq!(result.episodes.len(), 2);

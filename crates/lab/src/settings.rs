@@ -13,7 +13,7 @@
 //!
 //! let base = ExplorerConfig::default();
 //! let file = Layer::toml("run.toml", "episodes = 3\n[mpc.icem]\nhorizon = 12\n")?;
-//! let flags = Layer::json("flags", serde_json::json!({"seed": 7}));
+//! let flags = Layer::json("flags", serde_json::json!({"seed": 7}))?;
 //! let c = merge(&base, [file, flags])?;
 //! assert_eq!((c.episodes, c.mpc.icem.horizon, c.seed), (3, 12, 7));
 //!
@@ -39,21 +39,22 @@ pub struct Layer {
 }
 
 impl Layer {
-    /// A layer from JSON-like data (CLI flags, Python keyword arguments); anything but an
-    /// object is the empty layer's error at merge time.
-    pub fn json(source: impl Into<String>, value: Value) -> Self {
+    /// A layer of keys (CLI flags, say).
+    pub fn new(source: impl Into<String>, value: Map<String, Value>) -> Self {
+        Layer {
+            source: source.into(),
+            value,
+        }
+    }
+
+    /// A layer from JSON-like data (Python keyword arguments, say): it must be an object.
+    pub fn json(source: impl Into<String>, value: Value) -> Result<Self> {
         let source = source.into();
         match value {
-            Value::Object(value) => Layer { source, value },
-            Value::Null => Layer {
-                source,
-                value: Map::new(),
-            },
-            other => {
-                let mut value = Map::new();
-                value.insert(String::new(), other);
-                Layer { source, value }
-            }
+            Value::Object(value) => Ok(Layer { source, value }),
+            other => Err(Error::Config(format!(
+                "{source}: expected a table of settings, got {other}"
+            ))),
         }
     }
 
@@ -62,12 +63,7 @@ impl Layer {
         let source = source.into();
         let value: Value = serde_json::from_str(text)
             .map_err(|e| Error::Config(format!("{source}: not a JSON object: {e}")))?;
-        if !value.is_object() {
-            return Err(Error::Config(format!(
-                "{source}: expected a table of settings, got {value}"
-            )));
-        }
-        Ok(Layer::json(source, value))
+        Layer::json(source, value)
     }
 
     /// A layer from TOML text.
@@ -78,23 +74,13 @@ impl Layer {
             .map_err(|e: toml::de::Error| Error::Config(format!("{source}: {e}")))?;
         let value =
             serde_json::to_value(table).map_err(|e| Error::Config(format!("{source}: {e}")))?;
-        Ok(Layer::json(source, value))
+        Layer::json(source, value)
     }
 
     /// A layer from a TOML file.
     pub fn toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, e))?;
         Layer::toml(path.display().to_string(), &text)
-    }
-
-    /// Where the layer came from.
-    pub fn source(&self) -> &str {
-        &self.source
-    }
-
-    /// `true` when the layer sets nothing.
-    pub fn is_empty(&self) -> bool {
-        self.value.is_empty()
     }
 }
 
@@ -107,12 +93,6 @@ where
     let mut tree = to_tree(base)?;
     let layers: Vec<Layer> = layers.into_iter().collect();
     for layer in &layers {
-        if let Some(v) = layer.value.get("") {
-            return Err(Error::Config(format!(
-                "{}: expected a table of settings, got {v}",
-                layer.source
-            )));
-        }
         merge_into(&mut tree, &layer.value);
     }
     let sources: Vec<&str> = layers.iter().map(|l| l.source.as_str()).collect();
@@ -237,7 +217,7 @@ mod tests {
         let b = Layer::json(
             "b",
             serde_json::json!({"seed": 2, "mpc": {"icem": {"elites": 4}}}),
-        );
+        )?;
         let c = merge(&base, [a, b])?;
         assert_eq!((c.episodes, c.seed), (3, 2));
         assert_eq!((c.mpc.icem.horizon, c.mpc.icem.elites), (9, 4));
@@ -250,7 +230,7 @@ mod tests {
         let base = ExplorerConfig::default();
         let e = merge(
             &base,
-            [Layer::json("kwargs", serde_json::json!({"episods": 3}))],
+            [Layer::json("kwargs", serde_json::json!({"episods": 3}))?],
         )
         .err()
         .map(|e| e.to_string())
@@ -272,24 +252,24 @@ mod tests {
     }
 
     #[test]
-    fn wrong_types_name_the_key() {
+    fn wrong_types_name_the_key() -> Result<()> {
         let base = ExplorerConfig::default();
         let layer = Layer::json(
             "kwargs",
             serde_json::json!({"mpc": {"icem": {"horizon": "x"}}}),
-        );
+        )?;
         let e = merge(&base, [layer])
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();
         assert!(e.contains("mpc.icem.horizon"), "{e}");
+        Ok(())
     }
 
     #[test]
     fn a_layer_must_be_a_table() {
         assert!(Layer::json_text("kwargs", "[1, 2]").is_err());
-        let base = ExplorerConfig::default();
-        assert!(merge(&base, [Layer::json("x", serde_json::json!(3))]).is_err());
+        assert!(Layer::json("x", serde_json::json!(3)).is_err());
         assert!(Layer::toml("f.toml", "episodes = ").is_err());
     }
 
