@@ -37,19 +37,34 @@ pub fn task_names(results: &[RunResult]) -> Vec<String> {
     names
 }
 
+/// CSV text of `header` and `rows`: the one writer behind every report's CSV.
+pub fn csv_text<R: AsRef<[String]>>(
+    header: &[&str],
+    rows: impl IntoIterator<Item = R>,
+) -> Result<String> {
+    let err = |e: csv::Error| Error::Config(format!("csv: {e}"));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header).map_err(err)?;
+    for row in rows {
+        w.write_record(row.as_ref()).map_err(err)?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::Config(format!("csv: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| Error::Config(format!("csv: {e}")))
+}
+
 /// The CSV text of `results`. Floats are written in full (they read back to the same bits);
 /// a task not evaluated in an episode is an empty cell.
 pub fn csv(results: &[RunResult]) -> Result<String> {
     let tasks = task_names(results);
-    let mut w = csv::Writer::from_writer(Vec::new());
     let header: Vec<&str> = LEADING
         .iter()
         .copied()
         .chain(tasks.iter().map(String::as_str))
         .chain(TRAILING)
         .collect();
-    let err = |e: csv::Error| Error::Config(format!("csv: {e}"));
-    w.write_record(&header).map_err(err)?;
+    let mut rows = Vec::new();
     for r in results {
         for m in &r.episodes {
             for (set, max, mean) in &m.uncertainty {
@@ -80,12 +95,9 @@ pub fn csv(results: &[RunResult]) -> Result<String> {
                     m.zero_shot_seconds.to_string(),
                     m.violations.map(|v| v.to_string()).unwrap_or_default(),
                 ]);
-                w.write_record(&row).map_err(err)?;
+                rows.push(row);
             }
         }
     }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Error::Config(format!("csv: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| Error::Config(format!("csv: {e}")))
+    csv_text(&header, rows)
 }

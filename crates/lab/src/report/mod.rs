@@ -5,7 +5,7 @@ mod table;
 
 use std::path::Path;
 
-pub use self::csv::{csv, task_names};
+pub use self::csv::{csv, csv_text, task_names};
 pub use table::{episode_line, episode_table, summary, table};
 
 use crate::error::{Error, Result};

@@ -8,7 +8,7 @@ use super::model::ModelRun;
 use super::train::{NoiseTable, Trained};
 use super::{Experiment, RobustConfig, Training};
 use crate::error::{Error, Result};
-use crate::report::markdown_table;
+use crate::report::{csv_text, markdown_table};
 
 /// What [`super::run`] produced, per experiment.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,16 +122,7 @@ impl Report {
             Report::Adversary(r) => r.rows(),
             Report::Model(r) => r.rows(),
         };
-        let err = |e: csv::Error| Error::Config(format!("csv: {e}"));
-        let mut w = csv::Writer::from_writer(Vec::new());
-        w.write_record(header).map_err(err)?;
-        for row in rows {
-            w.write_record(&row).map_err(err)?;
-        }
-        let bytes = w
-            .into_inner()
-            .map_err(|e| Error::Config(format!("csv: {e}")))?;
-        String::from_utf8(bytes).map_err(|e| Error::Config(format!("csv: {e}")))
+        csv_text(header, rows)
     }
 
     /// Every result as JSON (an array, one element per method and seed, or per strategy
