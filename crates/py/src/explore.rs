@@ -33,14 +33,16 @@ pub struct Run {
     log: Option<PathBuf>,
     #[pyo3(get)]
     log_seconds: f64,
-    model: Option<AnyModel>,
+    model: AnyModel,
 }
 
 #[pymethods]
 impl Run {
     /// The model as fitted after the last episode.
-    fn model(&self) -> Option<Model> {
-        self.model.clone().map(|inner| Model { inner })
+    fn model(&self) -> Model {
+        Model {
+            inner: self.model.clone(),
+        }
     }
 }
 
@@ -178,6 +180,6 @@ fn run(
         seconds: r.seconds,
         log: r.log.clone(),
         log_seconds: r.log_seconds,
-        model: Some(r.model.clone()),
+        model: r.model,
     })
 }

@@ -25,12 +25,6 @@ pub enum AnyModel {
     Ensemble(Ensemble),
 }
 
-impl AsRef<dyn Model> for AnyModel {
-    fn as_ref(&self) -> &(dyn Model + 'static) {
-        self.as_model()
-    }
-}
-
 impl AnyModel {
     /// The model held, as a trait object of its concrete type (so it can be downcast).
     pub fn as_model(&self) -> &dyn Model {

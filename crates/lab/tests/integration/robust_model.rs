@@ -24,7 +24,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
                     let learned = learn_model(config, seed, None, || Ok(())).unwrap();
                     let runs = model_runs(
                         config,
-                        learned.model.as_ref(),
+                        learned.model.as_model(),
                         &learned.alpha,
                         rfx_core::robust::SearchMethod::Ars,
                         seed,

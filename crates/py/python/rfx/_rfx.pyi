@@ -59,7 +59,7 @@ class Run:
     seconds: float
     log: str | None
     log_seconds: float
-    def model(self) -> Model | None: ...
+    def model(self) -> Model: ...
 
 def explore_builtin(
     env: Env, layers: Layers = [], log: str | PathLike[str] | None = None, progress: bool = True

@@ -252,14 +252,13 @@ def explore(
             progress,
             episode_steps,
         )
-    native_model = run.model()
     return ExploreResult(
         env=run.env,
         config=json.loads(run.config_json),
         episodes=json.loads(run.metrics_json),
         seconds=run.seconds,
         log=None if run.log is None else Path(run.log),
-        model=None if native_model is None else Model._wrap(native_model),
+        model=Model._wrap(run.model()),
     )
 
 
