@@ -380,20 +380,7 @@ impl Calibration {
             ));
         }
         let k = row * self.dim() + j;
-        let len = prediction.rows() * prediction.dim();
-        for (what, values) in [
-            ("prediction mean", &prediction.mean),
-            ("prediction epistemic std", &prediction.epistemic_std),
-            ("prediction aleatoric std", &prediction.aleatoric_std),
-        ] {
-            if values.len() != len {
-                return Err(Error::Dimension {
-                    what,
-                    expected: len,
-                    got: values.len(),
-                });
-            }
-        }
+        residual::check_lengths(prediction)?;
         Ok(k)
     }
 

@@ -36,18 +36,7 @@ pub(super) fn columns(
             what: "held-out prediction",
         });
     }
-    for (what, values) in [
-        ("prediction mean", &prediction.mean),
-        ("prediction epistemic std", &prediction.epistemic_std),
-        ("prediction aleatoric std", &prediction.aleatoric_std),
-    ] {
-        if values.len() != len {
-            return Err(Error::Dimension {
-                what,
-                expected: len,
-                got: values.len(),
-            });
-        }
+    for (what, values) in check_lengths(prediction)? {
         check_all_finite(what, values)?;
     }
     if targets.len() != len {
@@ -91,4 +80,24 @@ pub(super) fn columns(
                 .collect()
         })
         .collect())
+}
+
+/// The prediction's three arrays, by name, once each is checked to hold `rows × dim` values.
+pub(super) fn check_lengths(prediction: &Prediction) -> Result<[(&'static str, &[f64]); 3]> {
+    let len = prediction.rows() * prediction.dim();
+    let fields: [(&'static str, &[f64]); 3] = [
+        ("prediction mean", &prediction.mean),
+        ("prediction epistemic std", &prediction.epistemic_std),
+        ("prediction aleatoric std", &prediction.aleatoric_std),
+    ];
+    for (what, values) in fields {
+        if values.len() != len {
+            return Err(Error::Dimension {
+                what,
+                expected: len,
+                got: values.len(),
+            });
+        }
+    }
+    Ok(fields)
 }
