@@ -6,15 +6,17 @@
 
 use rfx::core::model::ModelKind;
 use rfx::core::plan::Strategy;
+use rfx::lab::output::OutputFile;
 use rfx::lab::preset::preset;
 use rfx::lab::report::{episode_line, table, write};
-use rfx::lab::{default_log_path, run};
+use rfx::lab::{LogTarget, run};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let episodes: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(6);
     let seed: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
+    let out = OutputFile::new("metrics file", std::path::Path::new("cartpole_orx.csv"))?;
     let mut config = preset(
         EnvKind::CartPole,
         Strategy::Orx,
@@ -23,16 +25,17 @@ fn main() -> rfx::Result<()> {
         seed,
     );
     config.zero_shot_every = episodes.div_ceil(2).max(1);
-    let log = default_log_path(std::path::Path::new("runs"), &config, EnvKind::CartPole);
-    let r = run(EnvKind::CartPole, config, Some(&log), |m| {
-        println!("{}", episode_line(m))
-    })?;
-    print!("{}", table(&r));
-    println!("log {}", log.display());
-    write(
-        std::path::Path::new("cartpole_orx.csv"),
-        std::slice::from_ref(&r),
+    let r = run(
+        EnvKind::CartPole,
+        config,
+        Some(&LogTarget::dated("runs")),
+        |m| println!("{}", episode_line(m)),
     )?;
+    print!("{}", table(&r));
+    if let Some(log) = &r.log {
+        println!("log {}", log.display());
+    }
+    write(&out, std::slice::from_ref(&r))?;
     let last = r.episodes.last();
     let max = last
         .and_then(|m| m.uncertainty.first())

@@ -7,15 +7,17 @@
 
 use rfx::core::model::ModelKind;
 use rfx::core::plan::Strategy;
+use rfx::lab::output::OutputFile;
 use rfx::lab::preset::preset;
 use rfx::lab::report::{episode_line, write};
-use rfx::lab::{RunResult, default_log_path, run};
+use rfx::lab::{LogTarget, RunResult, run};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let episodes: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(8);
     let seed: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
+    let out = OutputFile::new("metrics file", std::path::Path::new("pendulum_opax.csv"))?;
     let mut results: Vec<RunResult> = Vec::new();
     for strategy in [Strategy::Opax, Strategy::Random] {
         let mut config = preset(
@@ -27,14 +29,18 @@ fn main() -> rfx::Result<()> {
         );
         config.zero_shot_every = episodes.div_ceil(2).max(1);
         println!("== {strategy}");
-        let log = default_log_path(std::path::Path::new("runs"), &config, EnvKind::Pendulum);
-        let r = run(EnvKind::Pendulum, config, Some(&log), |m| {
-            println!("{}", episode_line(m))
-        })?;
-        println!("{strategy}: {:.1} s, log {}", r.seconds, log.display());
+        let r = run(
+            EnvKind::Pendulum,
+            config,
+            Some(&LogTarget::dated("runs")),
+            |m| println!("{}", episode_line(m)),
+        )?;
+        if let Some(log) = &r.log {
+            println!("{strategy}: {:.1} s, log {}", r.seconds, log.display());
+        }
         results.push(r);
     }
-    write(std::path::Path::new("pendulum_opax.csv"), &results)?;
+    write(&out, &results)?;
     let last_max = |r: &RunResult| {
         r.episodes
             .last()

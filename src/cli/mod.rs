@@ -1,23 +1,25 @@
 //! The `rfx` command line tool: argument parsing ([`Cli`]) and the commands, on the
 //! application layer ([`rfx_lab`]). Terminal output (tables, the progress bar) lives here.
 
+mod interrupt;
 mod progress;
 mod run;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 use rfx_core::explore::ExplorerConfig;
 use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_lab::preset::preset;
-use rfx_lab::session::default_log_path;
+use rfx_lab::session::LogTarget;
 use rfx_lab::settings::Layer;
 use rfx_lab::simulate::Policy;
 use rfx_sim::EnvKind;
 
 use crate as rfx;
 
+pub use interrupt::Interrupt;
 pub use progress::Progress;
 pub use run::run;
 
@@ -207,17 +209,17 @@ impl Settings {
         rfx::lab::settings::explorer(&base, layers)
     }
 
-    /// The log file of a run with `config`: `file` names it (explore), otherwise a dated name
-    /// in `--log` (compare) or `runs/`.
-    pub fn log_path(&self, config: &ExplorerConfig, file: bool) -> Option<PathBuf> {
+    /// Where the runs' logs go: `--log` names the file (explore, `file`) or the directory of
+    /// dated names (compare), by default dated names in `runs/`.
+    pub fn log_target(&self, file: bool) -> Option<LogTarget> {
         if self.no_log {
             return None;
         }
-        match &self.log {
-            Some(path) if file => Some(path.clone()),
-            Some(dir) => Some(default_log_path(dir, config, self.env)),
-            None => Some(default_log_path(Path::new("runs"), config, self.env)),
-        }
+        Some(match &self.log {
+            Some(path) if file => LogTarget::file(path),
+            Some(dir) => LogTarget::dated(dir),
+            None => LogTarget::dated("runs"),
+        })
     }
 }
 

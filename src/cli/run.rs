@@ -4,11 +4,12 @@ use std::io::Write;
 
 use rfx_core::explore::ExplorerConfig;
 use rfx_core::record::RunLog;
+use rfx_lab::output::{Format, OutputFile};
 use rfx_lab::robust::{self, RobustConfig};
 use rfx_lab::simulate::{StepRecord, rollout};
 use rfx_lab::{report, session};
 
-use super::{Cli, Command, Progress, seed_range};
+use super::{Cli, Command, Interrupt, Progress, seed_range};
 use crate as rfx;
 
 /// Runs the parsed command line.
@@ -27,20 +28,44 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 print!("{}", rfx::lab::settings::to_toml(&c)?);
                 return Ok(());
             }
+            // Every output is checked before the first step.
+            let out = out.map(|p| OutputFile::new("--out", &p)).transpose()?;
+            let interrupt = Interrupt::install()?;
             eprintln!(
                 "exploring {env} with {} on a {} model, {} episodes of {} steps, seed {}",
                 c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
-            let log = settings.log_path(&c, true);
+            let log = settings.log_target(true);
             let progress = Progress::new(&c);
             let target = rfx::lab::Target::builtin(env, c.seed)?;
-            let result = session::run_target(target, c, log.as_deref(), |event| {
+            let outcome = session::run_target(target, c, log.as_ref(), |event| {
                 progress.show(event);
-                Ok(())
+                interrupt.check()
             });
             progress.finish();
-            let result = result?;
-            print!("{}", report::table(&result));
+            // What the run finished is shown and written even when it (or its log) failed,
+            // each output independently of the others.
+            let (result, error) = match outcome {
+                Ok(r) => (r, None),
+                Err(rfx::Error::Stopped {
+                    error,
+                    log_error,
+                    result,
+                }) => {
+                    let error = match log_error {
+                        Some(l) => {
+                            eprintln!("error: the run log could not be finished: {l}");
+                            *error
+                        }
+                        None => *error,
+                    };
+                    (*result, Some(error))
+                }
+                Err(e) => return Err(e),
+            };
+            if !result.episodes.is_empty() {
+                print!("{}", report::table(&result));
+            }
             println!("explore: {:.1} s", result.seconds);
             if let Some(path) = &result.log {
                 let bytes = std::fs::metadata(path).map_or(0, |m| m.len());
@@ -52,11 +77,21 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                     100.0 * result.log_seconds / result.seconds
                 );
             }
-            if let Some(path) = out {
-                report::write(&path, &[result])?;
-                eprintln!("metrics written to {}", path.display());
+            if let Some(out) = &out {
+                match report::write(out, std::slice::from_ref(&result)) {
+                    Ok(()) => eprintln!(
+                        "metrics of {} episodes written to {}",
+                        result.episodes.len(),
+                        out.path().display()
+                    ),
+                    Err(e) if error.is_some() => eprintln!("error: {e}"),
+                    Err(e) => return Err(e),
+                }
             }
-            Ok(())
+            match error {
+                Some(e) => Err(e),
+                None => Ok(()),
+            }
         }
         Command::Compare {
             settings,
@@ -67,16 +102,26 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
         } => {
             let env = settings.env;
             let base = settings.resolve(5, None, None)?;
+            let seeds = seed_range(first_seed, seeds)?;
+            let out = OutputFile::new("--out", &out)?;
+            let interrupt = Interrupt::install()?;
+            let log = settings.log_target(false);
             let mut results = Vec::new();
             for strategy in &strategies {
-                for seed in seed_range(first_seed, seeds)? {
+                for seed in seeds.clone() {
                     let config = ExplorerConfig {
                         strategy: *strategy,
                         seed,
                         ..base.clone()
                     };
-                    let log = settings.log_path(&config, false);
-                    let r = session::run(env, config, log.as_deref(), |_| {})?;
+                    // A stopped run keeps its finished episodes in its log; the table keeps
+                    // the runs that finished.
+                    let r = session::run_target(
+                        rfx::lab::Target::builtin(env, seed)?,
+                        config,
+                        log.as_ref(),
+                        |_| interrupt.check(),
+                    )?;
                     let last = r.episodes.last();
                     eprintln!(
                         "{strategy} seed {seed}: {} ({:.1} s)",
@@ -91,7 +136,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             println!(
                 "compare: {} runs written to {}",
                 results.len(),
-                out.display()
+                out.path().display()
             );
             Ok(())
         }
@@ -113,6 +158,8 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 print!("{}", robust::config_toml(&config)?);
                 return Ok(());
             }
+            let out = out.map(|p| OutputFile::new("--out", &p)).transpose()?;
+            let interrupt = Interrupt::install()?;
             let report = robust::run(
                 experiment,
                 &config,
@@ -120,14 +167,16 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 seed_range(first_seed, seeds)?,
                 log.as_deref(),
                 |line| eprintln!("{line}"),
-                || Ok(()),
+                || interrupt.check(),
             )?;
             print!("{}", report.markdown());
-            if let Some(path) = out {
-                let csv = path.extension().is_some_and(|e| e == "csv");
-                let text = if csv { report.csv()? } else { report.json()? };
-                std::fs::write(&path, text).map_err(|e| rfx::Error::file(&path, e))?;
-                eprintln!("results written to {}", path.display());
+            if let Some(out) = out {
+                let text = match out.format() {
+                    Format::Csv => report.csv()?,
+                    Format::Json => report.json()?,
+                };
+                out.write(&text)?;
+                eprintln!("results written to {}", out.path().display());
             }
             Ok(())
         }

@@ -15,4 +15,5 @@ mod cli_explore;
 mod docs_commands;
 mod example_simulate;
 mod layering;
+mod outputs;
 mod record_log;

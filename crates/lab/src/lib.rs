@@ -7,6 +7,7 @@
 //! - [`target`]: what a run explores (system, evaluation sets, zero-shot tasks);
 //! - [`session`]: the run driver with its MCAP log and progress events;
 //! - [`report`] and [`inspect`]: tables, CSV, JSON, and what `rfx inspect` prints;
+//! - [`output`]: output files checked before a run and written whole after it;
 //! - [`robust`]: the robustness experiments, one function and one typed report each;
 //! - [`simulate`]: rollouts under a fixed policy.
 //!
@@ -31,6 +32,7 @@
 
 pub mod error;
 pub mod inspect;
+pub mod output;
 pub mod preset;
 pub mod report;
 pub mod robust;
@@ -40,5 +42,5 @@ pub mod simulate;
 pub mod target;
 
 pub use error::{Error, Result};
-pub use session::{OpenRun, RunResult, default_log_path, run, run_open, run_target};
+pub use session::{LogTarget, OpenRun, RunResult, run, run_open, run_target};
 pub use target::{EVALUATION_POINTS, Target};

@@ -3,8 +3,9 @@
 //!
 //! The log is created before any compute is spent, every event is logged before it is
 //! shown (an episode a user saw finish is on disk), and the log is finished with the error,
-//! if any, however the run ends. Progress goes to a callback of [`Event`]s, so that each
-//! front end draws it its own way.
+//! if any, however the run ends. A run that stops (an error, an interrupt, a log that cannot
+//! be finished) still hands back what it finished, in [`Error::Stopped`]. Progress goes to a
+//! callback of [`Event`]s, so that each front end draws it its own way.
 
 use std::path::{Path, PathBuf};
 
@@ -13,8 +14,70 @@ use rfx_core::model::AnyModel;
 use rfx_core::record::Recorder;
 use rfx_sim::EnvKind;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::target::Target;
+
+/// Where a run's log goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LogTarget {
+    /// This file; refused when it (or its `.part`) exists.
+    File(PathBuf),
+    /// A new file in this directory named `YYYYMMDD-HHMMSS_SYSTEM_STRATEGY_sSEED.mcap` (UTC),
+    /// with `-1`, `-2`, … appended when taken: reserved atomically, so runs started at once
+    /// get distinct names.
+    Dated(PathBuf),
+}
+
+impl LogTarget {
+    /// A log at exactly `path`.
+    pub fn file(path: impl Into<PathBuf>) -> Self {
+        LogTarget::File(path.into())
+    }
+
+    /// Dated logs in `dir`.
+    pub fn dated(dir: impl Into<PathBuf>) -> Self {
+        LogTarget::Dated(dir.into())
+    }
+
+    fn create(&self, system: &str, explorer: &Explorer) -> Result<Recorder> {
+        let path = match self {
+            LogTarget::File(path) => path.clone(),
+            LogTarget::Dated(dir) => dated_name(dir, explorer.config(), system),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| rfx_core::Error::Log {
+                path: path.display().to_string(),
+                problem: rfx_core::LogProblem::Create,
+                detail: format!("cannot create the directory {}: {e}", dir.display()),
+            })?;
+        }
+        Ok(match self {
+            LogTarget::File(_) => Recorder::create(&path, explorer)?,
+            LogTarget::Dated(_) => Recorder::create_unique(&path, explorer)?,
+        })
+    }
+}
+
+/// `DIR/YYYYMMDD-HHMMSS_SYSTEM_STRATEGY_sSEED.mcap` (UTC) for the run of `config` on
+/// `system`; [`LogTarget::Dated`] appends `-1`, `-2`, … when it is taken. Characters a file
+/// name cannot hold portably (a Gymnasium id's `/`, say) become `-`.
+pub fn dated_name(dir: &Path, config: &ExplorerConfig, system: &str) -> PathBuf {
+    let now = jiff::Timestamp::now().strftime("%Y%m%d-%H%M%S");
+    let system: String = system
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.".contains(c) {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    dir.join(format!(
+        "{now}_{system}_{}_s{}.mcap",
+        config.strategy, config.seed
+    ))
+}
 
 /// A finished run.
 pub struct RunResult {
@@ -34,13 +97,25 @@ pub struct RunResult {
     pub model: AnyModel,
 }
 
+impl std::fmt::Debug for RunResult {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunResult")
+            .field("env", &self.env)
+            .field("episodes", &self.episodes.len())
+            .field("seconds", &self.seconds)
+            .field("log", &self.log)
+            .field("model", &self.model.kind())
+            .finish_non_exhaustive()
+    }
+}
+
 /// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
 /// given, and calling `on_episode` after each episode. The log is created before any compute
 /// is spent and finished (with the error, if any) however the run ends.
 pub fn run(
     env: EnvKind,
     config: ExplorerConfig,
-    log: Option<&Path>,
+    log: Option<&LogTarget>,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> Result<RunResult> {
     let target = Target::builtin(env, config.seed)?;
@@ -55,23 +130,32 @@ pub fn run(
 /// Runs `config` on `target`, logging to `log` when given, and calling `on_event` after each
 /// event is logged; an error from `on_event` (an interrupt, say) stops the run, and the log is
 /// finished with it. [`run`] is this on a built-in system.
+///
+/// A run that stops after its first step, or whose log cannot be finished, is
+/// [`Error::Stopped`] with the episodes it finished (and the log, when it was published).
 pub fn run_target(
     target: Target,
     config: ExplorerConfig,
-    log: Option<&Path>,
+    log: Option<&LogTarget>,
     on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<RunResult> {
     let start = std::time::Instant::now();
     let name = target.name.clone();
     let open = run_open(target, config.clone(), log, on_event)?;
     let t = std::time::Instant::now();
-    let log = match open.recorder {
-        Some(r) => Some(r.finish(open.outcome.as_ref().err())?),
-        None => None,
+    let (log, log_error) = match open.recorder {
+        Some(r) => match r.finish(open.outcome.as_ref().err()) {
+            Ok(path) => (Some(path), None),
+            Err(e) => (None, Some(Error::from(e))),
+        },
+        None => (None, None),
     };
     let log_seconds = open.log_seconds + t.elapsed().as_secs_f64();
-    let episodes = open.outcome?;
-    Ok(RunResult {
+    let (episodes, error) = match open.outcome {
+        Ok(episodes) => (episodes, None),
+        Err(e) => (open.finished, Some(Error::from(e))),
+    };
+    let result = RunResult {
         env: name,
         config,
         episodes,
@@ -79,7 +163,20 @@ pub fn run_target(
         log,
         log_seconds,
         model: open.explorer.into_any_model(),
-    })
+    };
+    match (error, log_error) {
+        (None, None) => Ok(result),
+        (Some(error), log_error) => Err(Error::Stopped {
+            error: Box::new(error),
+            log_error: log_error.map(Box::new),
+            result: Box::new(result),
+        }),
+        (None, Some(error)) => Err(Error::Stopped {
+            error: Box::new(error),
+            log_error: None,
+            result: Box::new(result),
+        }),
+    }
 }
 
 /// A run whose log is still open: what [`run_open`] leaves for results to be appended
@@ -91,6 +188,8 @@ pub struct OpenRun {
     pub recorder: Option<Recorder>,
     /// The episodes, or why the run stopped.
     pub outcome: rfx_core::Result<Vec<EpisodeMetrics>>,
+    /// The episodes that finished, however the run ended.
+    pub finished: Vec<EpisodeMetrics>,
     /// Seconds spent writing the log.
     pub log_seconds: f64,
 }
@@ -99,11 +198,11 @@ pub struct OpenRun {
 pub fn run_open(
     target: Target,
     config: ExplorerConfig,
-    log: Option<&Path>,
+    log: Option<&LogTarget>,
     mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<OpenRun> {
     let Target {
-        name: _,
+        name,
         system,
         sets,
         zero_shot,
@@ -111,15 +210,8 @@ pub fn run_open(
     } = target;
     let mut explorer = Explorer::new(config, system, sets, zero_shot)?;
     let mut recorder = match log {
-        Some(path) => {
-            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir).map_err(|e| rfx_core::Error::Log {
-                    path: path.display().to_string(),
-                    problem: rfx_core::LogProblem::Create,
-                    detail: format!("cannot create the directory {}: {e}", dir.display()),
-                })?;
-            }
-            let recorder = Recorder::create(path, &explorer)?;
+        Some(log) => {
+            let recorder = log.create(&name, &explorer)?;
             Some(match sigma_map {
                 Some(map) => recorder.with_sigma_map(map),
                 None => recorder,
@@ -130,11 +222,15 @@ pub fn run_open(
     // Logged (and, at episode ends, flushed) before it is shown: an episode a user saw
     // finish is on disk.
     let mut log_seconds = 0.0;
+    let mut finished = Vec::new();
     let outcome = explorer.run(|event| {
         if let Some(r) = recorder.as_mut() {
             let t = std::time::Instant::now();
             r.record(&event)?;
             log_seconds += t.elapsed().as_secs_f64();
+        }
+        if let Event::Episode(m) = &event {
+            finished.push((*m).clone());
         }
         on_event(&event)
     });
@@ -142,22 +238,9 @@ pub fn run_open(
         explorer,
         recorder,
         outcome,
+        finished,
         log_seconds,
     })
-}
-
-/// `runs/YYYYMMDD-HHMMSS_ENV_STRATEGY_sSEED.mcap` (UTC), with a counter appended if that
-/// name is taken.
-pub fn default_log_path(dir: &Path, config: &ExplorerConfig, env: EnvKind) -> PathBuf {
-    let now = jiff::Timestamp::now().strftime("%Y%m%d-%H%M%S");
-    let stem = format!("{now}_{env}_{}_s{}", config.strategy, config.seed);
-    let mut path = dir.join(format!("{stem}.mcap"));
-    let mut k = 1;
-    while path.exists() || rfx_core::record::part_path(&path).exists() {
-        path = dir.join(format!("{stem}-{k}.mcap"));
-        k += 1;
-    }
-    path
 }
 
 #[cfg(test)]
@@ -165,29 +248,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_log_names_are_dated_and_never_taken() -> std::io::Result<()> {
-        let dir = std::env::temp_dir().join(format!("rfx-log-names-{}", std::process::id()));
-        std::fs::create_dir_all(&dir)?;
+    fn dated_names_are_utc_and_file_safe() {
         let config = ExplorerConfig::default();
-        let first = default_log_path(&dir, &config, EnvKind::CartPole);
-        let name = first
+        let path = dated_name(Path::new("runs"), &config, "ALE/Pong v5");
+        let name = path
             .file_name()
             .and_then(|n| n.to_str())
             .unwrap_or_default()
             .to_string();
-        // YYYYMMDD-HHMMSS_cartpole_opax_s0.mcap, in UTC.
+        // YYYYMMDD-HHMMSS_ALE-Pong-v5_opax_s0.mcap, in UTC.
         let (date, rest) = name.split_at(15);
-        assert_eq!(rest, "_cartpole_opax_s0.mcap", "{name}");
+        assert_eq!(rest, "_ALE-Pong-v5_opax_s0.mcap", "{name}");
         assert!(
             date.chars()
                 .enumerate()
                 .all(|(i, c)| (i == 8 && c == '-') || (i != 8 && c.is_ascii_digit()))
         );
         assert!(date.starts_with("20"), "{name}");
-        std::fs::write(&first, b"")?;
-        let second = default_log_path(&dir, &config, EnvKind::CartPole);
-        assert_ne!(first, second);
-        std::fs::remove_dir_all(&dir)?;
-        Ok(())
+        assert_eq!(path.parent(), Some(Path::new("runs")));
     }
 }

@@ -50,16 +50,20 @@ pub fn sim(e: rfx_sim::Error) -> PyErr {
     }
 }
 
-/// An application-layer error as its Python exception.
+/// An application-layer error as its Python exception: the class of its cause (a run stopped
+/// by a log error is a `LogError`), the message in full.
 pub fn lab(e: rfx_lab::Error) -> PyErr {
-    match e {
-        rfx_lab::Error::Core(c) => core(c),
-        rfx_lab::Error::Sim(s) => sim(s),
-        rfx_lab::Error::Config(m) => Python::attach(|py| raise(py, "ConfigError", m)),
-        rfx_lab::Error::Io(io) => PyOSError::new_err(io.to_string()),
-        e @ rfx_lab::Error::File { .. } => PyOSError::new_err(e.to_string()),
-        other => Python::attach(|py| raise(py, "RfxError", other.to_string())),
-    }
+    use rfx_lab::Error as E;
+    let message = e.to_string();
+    let class = match e.cause() {
+        E::Core(c) => class_of(c),
+        E::Sim(rfx_sim::Error::Core(c)) => class_of(c),
+        E::Sim(rfx_sim::Error::InvalidParameter { .. }) | E::Config(_) => "ConfigError",
+        E::Sim(_) => "SimError",
+        E::Io(_) | E::File { .. } | E::Output { .. } => return PyOSError::new_err(message),
+        _ => "RfxError",
+    };
+    Python::attach(|py| raise(py, class, message))
 }
 
 /// A `serde_json` error on settings the caller passed.

@@ -160,14 +160,19 @@ fn run(
 ) -> PyResult<Run> {
     let interrupt = raised.clone();
     let outcome: rfx_lab::Result<RunResult> = py.detach(|| {
-        rfx_lab::run_target(target, config, log.as_deref(), |event| {
-            // One line per episode on stderr: a terminal's progress bar is the CLI's.
-            if progress && let Event::Episode(m) = event {
-                eprintln!("{}", rfx_lab::report::episode_line(m));
-            }
-            // Ctrl-C lands between steps: the run stops and its log keeps what was done.
-            interrupt.check_signals()
-        })
+        rfx_lab::run_target(
+            target,
+            config,
+            log.map(rfx_lab::LogTarget::file).as_ref(),
+            |event| {
+                // One line per episode on stderr: a terminal's progress bar is the CLI's.
+                if progress && let Event::Episode(m) = event {
+                    eprintln!("{}", rfx_lab::report::episode_line(m));
+                }
+                // Ctrl-C lands between steps: the run stops and its log keeps what was done.
+                interrupt.check_signals()
+            },
+        )
     });
     if let Some(original) = raised.take() {
         return Err(original);

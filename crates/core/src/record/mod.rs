@@ -21,11 +21,18 @@
 //! Log time is simulated time: `steps × dt` since the start of the run (episode messages carry
 //! the time of the episode's last step), so timestamps are monotonic on every channel.
 //!
-//! **Crash safety.** The log is written to `NAME.part` and renamed to `NAME` when the run
+//! **Crash safety.** The log is written to `NAME.part` and published as `NAME` when the run
 //! ends (completed or failed). Chunks close at 256 KiB and at the end of every episode, with
 //! the file flushed, so a killed process leaves a `.part` from which every finished episode
 //! can be read with [`RunLog::recover`]. A write error (a full disk) stops the run with
-//! [`LogProblem::Write`]; what was flushed before it stays readable.
+//! [`LogProblem::Write`] and the operating system's own error; nothing more is written, and
+//! what was flushed before it stays readable in the `.part`.
+//!
+//! **No file is ever replaced.** `NAME.part` is created exclusively, and publishing links it
+//! to `NAME` (an atomic create that fails when `NAME` exists) instead of renaming over it: a
+//! file that appeared at `NAME` during the run stays, and the log is published as `NAME-1`
+//! (`-2`, …) instead; [`Recorder::finish`] returns the name used. [`Recorder::create_in`]
+//! reserves a fresh name the same way, so runs started at once never collide.
 //!
 //! # Example
 //! ```
@@ -73,8 +80,9 @@ mod schema;
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
 
 use serde_json::Value;
 
@@ -92,9 +100,54 @@ use crate::system::Body;
 /// within an episode.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
+/// How many suffixed names ([`candidates`]) are tried before giving up.
+const NAME_ATTEMPTS: usize = 10_000;
+
+/// What the MCAP writer writes into: a file, or a failing disk in tests.
+trait Sink: Write + Seek + Send {}
+impl<T: Write + Seek + Send> Sink for T {}
+
+/// The file beneath the writer, keeping the first error the operating system returned: after
+/// one failed write, mcap answers every later call with an error of its own
+/// ("attempted another write after a write method failed") that hides the cause.
+struct Disk<W> {
+    inner: W,
+    first_error: Arc<OnceLock<String>>,
+}
+
+impl<W> Disk<W> {
+    fn keep<T>(&self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if let Err(e) = &r {
+            // Only the first error is kept: later ones are consequences.
+            let _ = self.first_error.set(e.to_string());
+        }
+        r
+    }
+}
+
+impl<W: Write> Write for Disk<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let r = self.inner.write(buf);
+        self.keep(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let r = self.inner.flush();
+        self.keep(r)
+    }
+}
+
+impl<W: Seek> Seek for Disk<W> {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        let r = self.inner.seek(pos);
+        self.keep(r)
+    }
+}
+
 /// Writes one run's log; see the [module documentation](self).
 pub struct Recorder {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    writer: Option<mcap::Writer<Box<dyn Sink>>>,
+    first_error: Arc<OnceLock<String>>,
+    failed: bool,
     channels: BTreeMap<&'static str, u16>,
     sequence: BTreeMap<u16, u32>,
     part: PathBuf,
@@ -122,27 +175,124 @@ pub fn part_path(path: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// `path`, then `STEM-1.EXT`, `STEM-2.EXT`, … beside it.
+fn candidates(path: &Path) -> impl Iterator<Item = PathBuf> + '_ {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned());
+    let stem = stem.unwrap_or_default();
+    (0..NAME_ATTEMPTS).map(move |k| {
+        if k == 0 {
+            return path.to_path_buf();
+        }
+        let name = match &ext {
+            Some(ext) => format!("{stem}-{k}.{ext}"),
+            None => format!("{stem}-{k}"),
+        };
+        path.with_file_name(name)
+    })
+}
+
+/// Publishes the finished `part` under the first free name of [`candidates`]`(path)`,
+/// never replacing a file.
+fn publish(part: &Path, path: &Path) -> std::io::Result<PathBuf> {
+    let mut last = None;
+    for candidate in candidates(path) {
+        match std::fs::hard_link(part, &candidate) {
+            Ok(()) => {
+                // The log is complete under `candidate`; a `.part` left beside it (if this
+                // removal fails) is a second name of the same finished file, not damage.
+                let _ = std::fs::remove_file(part);
+                return Ok(candidate);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => last = Some(e),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(e),
+            // A file system without hard links: rename, which cannot refuse an existing
+            // target, so check first (a file appearing between the two is replaced).
+            Err(_) if !candidate.exists() && !part_path(&candidate).exists() => {
+                std::fs::rename(part, &candidate)?;
+                return Ok(candidate);
+            }
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| std::io::Error::other("no free name")))
+}
+
 impl Recorder {
     /// Creates `PATH.part` and writes the run's configuration. Fails before any compute is
     /// spent when the file cannot be created or `path` (or its `.part`) already exists.
     pub fn create(path: &Path, explorer: &Explorer) -> Result<Self> {
         let part = part_path(path);
-        for p in [path, &part] {
-            if p.exists() {
-                return Err(log_error(
-                    p,
-                    LogProblem::Create,
-                    "a file is already there; choose another path or remove it",
-                ));
+        if path.exists() {
+            return Err(log_error(
+                path,
+                LogProblem::Create,
+                "a file is already there; choose another path or remove it",
+            ));
+        }
+        let file = File::create_new(&part).map_err(|e| {
+            let detail = if e.kind() == std::io::ErrorKind::AlreadyExists {
+                "a file is already there (another run writing this log, or one that \
+                 crashed: read it with `rfx inspect --recover`); choose another path"
+                    .to_string()
+            } else {
+                e.to_string()
+            };
+            log_error(&part, LogProblem::Create, detail)
+        })?;
+        Self::start(path, part, file, explorer)
+    }
+
+    /// Creates a log under the first free name of `PATH`, `STEM-1.EXT`, `STEM-2.EXT`, … (a
+    /// name is taken when the file or its `.part` exists), reserved atomically by creating its
+    /// `.part` exclusively, so that runs started at once get distinct names.
+    pub fn create_unique(path: &Path, explorer: &Explorer) -> Result<Self> {
+        for candidate in candidates(path) {
+            if candidate.exists() {
+                continue;
+            }
+            let part = part_path(&candidate);
+            match File::create_new(&part) {
+                Ok(file) => return Self::start(&candidate, part, file, explorer),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(log_error(&part, LogProblem::Create, e)),
             }
         }
-        let file = File::create_new(&part).map_err(|e| log_error(&part, LogProblem::Create, e))?;
+        Err(log_error(
+            path,
+            LogProblem::Create,
+            format!("all of {NAME_ATTEMPTS} names derived from it are taken"),
+        ))
+    }
+
+    fn start(path: &Path, part: PathBuf, file: File, explorer: &Explorer) -> Result<Self> {
+        let first_error = Arc::new(OnceLock::new());
+        let disk = Disk {
+            inner: file,
+            first_error: first_error.clone(),
+        };
+        Self::start_on(
+            path,
+            part,
+            Box::new(BufWriter::new(disk)),
+            first_error,
+            explorer,
+        )
+    }
+
+    fn start_on(
+        path: &Path,
+        part: PathBuf,
+        sink: Box<dyn Sink>,
+        first_error: Arc<OnceLock<String>>,
+        explorer: &Explorer,
+    ) -> Result<Self> {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .library(format!("rfx {}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
+            .create(sink)
             .map_err(|e| log_error(&part, LogProblem::Create, e))?;
         let config = explorer.config();
         let system = explorer.system();
@@ -168,6 +318,8 @@ impl Recorder {
         };
         let mut recorder = Recorder {
             writer: Some(writer),
+            first_error,
+            failed: false,
             channels: BTreeMap::new(),
             sequence: BTreeMap::new(),
             part,
@@ -179,9 +331,16 @@ impl Recorder {
             map: None,
             prediction: Prediction::default(),
         };
-        recorder.register()?;
-        recorder.write(0.0, &header)?;
-        recorder.flush()?;
+        let started = recorder
+            .register()
+            .and_then(|()| recorder.write(0.0, &header))
+            .and_then(|()| recorder.flush());
+        if let Err(e) = started {
+            // Nothing of the run is in it yet: leave no `.part` to be mistaken for a crash.
+            drop(recorder.writer.take());
+            let _ = std::fs::remove_file(&recorder.part);
+            return Err(e);
+        }
         Ok(recorder)
     }
 
@@ -192,23 +351,45 @@ impl Recorder {
     }
 
     fn register(&mut self) -> Result<()> {
-        let Some(w) = self.writer.as_mut() else {
-            return Ok(());
-        };
         let metadata =
             BTreeMap::from([("rfx_schema_version".to_string(), SCHEMA_VERSION.to_string())]);
         for spec in schema::channels() {
             let text = serde_json::to_vec(&spec.schema)
                 .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
-            let schema = w
-                .add_schema(spec.schema_name, "jsonschema", &text)
-                .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
-            let id = w
-                .add_channel(schema, spec.topic, "json", &metadata)
-                .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
+            let added = match self.writer.as_mut() {
+                Some(w) => w
+                    .add_schema(spec.schema_name, "jsonschema", &text)
+                    .and_then(|schema| w.add_channel(schema, spec.topic, "json", &metadata)),
+                None => return Ok(()),
+            };
+            let id = self.disk(added)?;
             self.channels.insert(spec.topic, id);
         }
         Ok(())
+    }
+
+    /// Passes `r` on, turning a writer error into [`LogProblem::Write`] with the operating
+    /// system's error when there was one; after any, the log takes no more writes.
+    fn disk<T>(&mut self, r: mcap::McapResult<T>) -> Result<T> {
+        r.map_err(|e| {
+            self.failed = true;
+            self.write_error(&e)
+        })
+    }
+
+    fn write_error(&self, e: &dyn std::fmt::Display) -> Error {
+        let cause = match self.first_error.get() {
+            Some(os) => os.clone(),
+            None => e.to_string(),
+        };
+        log_error(
+            &self.part,
+            LogProblem::Write,
+            format!(
+                "{cause}; the log takes no more writes, and the episodes flushed before this \
+                 stay readable with `rfx inspect --recover`"
+            ),
+        )
     }
 
     fn write<M: ChannelMessage>(&mut self, time: f64, message: &M) -> Result<()> {
@@ -220,36 +401,42 @@ impl Recorder {
                 format!("no channel {topic}"),
             ));
         };
-        let Some(w) = self.writer.as_mut() else {
-            return Err(log_error(
-                &self.part,
-                LogProblem::Write,
-                "the log is finished",
-            ));
-        };
+        if self.failed {
+            return Err(self.write_error(&"an earlier write failed"));
+        }
         let data =
             serde_json::to_vec(message).map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
         let sequence = self.sequence.entry(channel_id).or_insert(0);
         *sequence += 1;
         let nanos = nanoseconds(time);
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id,
-                sequence: *sequence,
-                log_time: nanos,
-                publish_time: nanos,
-            },
-            &data,
-        )
-        .map_err(|e| log_error(&self.part, LogProblem::Write, e))
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: *sequence,
+            log_time: nanos,
+            publish_time: nanos,
+        };
+        let written = match self.writer.as_mut() {
+            Some(w) => w.write_to_known_channel(&header, &data),
+            None => {
+                return Err(log_error(
+                    &self.part,
+                    LogProblem::Write,
+                    "the log is finished",
+                ));
+            }
+        };
+        self.disk(written)
     }
 
     fn flush(&mut self) -> Result<()> {
-        if let Some(w) = self.writer.as_mut() {
-            w.flush()
-                .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
+        if self.failed {
+            return Err(self.write_error(&"an earlier write failed"));
         }
-        Ok(())
+        let flushed = match self.writer.as_mut() {
+            Some(w) => w.flush(),
+            None => Ok(()),
+        };
+        self.disk(flushed)
     }
 
     /// Logs one event of [`Explorer::run`]; episodes are flushed to disk.
@@ -461,7 +648,10 @@ impl Recorder {
     }
 
     /// Writes `/run/end` (`completed` when `error` is `None`), the summary and index, and
-    /// renames `NAME.part` to `NAME`; returns the final path.
+    /// publishes `NAME.part` as `NAME` (or, when a file appeared there meanwhile, as the first
+    /// free `NAME-k`, never replacing anything); returns the final path. After a failed
+    /// write nothing more is written: the error says so, and the `.part` keeps what was
+    /// flushed.
     pub fn finish(mut self, error: Option<&Error>) -> Result<PathBuf> {
         let end = message::RunEnd {
             episodes: self.episodes,
@@ -475,23 +665,228 @@ impl Recorder {
         let time = self.time;
         self.write(time, &end)?;
         if let Some(mut w) = self.writer.take() {
-            w.finish()
-                .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
+            let finished = w.finish().map(|_| ());
+            self.disk(finished)?;
             let mut inner = w.into_inner();
-            std::io::Write::flush(&mut inner)
-                .map_err(|e| log_error(&self.part, LogProblem::Write, e))?;
+            let flushed = inner.flush().map_err(mcap::McapError::Io);
+            self.disk(flushed)?;
         }
-        std::fs::rename(&self.part, &self.path)
-            .map_err(|e| log_error(&self.path, LogProblem::Write, e))?;
-        Ok(self.path.clone())
+        publish(&self.part, &self.path).map_err(|e| {
+            log_error(
+                &self.path,
+                LogProblem::Write,
+                format!(
+                    "cannot publish the finished {}: {e}; it stays readable there",
+                    self.part.display()
+                ),
+            )
+        })
     }
 
     /// Where the log is being written (`NAME.part` until [`Recorder::finish`]).
     pub fn part(&self) -> &Path {
         &self.part
     }
+
+    /// The name the log is published under when finished (unless a file takes it meanwhile).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
 }
 
 fn nanoseconds(seconds: f64) -> u64 {
     (seconds.max(0.0) * 1e9).round() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::explore::ExplorerConfig;
+    use crate::model::ModelKind;
+    use crate::plan::IcemConfig;
+    use crate::{Bounds, Step, System};
+
+    struct Drift(f64);
+
+    impl System for Drift {
+        fn name(&self) -> &str {
+            "drift"
+        }
+        fn observation_dim(&self) -> usize {
+            1
+        }
+        fn action_dim(&self) -> usize {
+            1
+        }
+        fn action_bounds(&self) -> Bounds {
+            Bounds::symmetric_unit(1)
+        }
+        fn observation_bounds(&self) -> Bounds {
+            Bounds::unbounded(1)
+        }
+        fn dt(&self) -> f64 {
+            0.1
+        }
+        fn reset(&mut self, _: u64) -> crate::Result<Vec<f64>> {
+            self.0 = 0.0;
+            Ok(vec![0.0])
+        }
+        fn step(&mut self, a: &[f64]) -> crate::Result<Step> {
+            self.0 += 0.1 * a[0].clamp(-1.0, 1.0);
+            Ok(Step {
+                observation: vec![self.0],
+                terminated: false,
+            })
+        }
+    }
+
+    fn explorer(episodes: usize) -> crate::Result<Explorer> {
+        let mut config = ExplorerConfig {
+            episodes,
+            steps: 10,
+            zero_shot_every: 0,
+            ..Default::default()
+        };
+        config.model.kind = ModelKind::Gp;
+        config.mpc.icem = IcemConfig {
+            horizon: 2,
+            population: 4,
+            elites: 2,
+            iterations: 1,
+            ..Default::default()
+        };
+        Explorer::new(config, Box::new(Drift(0.0)), vec![], vec![])
+    }
+
+    /// A disk with `room` bytes free (shared, so that a test can fill it mid-run).
+    struct Full {
+        at: usize,
+        end: usize,
+        room: Arc<std::sync::atomic::AtomicUsize>,
+    }
+
+    impl Write for Full {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let room = self.room.load(std::sync::atomic::Ordering::Relaxed);
+            if self.at + buf.len() > self.end.max(room) {
+                return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+            }
+            self.at += buf.len();
+            self.end = self.end.max(self.at);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Full {
+        fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+            let at = match pos {
+                std::io::SeekFrom::Start(p) => p as i64,
+                std::io::SeekFrom::End(d) => self.end as i64 + d,
+                std::io::SeekFrom::Current(d) => self.at as i64 + d,
+            };
+            self.at = at.max(0) as usize;
+            Ok(self.at as u64)
+        }
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("rfx-record-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::create_dir_all(&dir);
+        dir
+    }
+
+    #[test]
+    fn a_full_disk_reports_the_os_error_and_stops_writing() -> crate::Result<()> {
+        let mut explorer = explorer(3)?;
+        let first_error = Arc::new(OnceLock::new());
+        let room = Arc::new(std::sync::atomic::AtomicUsize::new(usize::MAX));
+        let disk = Disk {
+            inner: Full {
+                at: 0,
+                end: 0,
+                room: room.clone(),
+            },
+            first_error: first_error.clone(),
+        };
+        let dir = temp("full");
+        let path = dir.join("run.mcap");
+        let mut recorder = Recorder::start_on(
+            &path,
+            part_path(&path),
+            Box::new(BufWriter::new(disk)),
+            first_error,
+            &explorer,
+        )?;
+        let mut errors = Vec::new();
+        let outcome = explorer.run(|event| {
+            let logged = recorder.record(&event);
+            if let Event::Episode(_) = event {
+                // The disk fills up after the first episode.
+                room.store(0, std::sync::atomic::Ordering::Relaxed);
+            }
+            logged.inspect_err(|e| errors.push(e.to_string()))
+        });
+        let Err(stopped) = outcome else {
+            panic!("the run should stop on the full disk");
+        };
+        let finished = recorder.finish(Some(&stopped));
+        let Err(finish_error) = finished else {
+            panic!("finishing on a full disk cannot succeed");
+        };
+        for message in errors.iter().chain([&finish_error.to_string()]) {
+            assert!(message.contains("No space left on device"), "{message}");
+            assert!(!message.contains("attempted another write"), "{message}");
+        }
+        assert!(!path.exists(), "nothing is published from a failed disk");
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(())
+    }
+
+    #[test]
+    fn finishing_never_replaces_a_file_that_appeared_meanwhile() -> crate::Result<()> {
+        let dir = temp("publish");
+        let path = dir.join("run.mcap");
+        let mut explorer = explorer(1)?;
+        let mut recorder = Recorder::create(&path, &explorer)?;
+        explorer.run(|event| recorder.record(&event))?;
+        std::fs::write(&path, b"the user's own file")
+            .map_err(|e| log_error(&path, LogProblem::Write, e))?;
+        let published = recorder.finish(None)?;
+        assert_eq!(published, dir.join("run-1.mcap"));
+        let kept = std::fs::read(&path).map_err(|e| log_error(&path, LogProblem::Read, e))?;
+        assert_eq!(kept, b"the user's own file");
+        assert!(!part_path(&path).exists());
+        assert_eq!(RunLog::open(&published)?.episodes.len(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(())
+    }
+
+    #[test]
+    fn unique_names_are_reserved_atomically() -> crate::Result<()> {
+        let dir = temp("unique");
+        let path = dir.join("run.mcap");
+        let explorer = explorer(1)?;
+        // Reserved but not finished: each takes the next free name, as a parallel run would.
+        let recorders: Vec<Recorder> = (0..4)
+            .map(|_| Recorder::create_unique(&path, &explorer))
+            .collect::<crate::Result<_>>()?;
+        let names: Vec<&Path> = recorders.iter().map(Recorder::path).collect();
+        assert_eq!(
+            names,
+            ["run.mcap", "run-1.mcap", "run-2.mcap", "run-3.mcap"].map(|n| dir.join(n))
+        );
+        let Err(taken) = Recorder::create(&path, &explorer) else {
+            panic!("an exact name whose .part exists is taken");
+        };
+        assert!(taken.to_string().contains("another run"), "{taken}");
+        for r in recorders {
+            r.finish(None)?;
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+        Ok(())
+    }
 }

@@ -3,12 +3,11 @@
 mod csv;
 mod table;
 
-use std::path::Path;
-
 pub use self::csv::{csv, csv_text, task_names};
 pub use table::{episode_line, episode_table, summary, table};
 
 use crate::error::{Error, Result};
+use crate::output::{Format, OutputFile};
 use crate::session::RunResult;
 
 /// The runs as JSON: an array of `{env, config, seconds, episodes}`.
@@ -27,14 +26,13 @@ pub fn json(results: &[RunResult]) -> Result<String> {
     serde_json::to_string_pretty(&runs).map_err(|e| Error::Config(format!("json: {e}")))
 }
 
-/// Writes the results as JSON (`.json`) or CSV (anything else).
-pub fn write(path: &Path, results: &[RunResult]) -> Result<()> {
-    let text = if path.extension().is_some_and(|e| e == "json") {
-        json(results)?
-    } else {
-        csv(results)?
+/// Writes the results to `out` as JSON or CSV, as its extension says.
+pub fn write(out: &OutputFile, results: &[RunResult]) -> Result<()> {
+    let text = match out.format() {
+        Format::Json => json(results)?,
+        Format::Csv => csv(results)?,
     };
-    std::fs::write(path, text).map_err(|e| Error::file(path, e))
+    out.write(&text)
 }
 
 /// A table as Markdown: a header row of `columns` and one row per `(label, values)`.

@@ -55,7 +55,8 @@ pub fn learn_model(
         zero_shot: Vec::new(),
         sigma_map: None,
     };
-    let run = crate::session::run_open(target, explore, log, |_| check())?;
+    let log = log.map(crate::session::LogTarget::file);
+    let run = crate::session::run_open(target, explore, log.as_ref(), |_| check())?;
     if let Err(e) = run.outcome {
         if let Some(recorder) = run.recorder {
             recorder.finish(Some(&e))?;

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use rfx_core::LogProblem;
 use rfx_core::record::{RunEnd, RunLog};
+use rfx_lab::LogTarget;
 use rfx_sim::EnvKind;
 
 use crate::common::{log_dir, log_error, rfx_error, tiny};
@@ -16,7 +17,13 @@ use crate::common::{log_dir, log_error, rfx_error, tiny};
 fn a_log_read_back_reproduces_the_metrics_exactly() {
     let d = log_dir("roundtrip");
     let path = d.join("run.mcap");
-    let r = rfx_lab::run(EnvKind::Pendulum, tiny(3), Some(&path), |_| {}).unwrap();
+    let r = rfx_lab::run(
+        EnvKind::Pendulum,
+        tiny(3),
+        Some(&LogTarget::file(&path)),
+        |_| {},
+    )
+    .unwrap();
     assert_eq!(r.log.as_deref(), Some(path.as_path()));
     assert!(!rfx_core::record::part_path(&path).exists());
     let log = RunLog::open(&path).unwrap();
@@ -84,7 +91,13 @@ fn a_log_read_back_reproduces_the_metrics_exactly() {
 
 fn finished_log(d: &Path) -> PathBuf {
     let path = d.join("good.mcap");
-    rfx_lab::run(EnvKind::Pendulum, tiny(2), Some(&path), |_| {}).unwrap();
+    rfx_lab::run(
+        EnvKind::Pendulum,
+        tiny(2),
+        Some(&LogTarget::file(&path)),
+        |_| {},
+    )
+    .unwrap();
     path
 }
 
@@ -162,9 +175,12 @@ fn bad_files_give_the_documented_errors() {
     let blocked = text.join("run.mcap"); // a path under a regular file
     assert_eq!(
         rfx_error(
-            rfx_lab::run(EnvKind::Pendulum, tiny(2), Some(&blocked), |_| {
-                panic!("no episode may run")
-            })
+            rfx_lab::run(
+                EnvKind::Pendulum,
+                tiny(2),
+                Some(&LogTarget::file(&blocked)),
+                |_| { panic!("no episode may run") }
+            )
             .err()
             .unwrap()
         ),
@@ -172,9 +188,12 @@ fn bad_files_give_the_documented_errors() {
     );
     assert_eq!(
         rfx_error(
-            rfx_lab::run(EnvKind::Pendulum, tiny(2), Some(&good), |_| {
-                panic!("no episode may run")
-            })
+            rfx_lab::run(
+                EnvKind::Pendulum,
+                tiny(2),
+                Some(&LogTarget::file(&good)),
+                |_| { panic!("no episode may run") }
+            )
             .err()
             .unwrap()
         ),
