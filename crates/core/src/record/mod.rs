@@ -223,6 +223,13 @@ impl Recorder {
     /// spent when the file cannot be created or `path` (or its `.part`) already exists.
     pub fn create(path: &Path, explorer: &Explorer) -> Result<Self> {
         let part = part_path(path);
+        if path.is_dir() {
+            return Err(log_error(
+                path,
+                LogProblem::Create,
+                "is a directory; expected the path of a new .mcap file",
+            ));
+        }
         if path.exists() {
             return Err(log_error(
                 path,
@@ -883,6 +890,10 @@ mod tests {
             panic!("an exact name whose .part exists is taken");
         };
         assert!(taken.to_string().contains("another run"), "{taken}");
+        let Err(directory) = Recorder::create(&dir, &explorer) else {
+            panic!("a directory is not a log file");
+        };
+        assert!(directory.to_string().contains("is a directory"), "{directory}");
         for r in recorders {
             r.finish(None)?;
         }
