@@ -893,7 +893,10 @@ mod tests {
         let Err(directory) = Recorder::create(&dir, &explorer) else {
             panic!("a directory is not a log file");
         };
-        assert!(directory.to_string().contains("is a directory"), "{directory}");
+        assert!(
+            directory.to_string().contains("is a directory"),
+            "{directory}"
+        );
         for r in recorders {
             r.finish(None)?;
         }

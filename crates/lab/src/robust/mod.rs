@@ -314,6 +314,24 @@ pub fn run(
         )
         .into());
     }
+    if let Some(dir) = log_dir {
+        // Every seed's log name is checked now, not after the seeds before it have run.
+        for seed in seeds.clone() {
+            let path = dir.join(format!("model_seed{seed}.mcap"));
+            for taken in [path.clone(), rfx_core::record::part_path(&path)] {
+                if taken.exists() {
+                    return Err(rfx_core::Error::Log {
+                        path: taken.display().to_string(),
+                        problem: rfx_core::LogProblem::Create,
+                        detail: "a file is already there; choose another --log directory or \
+                                 remove it"
+                            .into(),
+                    }
+                    .into());
+                }
+            }
+        }
+    }
     let config = config.clone();
     let methods = methods.to_vec();
     let seeds_n = usize::try_from(count).unwrap_or(usize::MAX);

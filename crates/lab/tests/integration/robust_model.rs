@@ -372,5 +372,24 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     let results = log.messages("/results");
     assert_eq!(results.len(), 2);
     assert!(results.iter().all(|(_, m)| m["result"]["method"] == "ars"));
+    // A later seed's log name already taken: refused before the first seed runs.
+    std::fs::write(dir.join("model_seed5.mcap"), b"").unwrap();
+    let mut ran = false;
+    let err = rfx_lab::robust::run(
+        rfx_lab::robust::Experiment::Model,
+        &config,
+        &methods,
+        4..6,
+        Some(&dir),
+        |_| {},
+        || {
+            ran = true;
+            Ok(())
+        },
+    )
+    .expect_err("seed 5's log exists");
+    assert!(!ran, "nothing ran");
+    assert!(err.to_string().contains("model_seed5.mcap"), "{err}");
+    assert!(!dir.join("model_seed4.mcap").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
