@@ -13,8 +13,10 @@ QUICK = dict(
     steps=20,
     zero_shot_every=0,
     progress=False,
-    model={"ensemble": {"hidden": [8], "epochs": 2}},
-    mpc={"icem": {"horizon": 4, "population": 12, "elites": 3, "iterations": 1}},
+    config={
+        "model": {"ensemble": {"hidden": [8], "epochs": 2}},
+        "mpc": {"icem": {"horizon": 4, "population": 12, "elites": 3, "iterations": 1}},
+    },
 )
 
 
