@@ -207,7 +207,8 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                     out,
                     "step\tepisode\tobservation\taction\t{}",
                     names.join("\t")
-                )?;
+                )
+                .map_err(|e| rfx::Error::file("standard output", e))?;
             }
             let mut write_error = None;
             let summary = rollout(
@@ -245,9 +246,9 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 },
             )?;
             if let Some(e) = write_error {
-                return Err(e.into());
+                return Err(rfx::Error::file("standard output", e));
             }
-            writeln!(out, "{summary}")?;
+            writeln!(out, "{summary}").map_err(|e| rfx::Error::file("standard output", e))?;
             Ok(())
         }
     }
