@@ -171,6 +171,24 @@ impl Error {
         }
     }
 
+    /// The error of a nested setting as seen from its parent: an [`Error::InvalidOption`]'s
+    /// name gains `prefix.` (`horizon` of the planner `icem` becomes `icem.horizon`), so that
+    /// each `validate` names its own fields and the caller adds where they sit.
+    pub fn within(self, prefix: &str) -> Self {
+        match self {
+            Error::InvalidOption {
+                name,
+                value,
+                expected,
+            } => Error::InvalidOption {
+                name: format!("{prefix}.{name}"),
+                value,
+                expected,
+            },
+            other => other,
+        }
+    }
+
     /// Builds an [`Error::UnknownName`] from the valid choices.
     pub fn unknown(kind: &'static str, name: &str, valid: &[&str]) -> Self {
         Error::UnknownName {

@@ -123,23 +123,35 @@ impl Default for ExplorerConfig {
 impl ExplorerConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        if self.episodes == 0 || self.steps == 0 {
-            return Err(Error::invalid(
-                "explorer episodes/steps",
-                format!("{}/{}", self.episodes, self.steps),
-                "both at least 1",
-            ));
+        if self.episodes == 0 {
+            return Err(Error::invalid("episodes", 0, "at least 1"));
+        }
+        if self.steps == 0 {
+            return Err(Error::invalid("steps", 0, "at least 1"));
         }
         if self.strategy == Strategy::Hucrl {
             return Err(Error::invalid(
-                "explorer strategy",
+                "strategy",
                 "hucrl",
                 "a reward-free strategy (opax, orx, mean, pets, random); H-UCRL needs a task",
             ));
         }
-        self.mpc.validate()?;
-        self.zero_shot_mpc.validate()?;
-        self.calibration.validate()?;
+        // 1 would hold out every transition and leave the model nothing to train on.
+        if self.holdout_every == 1 {
+            return Err(Error::invalid(
+                "holdout_every",
+                1,
+                "0 (hold nothing out) or at least 2 (every N-th transition held out for calibration)",
+            ));
+        }
+        self.model.validate().map_err(|e| e.within("model"))?;
+        self.mpc.validate().map_err(|e| e.within("mpc"))?;
+        self.zero_shot_mpc
+            .validate()
+            .map_err(|e| e.within("zero_shot_mpc"))?;
+        self.calibration
+            .validate()
+            .map_err(|e| e.within("calibration"))?;
         Ok(())
     }
 }

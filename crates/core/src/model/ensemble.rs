@@ -158,14 +158,24 @@ impl EnsembleConfig {
                 "a finite number > 0",
             ));
         }
-        if !(self.weight_decay.is_finite()
-            && self.weight_decay >= 0.0
-            && self.learning_rate * self.weight_decay < 1.0)
-        {
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
             return Err(Error::invalid(
                 "weight_decay",
                 self.weight_decay,
-                "a finite number >= 0 with learning_rate · weight_decay < 1",
+                "a finite number >= 0",
+            ));
+        }
+        // AdamW scales the weights by 1 − lr·wd per step: the pair is at fault, not one of them.
+        if self.learning_rate * self.weight_decay >= 1.0 {
+            return Err(Error::invalid(
+                "learning_rate · weight_decay",
+                format!(
+                    "{} · {} = {}",
+                    self.learning_rate,
+                    self.weight_decay,
+                    self.learning_rate * self.weight_decay
+                ),
+                "a product < 1 (AdamW's decay multiplies the weights by 1 − learning_rate · weight_decay)",
             ));
         }
         for (name, value) in [

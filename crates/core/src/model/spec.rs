@@ -46,6 +46,16 @@ impl Default for ModelSpec {
 }
 
 impl ModelSpec {
+    /// Checks the settings of the family used (`kind`); an error names them from here
+    /// (`ensemble.learning_rate`).
+    pub fn validate(&self) -> Result<()> {
+        match self.kind {
+            ModelKind::Gp => self.gp.validate().map_err(|e| e.within("gp")),
+            ModelKind::SparseGp => self.sparse_gp.validate().map_err(|e| e.within("sparse_gp")),
+            ModelKind::Ensemble => self.ensemble.validate().map_err(|e| e.within("ensemble")),
+        }
+    }
+
     /// Builds the model (validating its settings), unfitted.
     pub fn build(&self) -> Result<AnyModel> {
         Ok(match self.kind {

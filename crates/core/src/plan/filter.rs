@@ -99,25 +99,21 @@ impl FilterConfig {
     /// Checks every field; `obs_dim` checks the terminal constraints' length too.
     pub fn validate(&self, obs_dim: Option<usize>) -> Result<()> {
         if self.horizon == 0 {
-            return Err(Error::invalid(
-                "safety filter horizon",
-                0,
-                "at least 1 step",
-            ));
+            return Err(Error::invalid("horizon", 0, "at least 1 step"));
         }
         if self.iterations == 0 {
-            return Err(Error::invalid("safety filter iterations", 0, "at least 1"));
+            return Err(Error::invalid("iterations", 0, "at least 1"));
         }
         if !(self.slack_penalty.is_finite() && self.slack_penalty > 0.0) {
             return Err(Error::invalid(
-                "safety filter slack_penalty",
+                "slack_penalty",
                 self.slack_penalty,
                 "finite and > 0",
             ));
         }
         for (name, v) in [
-            ("safety filter regularisation", self.regularisation),
-            ("safety filter tolerance", self.tolerance),
+            ("regularisation", self.regularisation),
+            ("tolerance", self.tolerance),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::invalid(name, v, "finite and > 0"));

@@ -73,53 +73,56 @@ impl IcemConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if self.horizon == 0 {
-            return Err(Error::invalid("icem horizon", 0, "at least 1 step"));
+            return Err(Error::invalid("horizon", 0, "at least 1 step"));
         }
-        if self.elites == 0 || self.population < self.elites {
+        if self.elites == 0 {
+            return Err(Error::invalid("elites", 0, "at least 1"));
+        }
+        if self.population < self.elites {
             return Err(Error::invalid(
-                "icem population/elites",
-                format!("{}/{}", self.population, self.elites),
-                "at least 1 elite and population >= elites",
+                "population",
+                self.population,
+                format!("at least elites = {}", self.elites),
             ));
         }
         if self.iterations == 0 {
-            return Err(Error::invalid("icem iterations", 0, "at least 1"));
+            return Err(Error::invalid("iterations", 0, "at least 1"));
         }
         if !(self.population_decay.is_finite() && self.population_decay >= 1.0) {
             return Err(Error::invalid(
-                "icem population_decay",
+                "population_decay",
                 self.population_decay,
                 "a finite number >= 1",
             ));
         }
-        for (name, v, ok) in [
+        for (name, v, ok, range) in [
             (
-                "icem keep_elites",
+                "keep_elites",
                 self.keep_elites,
                 (0.0..=1.0).contains(&self.keep_elites),
+                "a fraction in [0, 1]",
             ),
             (
-                "icem momentum",
+                "momentum",
                 self.momentum,
                 (0.0..1.0).contains(&self.momentum),
+                "a number in [0, 1)",
             ),
             (
-                "icem noise_exponent",
+                "noise_exponent",
                 self.noise_exponent,
                 self.noise_exponent.is_finite() && self.noise_exponent >= 0.0,
+                "a finite number >= 0 (0: white noise)",
             ),
             (
-                "icem initial_std",
+                "initial_std",
                 self.initial_std,
                 self.initial_std.is_finite() && self.initial_std > 0.0,
+                "a finite number > 0",
             ),
         ] {
             if !ok {
-                return Err(Error::invalid(
-                    name,
-                    v,
-                    "see IcemConfig's docs for the range",
-                ));
+                return Err(Error::invalid(name, v, range));
             }
         }
         Ok(())
@@ -156,7 +159,7 @@ pub struct Icem {
 impl Icem {
     /// A planner for sequences in the box `[lower, upper]^horizon` (one bound per dimension).
     pub fn new(config: IcemConfig, lower: Vec<f64>, upper: Vec<f64>, seed: u64) -> Result<Self> {
-        config.validate()?;
+        config.validate().map_err(|e| e.within("icem"))?;
         if lower.is_empty() || lower.len() != upper.len() {
             return Err(Error::Dimension {
                 what: "icem bounds (one lower and one upper per dimension)",

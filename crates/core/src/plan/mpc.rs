@@ -115,26 +115,22 @@ impl Default for MpcConfig {
 impl MpcConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        self.icem.validate()?;
+        self.icem.validate().map_err(|e| e.within("icem"))?;
         if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::invalid(
-                "mpc beta",
-                self.beta,
-                "a finite number >= 0",
-            ));
+            return Err(Error::invalid("beta", self.beta, "a finite number >= 0"));
         }
         if !(self.noise_floor.is_finite() && self.noise_floor > 0.0) {
             return Err(Error::invalid(
-                "mpc noise_floor",
+                "noise_floor",
                 self.noise_floor,
                 "a finite number > 0",
             ));
         }
         if self.particles == 0 {
-            return Err(Error::invalid("mpc particles", 0, "at least 1"));
+            return Err(Error::invalid("particles", 0, "at least 1"));
         }
         if let Some(safety) = &self.safety {
-            safety.validate(None)?;
+            safety.validate(None).map_err(|e| e.within("safety"))?;
         }
         Ok(())
     }

@@ -99,26 +99,18 @@ impl Safety {
     /// Checks every field against the observation dimension.
     pub fn validate(&self, obs_dim: Option<usize>) -> Result<()> {
         if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::invalid("safety beta", self.beta, "finite and >= 0"));
+            return Err(Error::invalid("beta", self.beta, "finite and >= 0"));
         }
         if !(self.penalty.is_finite() && self.penalty > 0.0) {
-            return Err(Error::invalid(
-                "safety penalty",
-                self.penalty,
-                "finite and > 0",
-            ));
+            return Err(Error::invalid("penalty", self.penalty, "finite and > 0"));
         }
         if let Some(filter) = &self.filter {
-            filter.validate(obs_dim)?;
+            filter.validate(obs_dim).map_err(|e| e.within("filter"))?;
         }
         for c in &self.constraints {
             crate::error::check_finite("safety constraint", &c.coefficients, c.coefficients.len())?;
             if c.bound.is_nan() {
-                return Err(Error::invalid(
-                    "safety constraint bound",
-                    c.bound,
-                    "not NaN",
-                ));
+                return Err(Error::invalid("constraints.bound", c.bound, "not NaN"));
             }
             if let Some(d) = obs_dim
                 && c.coefficients.len() != d

@@ -9,6 +9,7 @@
 
 mod common;
 
+mod config_messages;
 mod determinism;
 mod model_calibrated;
 mod model_calibration;

@@ -148,13 +148,13 @@ impl CalibrationConfig {
     pub fn validate(&self) -> Result<()> {
         if self.levels.is_empty() {
             return Err(Error::invalid(
-                "calibration levels",
+                "levels",
                 "[]",
                 "at least one level in (0, 1)",
             ));
         }
         if let Some(&p) = self.levels.iter().find(|p| !in_unit_interval(**p)) {
-            return Err(Error::invalid("calibration level", p, "in (0, 1)"));
+            return Err(Error::invalid("levels", p, "every level in (0, 1)"));
         }
         if !(self.alpha_min.is_finite() && self.alpha_min > 0.0) {
             return Err(Error::invalid(

@@ -189,9 +189,9 @@ fn config_validation_names_the_bad_option() {
         f(&mut c);
         c
     };
-    assert_eq!(name(with(|c| c.levels.clear())), "calibration levels");
-    assert_eq!(name(with(|c| c.levels.push(1.0))), "calibration level");
-    assert_eq!(name(with(|c| c.levels.push(f64::NAN))), "calibration level");
+    assert_eq!(name(with(|c| c.levels.clear())), "levels");
+    assert_eq!(name(with(|c| c.levels.push(1.0))), "levels");
+    assert_eq!(name(with(|c| c.levels.push(f64::NAN))), "levels");
     assert_eq!(name(with(|c| c.alpha_min = 0.0)), "alpha_min");
     assert_eq!(name(with(|c| c.alpha_max = 1e-4)), "alpha_max");
     assert_eq!(name(with(|c| c.alpha_max = f64::INFINITY)), "alpha_max");

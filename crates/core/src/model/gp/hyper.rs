@@ -102,30 +102,30 @@ fn check_within(name: &str, value: f64, (lo, hi): (f64, f64)) -> Result<()> {
 impl GpConfig {
     /// Checks every field; an invalid one is an [`Error::InvalidOption`] naming it.
     pub fn validate(&self) -> Result<()> {
-        check_range("gp lengthscale_bounds", self.lengthscale_bounds)?;
-        check_range("gp variance_bounds", self.variance_bounds)?;
-        check_range("gp noise_bounds", self.noise_bounds)?;
+        check_range("lengthscale_bounds", self.lengthscale_bounds)?;
+        check_range("variance_bounds", self.variance_bounds)?;
+        check_range("noise_bounds", self.noise_bounds)?;
         check_within(
-            "gp initial_lengthscale",
+            "initial_lengthscale",
             self.initial_lengthscale,
             self.lengthscale_bounds,
         )?;
         check_within(
-            "gp initial_variance",
+            "initial_variance",
             self.initial_variance,
             self.variance_bounds,
         )?;
-        check_within("gp noise_variance", self.noise_variance, self.noise_bounds)?;
+        check_within("noise_variance", self.noise_variance, self.noise_bounds)?;
         if self.max_optimization_points < 2 {
             return Err(Error::invalid(
-                "gp max_optimization_points",
+                "max_optimization_points",
                 self.max_optimization_points,
                 "at least 2",
             ));
         }
         if !(self.max_jitter.is_finite() && self.max_jitter >= 0.0) {
             return Err(Error::invalid(
-                "gp max_jitter",
+                "max_jitter",
                 self.max_jitter,
                 "a finite number >= 0",
             ));

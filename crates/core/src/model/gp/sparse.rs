@@ -70,9 +70,9 @@ impl Default for SparseGpConfig {
 impl SparseGpConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
-        self.gp.validate()?;
+        self.gp.validate().map_err(|e| e.within("gp"))?;
         if self.inducing_points == 0 {
-            return Err(Error::invalid("sparse gp inducing_points", 0, "at least 1"));
+            return Err(Error::invalid("inducing_points", 0, "at least 1"));
         }
         Ok(())
     }
