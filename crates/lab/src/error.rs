@@ -12,9 +12,21 @@ pub enum Error {
     /// From `rfx-sim`.
     #[error(transparent)]
     Sim(#[from] rfx_sim::Error),
-    /// Settings that could not be read: bad syntax, an unknown key, a value of the wrong type.
+    /// Settings that could not be read: bad syntax, an unknown key, a value out of range.
     #[error("config: {0}")]
     Config(String),
+    /// A setting of the wrong type (a string or a fraction where a count is expected, say);
+    /// apart from [`Error::Config`] so that Python can raise it as a `TypeError`.
+    #[error("config: {0}")]
+    ConfigType(String),
+    /// A settings file that could not be read (missing, a directory, no permission).
+    #[error("config file {}: {source}", path.display())]
+    ConfigFile {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     File {

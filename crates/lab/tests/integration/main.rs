@@ -17,4 +17,5 @@ mod robust_eval;
 mod robust_joint;
 mod robust_model;
 mod safe_exploration;
+mod settings_fuzz;
 mod shipped_configs;
