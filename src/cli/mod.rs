@@ -37,6 +37,7 @@ pub struct Cli {
 #[derive(Subcommand)]
 pub enum Command {
     /// Roll a built-in system out under a fixed policy and print a summary.
+    #[command(allow_negative_numbers = true)]
     Simulate {
         /// The system: pendulum or cartpole.
         #[arg(long, default_value = "pendulum")]
@@ -45,22 +46,23 @@ pub enum Command {
         #[arg(long, default_value = "random")]
         policy: Policy,
         /// Number of steps in total.
-        #[arg(long, default_value_t = 1000)]
+        #[arg(long, default_value_t = 1000, value_parser = unsigned::<usize>)]
         steps: usize,
         /// Steps per episode (a new episode also starts after a termination).
-        #[arg(long, default_value_t = 200)]
+        #[arg(long, default_value_t = 200, value_parser = unsigned::<usize>)]
         episode_length: usize,
         /// Seed of every random draw (start states, noise, the random policy).
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
         seed: u64,
         /// Print every N-th step as a table row (0: summary only).
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<usize>)]
         print_every: usize,
     },
     /// Explore a built-in system with one strategy and report the per-episode metrics.
     ///
     /// Settings come from the built-in preset, then from `--config FILE.toml` (any subset of
     /// the fields `--print-config` shows), then from the flags given.
+    #[command(allow_negative_numbers = true)]
     Explore {
         /// The system, model, episode counts, config file and log.
         #[command(flatten)]
@@ -69,7 +71,7 @@ pub enum Command {
         #[arg(long)]
         strategy: Option<Strategy>,
         /// Seed of the run [default: 0].
-        #[arg(long)]
+        #[arg(long, value_parser = unsigned::<u64>)]
         seed: Option<u64>,
         /// Print the effective settings as TOML and exit.
         #[arg(long)]
@@ -83,6 +85,7 @@ pub enum Command {
     /// Every run uses the same settings (preset, then `--config`, then flags) except its
     /// strategy and seed. The metrics file is rewritten after every run, so an interrupted
     /// comparison keeps the runs it finished.
+    #[command(allow_negative_numbers = true)]
     Compare {
         /// The system, model, episode counts, config file and log.
         #[command(flatten)]
@@ -95,10 +98,10 @@ pub enum Command {
         )]
         strategies: Vec<Strategy>,
         /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 3, value_parser = unsigned::<u64>)]
         seeds: u64,
         /// The first seed, to extend an earlier study with new seeds.
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
         first_seed: u64,
         /// Where to write the metrics (.json or .csv).
         #[arg(long, default_value = "compare.csv")]
@@ -108,6 +111,7 @@ pub enum Command {
     /// `noise` (the observation-noise table φ), `sweep` (return as the pole's length or mass
     /// is scaled), `adversary` (average against worst-case return), `model` (RH-UCRL and its
     /// baselines searched on a learned model of the disturbed cart-pole, judged on the true one).
+    #[command(allow_negative_numbers = true)]
     Robust {
         /// The experiment: noise, sweep, adversary or model.
         experiment: rfx::lab::robust::Experiment,
@@ -118,10 +122,10 @@ pub enum Command {
         #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
         methods: Vec<rfx::core::robust::SearchMethod>,
         /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 3, value_parser = unsigned::<u64>)]
         seeds: u64,
         /// The first seed, to extend an earlier study with new seeds.
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
         first_seed: u64,
         /// Where to write every result: JSON, or CSV (one row per value) for a `.csv` path.
         #[arg(long)]
@@ -154,14 +158,14 @@ pub struct Settings {
     #[arg(long)]
     pub model: Option<ModelKind>,
     /// Episodes, the first one random [default: 10].
-    #[arg(long)]
+    #[arg(long, value_parser = unsigned::<usize>)]
     pub episodes: Option<usize>,
     /// Steps per episode [default: 200].
-    #[arg(long)]
+    #[arg(long, value_parser = unsigned::<usize>)]
     pub steps: Option<usize>,
     /// Solve the zero-shot tasks every N episodes (and after the last; 0: never)
     /// [default: 1 for explore, 5 for compare].
-    #[arg(long)]
+    #[arg(long, value_parser = unsigned::<usize>)]
     pub zero_shot_every: Option<usize>,
     /// A TOML file with explorer settings.
     #[arg(long)]
@@ -219,6 +223,28 @@ impl Settings {
             None => Some(default_log_path(Path::new("runs"), config, self.env)),
         }
     }
+}
+
+/// An unsigned integer type a flag can hold, with its largest value.
+trait Unsigned: TryFrom<u64> {
+    const MAX: u64;
+}
+
+impl Unsigned for u64 {
+    const MAX: u64 = u64::MAX;
+}
+
+impl Unsigned for usize {
+    const MAX: u64 = usize::MAX as u64;
+}
+
+/// The value parser of every unsigned integer flag. clap's own calls `--seed -1` an
+/// unexpected argument (hence `allow_negative_numbers` on the commands) or says "invalid
+/// digit found in string"; this says what is valid.
+fn unsigned<T: Unsigned>(text: &str) -> Result<T, String> {
+    let range = || format!("expected an integer in 0..={}", T::MAX);
+    let value: u64 = text.parse().map_err(|_| range())?;
+    T::try_from(value).map_err(|_| range())
 }
 
 /// Seeds `first` … `first + count − 1`, refusing a range past the largest seed.
