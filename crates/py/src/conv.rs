@@ -4,7 +4,8 @@
 //! a C-contiguous float64 array is read in place, anything else is converted once. Shape and
 //! finiteness are checked here so the engine only sees clean data: a wrong `ndim` or width is
 //! a `ValueError` naming the expected shape, NaN/inf a `ValueError` naming the entry, and
-//! non-numeric input a `TypeError`.
+//! non-numeric input (strings, booleans, complex numbers, dates) a `TypeError` naming the
+//! argument and its dtype: numpy's own cast would drop a complex array's imaginary part.
 
 use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -115,6 +116,20 @@ fn float64_array<'py>(
         return Ok(a.clone());
     }
     let numpy = py.import("numpy")?;
+    // Real numbers only: the cast below would keep a complex array's real part (with a mere
+    // warning) and turn booleans into 0 and 1. Object arrays (lists of mixed numbers) are
+    // left to the cast, which refuses what is not a number.
+    if let Ok(array) = numpy.call_method1("asarray", (obj,)) {
+        let dtype = array.getattr("dtype")?;
+        let kind: String = dtype.getattr("kind")?.extract()?;
+        if !matches!(kind.as_str(), "f" | "i" | "u" | "O") {
+            return Err(PyTypeError::new_err(format!(
+                "{name}: expected a real numeric array (float64 or float32), got {} of dtype {}",
+                type_name(obj),
+                dtype.str()?
+            )));
+        }
+    }
     let float64 = numpy.getattr("float64")?;
     let kwargs = pyo3::types::PyDict::new(py);
     kwargs.set_item("dtype", float64)?;

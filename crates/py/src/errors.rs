@@ -3,7 +3,7 @@
 //! The classes are defined in Python (so `ConfigError` can also be a `ValueError`); this
 //! module only picks the class for each error and keeps the engine's message.
 
-use pyo3::exceptions::{PyOSError, PyRuntimeError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -56,6 +56,18 @@ pub fn lab(e: rfx_lab::Error) -> PyErr {
         rfx_lab::Error::Core(c) => core(c),
         rfx_lab::Error::Sim(s) => sim(s),
         rfx_lab::Error::Config(m) => Python::attach(|py| raise(py, "ConfigError", m)),
+        rfx_lab::Error::ConfigType(m) => PyTypeError::new_err(m),
+        // (errno, message, filename): Python picks the subclass (FileNotFoundError, ...).
+        rfx_lab::Error::ConfigFile { path, source } => {
+            // Python prints the errno itself: "[Errno 2] config file: No such file …: 'x.toml'".
+            let text = source.to_string();
+            let reason = text.split(" (os error").next().unwrap_or(&text);
+            PyOSError::new_err((
+                source.raw_os_error().unwrap_or(0),
+                format!("config file: {reason}"),
+                path.display().to_string(),
+            ))
+        }
         rfx_lab::Error::Io(io) => PyOSError::new_err(io.to_string()),
         e @ rfx_lab::Error::File { .. } => PyOSError::new_err(e.to_string()),
         other => Python::attach(|py| raise(py, "RfxError", other.to_string())),

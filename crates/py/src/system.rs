@@ -7,6 +7,7 @@
 use std::sync::{Arc, Mutex};
 
 use numpy::PyArray1;
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use rfx_core::{Bounds, Step, System};
@@ -88,6 +89,38 @@ impl PySystem {
     }
 }
 
+/// `out` as the `len`-tuple Gymnasium's API returns, or a `TypeError` explaining it: an old
+/// Gym environment's `(obs, reward, done, info)` would otherwise be read with `info` as
+/// `truncated`, ending every episode after one step.
+fn gymnasium_tuple<'py>(
+    name: &str,
+    call: &str,
+    out: Bound<'py, PyAny>,
+    len: usize,
+) -> PyResult<Bound<'py, PyTuple>> {
+    let got = match out.cast::<PyTuple>() {
+        Ok(t) if t.len() == len => return Ok(t.clone()),
+        Ok(t) => format!("a {}-tuple", t.len()),
+        Err(_) => format!(
+            "a {}",
+            out.get_type()
+                .name()
+                .map_or_else(|_| "value".to_string(), |n| n.to_string())
+        ),
+    };
+    let expected = if len == 5 {
+        "(observation, reward, terminated, truncated, info)"
+    } else {
+        "(observation, info)"
+    };
+    Err(PyTypeError::new_err(format!(
+        "environment '{name}': {call} returned {got}; a Gymnasium environment returns \
+         {expected}. An old Gym environment (step returning (observation, reward, done, info), \
+         reset returning the observation) can be wrapped with \
+         gymnasium.make(\"GymV21Environment-v0\", env=old_env) (pip install \"shimmy[gym-v21]\")"
+    )))
+}
+
 impl System for PySystem {
     fn name(&self) -> &str {
         &self.name
@@ -118,7 +151,7 @@ impl System for PySystem {
             let kwargs = PyDict::new(py);
             kwargs.set_item("seed", seed)?;
             let out = self.env.bind(py).call_method("reset", (), Some(&kwargs))?;
-            let out = out.cast_into::<PyTuple>()?;
+            let out = gymnasium_tuple(&self.name, "reset(seed=...)", out, 2)?;
             self.observation_from(&out.get_item(0)?)
         })
         .map_err(|e| self.raised.keep(&self.name, e))
@@ -130,7 +163,7 @@ impl System for PySystem {
         Python::attach(|py| {
             let a = PyArray1::from_vec(py, clipped);
             let out = self.env.bind(py).call_method1("step", (a,))?;
-            let out = out.cast_into::<PyTuple>()?;
+            let out = gymnasium_tuple(&self.name, "step(action)", out, 5)?;
             let observation = self.observation_from(&out.get_item(0)?)?;
             let terminated: bool = out.get_item(2)?.is_truthy()?;
             let truncated: bool = out.get_item(3)?.is_truthy()?;

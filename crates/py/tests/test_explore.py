@@ -87,7 +87,7 @@ def test_the_safety_filter_reports_its_interventions():
     n = r.interventions()
     assert n.shape == (3,) and n[0] == -1 and np.all(n[1:] >= 0) and n[1:].sum() > 0
     assert rfx.explore(env="pendulum", **QUICK).interventions() is None
-    with pytest.raises(rfx.ConfigError, match="safety filter horizon"):
+    with pytest.raises(rfx.ConfigError, match="mpc.safety.filter.horizon"):
         rfx.explore(env="pendulum",
                     mpc={"safety": {"constraints": [], "filter": {"horizon": 0}}},
                     progress=False, episodes=1, steps=5)

@@ -1,7 +1,7 @@
 """The built-in simulators as Gymnasium environments.
 
     env = gymnasium.make("rfx/Pendulum-v0")             # 200-step episodes
-    env = rfx.envs.CartPole(task="balance", start="Upright", mass_pole=0.2)
+    env = rfx.envs.CartPole(task="balance", start="Upright", pole_mass=0.2)
 
 Keyword arguments are the simulator's settings: any field of its ``params`` (``mass``,
 ``length``, ``gravity``, …) directly, and the others (``start``, ``noise``,
@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from rfx import _rfx
+from rfx._settings import settings_json
 from rfx.errors import ConfigError
 
 __all__ = ["Pendulum", "CartPole"]
@@ -39,14 +40,24 @@ class _RfxEnv(gym.Env):
         config: dict | None = None,
         **settings: Any,
     ) -> None:
+        if config is not None and not isinstance(config, dict):
+            raise TypeError(f"config: expected a dict of settings, got {type(config).__name__}")
         merged = dict(config or {})
-        params = json.loads(_rfx.Env(self.kind).config_json())["params"]
+        defaults = json.loads(_rfx.Env(self.kind).config_json())
+        params = defaults["params"]
         for key, value in settings.items():
             if key in params:
                 merged.setdefault("params", {})[key] = value
-            else:
+            elif key in defaults:
                 merged[key] = value
-        self.native = _rfx.Env(self.kind, json.dumps(merged))
+            else:
+                # The keywords are the parameters and the other settings together: name both.
+                raise ConfigError(
+                    f"{self.kind}: unknown setting {key}; valid: the parameters "
+                    f"{', '.join(sorted(params))} and the settings "
+                    f"{', '.join(sorted(k for k in defaults if k != 'params'))}"
+                )
+        self.native = _rfx.Env(self.kind, settings_json(self.kind, merged))
         self.task = task or self.default_task
         if self.task not in self.native.task_names():
             raise ConfigError(

@@ -28,6 +28,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from rfx import _rfx
+from rfx._settings import log_path as _log_path
+from rfx._settings import settings_json
 from rfx.models import Model
 
 __all__ = ["explore", "compare", "ExploreResult", "Comparison", "explorer_config"]
@@ -208,7 +210,8 @@ def explore(
 
     ``strategy`` (``opax``, ``orx``, ``mean``, ``pets``, ``random``, ``hucrl``), ``model``
     (``ensemble``, ``gp``, ``sparse-gp``), ``episodes``, ``steps`` and ``seed`` override
-    ``config`` when given. ``log`` writes the run's MCAP log there (``rfx inspect``, ``rfx.logs.load``).
+    ``config`` when given. ``log`` (a ``str`` or ``os.PathLike``) writes the run's MCAP log
+    there (``rfx inspect``, ``rfx.logs.load``); ``None`` or ``False`` writes none.
     ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
     log keeps what was done) and raises ``KeyboardInterrupt``. For a Gymnasium environment,
     ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
@@ -224,8 +227,8 @@ def explore(
     }
     if model is not None:
         arguments["model"] = {"kind": model}
+    log_path = _log_path(log)
     layers = _layers(config, options, arguments)
-    log_path = None if log is None else str(log)
 
     native_env = _builtin(env)
     if native_env is not None:
@@ -278,7 +281,25 @@ def compare(
     """
     if not isinstance(env, str):
         raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
+    if isinstance(strategies, str):
+        strategies = [s for s in strategies.split(",") if s]
+    strategies = list(strategies)
+    if not strategies:
+        from rfx.errors import ConfigError
+
+        raise ConfigError("compare: strategies = []: expected at least one strategy")
+    if isinstance(seeds, bool) or not isinstance(seeds, int) and not hasattr(seeds, "__iter__"):
+        raise TypeError(
+            f"compare: seeds: expected a count (int) or an iterable of seeds, got {seeds!r}"
+        )
     seed_list = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+    if not seed_list:
+        from rfx.errors import ConfigError
+
+        raise ConfigError(f"compare: seeds = {seeds!r}: expected at least one seed")
+    _log_path(kwargs.get("log"))
+    if log_dir is not None:
+        log_dir = _log_path(log_dir, "log_dir")
     jobs = []
     for strategy in strategies:
         for seed in seed_list:
@@ -303,12 +324,19 @@ def _layers(config: Any, *dicts: dict) -> list[tuple[str, str, str]]:
     file the engine reads), then each non-empty dict of keyword arguments."""
     layers: list[tuple[str, str, str]] = []
     if isinstance(config, dict):
-        layers.append(("config", "json", json.dumps(config)))
+        layers.append(("config", "json", settings_json("config", config)))
+    elif isinstance(config, (str, os.PathLike)):
+        path = os.fsdecode(os.fspath(config))
+        layers.append((path, "toml-file", path))
     elif config is not None:
-        layers.append((os.fspath(config), "toml-file", os.fspath(config)))
+        raise TypeError(
+            "config: expected a dict of settings or the path of a TOML file, "
+            f"got {type(config).__name__}"
+        )
     for i, d in enumerate(dicts):
         if d:
-            layers.append(("keyword arguments" if i == 0 else "arguments", "json", json.dumps(d)))
+            source = "keyword arguments" if i == 0 else "arguments"
+            layers.append((source, "json", settings_json(source, d)))
     return layers
 
 

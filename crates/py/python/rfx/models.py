@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rfx import _rfx
+from rfx._settings import settings_json
 
 __all__ = ["Prediction", "GaussianProcess", "SparseGaussianProcess", "Ensemble", "Model"]
 
@@ -38,7 +39,7 @@ class Model:
     kind: str = ""
 
     def __init__(self, **config: Any) -> None:
-        self._native = _rfx.Model(self.kind, json.dumps(config))
+        self._native = _rfx.Model(self.kind, settings_json(self.kind, config))
         self.fit_report: dict | None = None
 
     @classmethod
@@ -75,7 +76,9 @@ class Model:
         std, so ``alpha`` makes ``|y − μ| ≤ α σ_ep`` hold at the intended rate. ``config`` are
         the calibration settings (``method="scale"|"isotonic"|"none"``, ``alpha_min``, …).
         """
-        return json.loads(self._native.calibrate(X, Y, json.dumps(config), epistemic_only))
+        return json.loads(
+            self._native.calibrate(X, Y, settings_json("calibration", config), epistemic_only)
+        )
 
     def __getstate__(self) -> dict:
         return {"state": self._native.state_json(), "fit_report": self.fit_report}

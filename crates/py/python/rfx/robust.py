@@ -89,6 +89,7 @@ def robust(
     holds no GIL; Ctrl-C raises ``KeyboardInterrupt`` before the next method's run or
     exploration step, and a run log open then is finished as interrupted.
     """
+    from rfx._settings import log_path as _log_path
     from rfx.explore import _layers
 
     if isinstance(methods, str):
@@ -96,7 +97,7 @@ def robust(
     layers = _layers(config, options)
     markdown, results, csv = _rfx.robust_run(
         experiment, layers, list(methods), seeds, first_seed,
-        None if log is None else str(log), progress,
+        _log_path(log), progress,
     )
     return RobustReport(
         experiment=experiment.strip().lower(),
