@@ -24,10 +24,13 @@ fn with(f: impl FnOnce(&mut ExplorerConfig)) -> ExplorerConfig {
     c
 }
 
+/// A change to the planner's settings.
+type Edit = fn(&mut IcemConfig);
+
 #[test]
 fn every_icem_range_error_states_the_range() {
     // Each of these printed "expected see IcemConfig's docs for the range".
-    let cases: [(fn(&mut IcemConfig), &str, &str, &str); 6] = [
+    let cases: [(Edit, &str, &str, &str); 6] = [
         (|c| c.keep_elites = 2.0, "keep_elites", "2", "[0, 1]"),
         (|c| c.keep_elites = f64::NAN, "keep_elites", "NaN", "[0, 1]"),
         (|c| c.momentum = 1.0, "momentum", "1", "[0, 1)"),
