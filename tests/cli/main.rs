@@ -15,5 +15,6 @@ mod cli_explore;
 mod docs_commands;
 mod example_simulate;
 mod layering;
+mod messages;
 mod outputs;
 mod record_log;

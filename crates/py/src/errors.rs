@@ -3,7 +3,7 @@
 //! The classes are defined in Python (so `ConfigError` can also be a `ValueError`); this
 //! module only picks the class for each error and keeps the engine's message.
 
-use pyo3::exceptions::{PyOSError, PyRuntimeError};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -60,6 +60,18 @@ pub fn lab(e: rfx_lab::Error) -> PyErr {
         E::Sim(rfx_sim::Error::Core(c)) => class_of(c),
         E::Sim(rfx_sim::Error::InvalidParameter { .. }) | E::Config(_) => "ConfigError",
         E::Sim(_) => "SimError",
+        E::ConfigType(_) => return PyTypeError::new_err(message),
+        // (errno, message, filename): Python picks the subclass (FileNotFoundError, ...) and
+        // prints the errno itself: "[Errno 2] config file: No such file …: 'x.toml'".
+        E::ConfigFile { path, source } => {
+            let text = source.to_string();
+            let reason = text.split(" (os error").next().unwrap_or(&text);
+            return PyOSError::new_err((
+                source.raw_os_error().unwrap_or(0),
+                format!("config file: {reason}"),
+                path.display().to_string(),
+            ));
+        }
         E::Io(_) | E::File { .. } | E::Output { .. } => return PyOSError::new_err(message),
         _ => "RfxError",
     };
