@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 use crate::error::Result;
 use crate::report::episode_table;
 
-/// What `rfx inspect` prints: the run's outcome and description, its settings as TOML, the
+/// What `rfx inspect` prints: the run's outcome (and, for a recovered log, where reading
+/// stopped and what it kept) and description, its settings as TOML, the
 /// per-episode table and per-channel statistics.
 pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
     use rfx_core::record::RunEnd;
@@ -14,10 +15,14 @@ pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
     let status = match (&log.end, &log.truncated) {
         (Some(RunEnd::Completed), _) => "completed".to_string(),
         (Some(RunEnd::Failed(e)), _) => format!("failed: {e}"),
-        (None, Some(why)) => format!("unfinished; read up to the damage ({why})"),
+        (None, Some(_)) => "unfinished; read up to the first damaged or missing record".to_string(),
         (None, None) => "unfinished; every chunk read".to_string(),
     };
     let _ = writeln!(out, "run {}: {status}", log.path.display());
+    // Where recovery stopped and what it kept; nothing from that record on is shown.
+    if let Some(t) = &log.truncated {
+        let _ = writeln!(out, "recovery {t}");
+    }
     let _ = writeln!(
         out,
         "system {} (dt {} s), strategy {}, model {}, seed {}, rfx {}, log schema {}",

@@ -80,7 +80,7 @@ use serde_json::Value;
 
 use message::{ChannelMessage, Quaternion, Time, Vector3};
 
-pub use read::{ChannelStats, RunEnd, RunLog};
+pub use read::{Cause, ChannelStats, RunEnd, RunLog, Truncation};
 pub use schema::SCHEMA_VERSION;
 
 use crate::error::{Error, LogProblem, Result};

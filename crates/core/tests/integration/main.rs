@@ -22,5 +22,6 @@ mod plan_icem;
 mod plan_rhucrl;
 mod plan_safety;
 mod plan_strategies;
+mod record_damage;
 mod robust_search;
 mod zero_shot;
