@@ -2,14 +2,19 @@
 each validates against the JSON Schema its channel carries; ``rfx.logs`` and ``rfx.plot`` on
 top of them."""
 
+import io
 import json
 import os
+import random
+import struct
 import subprocess
+import zlib
 from collections import Counter
 from pathlib import Path
 
 import jsonschema
 import pytest
+import zstandard
 from mcap.reader import make_reader
 
 import rfx.logs
@@ -128,3 +133,119 @@ def test_plots_are_written(logs, tmp_path):
     assert names == ["returns.png", "sigma_map_opax_0.png", "sigma_map_opax_1.png",
                      "sigma_map_random_0.png", "uncertainty.png"]
     assert all(p.stat().st_size > 10_000 for p in tmp_path.glob("*.png"))
+
+
+# Damaged logs: `rfx.logs` keeps exactly the verified chunks before the first damage, as the
+# engine's reader does (`rfx inspect --recover`), and both say where they stopped.
+
+def _chunks(data: bytes) -> list[int]:
+    """Byte offsets of the chunk records of an undamaged log."""
+    out, at = [], 8
+    while data[at] != 0x0F:
+        if data[at] == 0x06:
+            out.append(at)
+        at += 9 + struct.unpack_from("<Q", data, at + 1)[0]
+    return out
+
+
+def _rechunked(data: bytes, chunk: int, old: bytes, new: bytes) -> bytes:
+    """The log with ``old`` replaced by ``new`` (as long) inside chunk ``chunk``'s records, the
+    chunk compressed again with a valid CRC: damaged content in an intact-looking chunk."""
+    at = _chunks(data)[chunk]
+    (length,) = struct.unpack_from("<Q", data, at + 1)
+    body = data[at + 9: at + 9 + length]
+    start, end, size, _crc, clen = struct.unpack_from("<QQQII", body)
+    records = zstandard.ZstdDecompressor().decompress(body[40 + clen:], max_output_size=size)
+    assert records.count(old) == 1 and len(old) == len(new)
+    records = records.replace(old, new)
+    packed = zstandard.ZstdCompressor().compress(records)
+    body = (struct.pack("<QQQII", start, end, len(records), zlib.crc32(records), clen)
+            + body[32: 32 + clen] + struct.pack("<Q", len(packed)) + packed)
+    return data[:at] + struct.pack("<BQ", 0x06, len(body)) + body + data[at + 9 + length:]
+
+
+def _engine_stop(path: Path) -> str | None:
+    """The `recovery stopped at ...` line of `rfx inspect --recover`, without its prefix."""
+    out = subprocess.run([rfx_binary(), "inspect", "--recover", path], check=True,
+                         capture_output=True, text=True).stdout
+    lines = [line for line in out.splitlines() if line.startswith("recovery ")]
+    return lines[0][len("recovery "):] if lines else None
+
+
+def _where(stopped: str | None) -> tuple[str, str] | None:
+    """Where reading stopped and what it kept, from ``str(Stopped)`` or the engine's line (the
+    reasons' details come from different libraries: zstd's, serde's or Python's errors)."""
+    if stopped is None:
+        return None
+    return stopped.split(": ", 1)[0], stopped.rsplit("; kept ", 1)[1]
+
+
+def _recovered(path: Path, data: bytes) -> rfx.logs.Run:
+    path.write_bytes(data)
+    with pytest.raises(rfx.logs.LogError, match="corrupt|truncated"):
+        rfx.logs.load(path)
+    run = rfx.logs.load(path, recover=True)
+    # Both readers keep the same records and say the same about where they stopped.
+    assert _where(_engine_stop(path)) == _where(str(run.stopped))
+    return run
+
+
+def test_a_chunk_with_a_wrong_crc_and_valid_json_is_not_recovered(logs, tmp_path):
+    data = bytearray(logs[0].read_bytes())
+    full = rfx.logs.load(logs[0])
+    chunk = _chunks(bytes(data))[2]  # chunk 0: the configuration; chunk k: episode k - 1
+    data[chunk + 9 + 24] ^= 0x01
+    run = _recovered(tmp_path / "crc.mcap", bytes(data))
+    s = run.stopped
+    assert (s.offset, s.record, s.chunks, s.episodes, s.cause) == (chunk, "chunk", 2, 1,
+                                                                   "chunk-crc")
+    assert run.messages("/metrics") == full.messages("/metrics")[:1]
+    assert run.messages("/trajectory") == full.messages("/trajectory")[:30]
+    assert not run.complete
+
+
+def test_bad_json_after_intact_episodes_keeps_them(logs, tmp_path):
+    data = logs[0].read_bytes()
+    full = rfx.logs.load(logs[0])
+    # Chunk 3 holds episode 2: its /metrics message loses a colon.
+    bad = _rechunked(data, 3, b'"zero_shot_seconds":', b'"zero_shot_seconds" ')
+    run = _recovered(tmp_path / "json.mcap", bad)
+    assert (run.stopped.chunks, run.stopped.episodes, run.stopped.cause) == (3, 2, "damaged")
+    assert "on /metrics is not JSON" in run.stopped.reason
+    assert run.messages("/metrics") == full.messages("/metrics")[:2]
+    assert len(run.messages("/trajectory")) == 60
+    # A message that is JSON but not its channel's type (here, a required key missing) is
+    # damage as well.
+    bad = _rechunked(data, 2, b'"holdout_size":', b'"holdout_sizX":')
+    run = _recovered(tmp_path / "typed.mcap", bad)
+    assert (run.stopped.chunks, run.stopped.episodes) == (2, 1)
+    assert "not a valid /model message" in run.stopped.reason
+    # Compressed again unchanged, every chunk is kept.
+    same = tmp_path / "same.mcap"
+    same.write_bytes(_rechunked(data, 3, b'"zero_shot_seconds":', b'"zero_shot_seconds":'))
+    run = rfx.logs.load(same, recover=True)
+    assert run.stopped is None and run.messages("/metrics") == full.messages("/metrics")
+    assert _engine_stop(same) is None
+
+
+def test_both_readers_stop_at_the_same_record_after_random_damage(logs, tmp_path):
+    data = logs[0].read_bytes()
+    rng = random.Random(17)
+    for case in range(40):
+        damaged = bytearray(data)
+        if case % 2:
+            damaged = damaged[: rng.randrange(len(data))]
+        else:
+            for _ in range(rng.randint(1, 3)):
+                damaged[rng.randrange(len(data))] ^= rng.randint(1, 255)
+        path = tmp_path / f"case{case}.mcap"
+        path.write_bytes(bytes(damaged))
+        try:
+            run = rfx.logs.load(path, recover=True)
+        except rfx.logs.LogError:
+            out = subprocess.run([rfx_binary(), "inspect", "--recover", path],
+                                 capture_output=True)
+            assert out.returncode == 2, case
+            continue
+        engine = _engine_stop(path)
+        assert _where(engine) == _where(run.stopped and str(run.stopped)), (case, engine)

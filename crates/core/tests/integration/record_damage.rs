@@ -337,6 +337,7 @@ fn every_cut_near_a_record_boundary_keeps_the_chunks_before_it() {
         .iter()
         .flat_map(|&b| b.saturating_sub(16)..(b + 16).min(f.bytes.len()))
         .collect();
+    cuts.sort_unstable();
     cuts.dedup();
     assert!(cuts.len() > 1000, "{} cuts", cuts.len());
     for cut in cuts {
