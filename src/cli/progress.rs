@@ -11,9 +11,18 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// A bar over the run's `episodes × steps` steps.
-    pub fn new(config: &ExplorerConfig) -> Self {
-        let total = (config.episodes as u64).saturating_mul(config.steps as u64);
+    /// A bar over the run's `episodes × steps` steps; a product past `u64::MAX` is an error
+    /// (a saturated total would show a wrong length).
+    pub fn new(config: &ExplorerConfig) -> rfx_core::Result<Self> {
+        let total = (config.episodes as u64)
+            .checked_mul(config.steps as u64)
+            .ok_or_else(|| {
+                rfx_core::Error::invalid(
+                    "episodes × steps",
+                    format!("{} × {}", config.episodes, config.steps),
+                    format!("a product of at most {} steps", u64::MAX),
+                )
+            })?;
         let bar = indicatif::ProgressBar::new(total);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
@@ -21,13 +30,14 @@ impl Progress {
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        Progress {
+        Ok(Progress {
             bar,
             steps: config.steps as u64,
-        }
+        })
     }
 
-    /// Advances the bar; prints a line at each episode's end.
+    /// Advances the bar; prints a line at each episode's end. Positions stay within the
+    /// total checked in [`Progress::new`], so they cannot overflow.
     pub fn show(&self, event: &Event<'_>) {
         match event {
             Event::Step { episode, step, .. } => self

@@ -32,7 +32,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
             let log = settings.log_path(&c, true);
-            let progress = Progress::new(&c);
+            let progress = Progress::new(&c)?;
             let target = rfx::lab::Target::builtin(env, c.seed)?;
             let result = session::run_target(target, c, log.as_deref(), |event| {
                 progress.show(event);

@@ -15,4 +15,5 @@ mod cli_explore;
 mod docs_commands;
 mod example_simulate;
 mod layering;
+mod memory_limits;
 mod record_log;

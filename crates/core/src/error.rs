@@ -110,6 +110,18 @@ pub enum Error {
         /// Details (the underlying error, what was expected).
         detail: String,
     },
+    /// A size the user set needs more memory than this machine has, overflows 64 bits, or
+    /// its allocation failed; see [`crate::memory`].
+    #[error("{}", crate::memory::message(setting, *bytes, *available))]
+    Memory {
+        /// The settings and their values, e.g.
+        /// `episodes × steps = 1000000000 × 200 = 200000000000 transitions`.
+        setting: String,
+        /// The bytes needed in all; `None` when the size overflows 64 bits.
+        bytes: Option<u64>,
+        /// The machine's memory in bytes, when known.
+        available: Option<u64>,
+    },
     /// A run was stopped by its caller (an event handler asked to stop, or Ctrl-C).
     #[error("the run was interrupted: {reason}")]
     Interrupted {

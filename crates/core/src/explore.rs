@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use crate::data::Dataset;
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 use crate::model::calibrate::{CalibrationConfig, calibrate};
 use crate::model::{AnyModel, Model, Prediction, Samples};
 use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, SafetyFilter, Strategy};
@@ -140,8 +141,127 @@ impl ExplorerConfig {
         self.mpc.validate()?;
         self.zero_shot_mpc.validate()?;
         self.calibration.validate()?;
+        // The smallest system (one observation, one action, no evaluation sets or tasks):
+        // sizes no system could run on this machine are refused with the settings.
+        self.footprint(1, 1, 0, 0).check()?;
         Ok(())
     }
+
+    /// A lower bound of the memory a run holds on a system with `ds` observations and `da`
+    /// actions, `evaluation_rows` rows in its largest evaluation set and `tasks` zero-shot
+    /// tasks, assuming every episode runs all its steps: the transitions and per-episode
+    /// metrics, the model fitted on the training rows, the prediction on an evaluation set,
+    /// and the larger of the exploration and zero-shot planners with their rollout buffers.
+    pub fn footprint(
+        &self,
+        ds: usize,
+        da: usize,
+        evaluation_rows: usize,
+        tasks: usize,
+    ) -> Footprint {
+        let mut f = Footprint::default();
+        f.add(Need::count(
+            "episodes × steps",
+            &[self.episodes, self.steps],
+            "transitions",
+            (2 * ds + da) * 8,
+        ));
+        f.add(Need::count(
+            "episodes",
+            &[self.episodes],
+            "episode records",
+            std::mem::size_of::<EpisodeMetrics>(),
+        ));
+        let held = match self.holdout_every {
+            0 => 0,
+            h => self.steps / h,
+        };
+        match self.episodes.checked_mul(self.steps - held) {
+            Some(rows) => {
+                f.extend(self.model.footprint(rows, ds + da, ds));
+            }
+            None => {
+                f.add(Need::count(
+                    "training rows: episodes × steps",
+                    &[self.episodes, self.steps - held],
+                    "rows",
+                    1,
+                ));
+            }
+        }
+        f.add(Need::count(
+            "evaluation set rows",
+            &[evaluation_rows],
+            "predictions",
+            3 * ds * 8,
+        ));
+        let members = self.model.members();
+        // Episode 0 builds the planner too (random actions, iCEM unused but allocated).
+        let planned = self.episodes > 1 && self.strategy != Strategy::Random;
+        let explore = planner_footprint(&self.mpc, self.strategy, ds, da, members, planned);
+        let zero_shot = if tasks > 0 && self.zero_shot_every > 0 {
+            let strategy = match self.zero_shot_planner {
+                ZeroShotPlanner::Mean => Strategy::Mean,
+                ZeroShotPlanner::Pessimistic => Strategy::Opax,
+            };
+            planner_footprint(&self.zero_shot_mpc, strategy, ds, da, members, true)
+        } else {
+            Footprint::default()
+        };
+        // The two planners never run at once.
+        let larger = |p: &Footprint| p.total().map_or(u128::MAX, u128::from);
+        f.extend(if larger(&zero_shot) > larger(&explore) {
+            zero_shot
+        } else {
+            explore
+        });
+        if let (true, Some(filter)) = (
+            self.episodes > 1,
+            self.mpc.safety.as_ref().and_then(|s| s.filter.as_ref()),
+        ) {
+            f.add(Need::count(
+                "safety filter horizon × observations × inputs",
+                &[filter.horizon, ds, ds + da],
+                "Jacobian entries",
+                8,
+            ));
+        }
+        f
+    }
+}
+
+/// A lower bound of one planner's memory: its iCEM (over actions, and η for the optimistic
+/// strategies) and, when it plans (`rollouts`), the buffers of a population's rollouts.
+fn planner_footprint(
+    mpc: &MpcConfig,
+    strategy: Strategy,
+    ds: usize,
+    da: usize,
+    members: usize,
+    rollouts: bool,
+) -> Footprint {
+    let dim = da + if strategy.optimises_eta() { ds } else { 0 };
+    let mut f = mpc.icem.footprint(dim);
+    if !rollouts {
+        return f;
+    }
+    // States, inputs, actions, the prediction's three arrays, the safety widths, scores.
+    let row = (ds + (ds + da) + da + 3 * ds + ds + 2) * 8;
+    f.add(Need::count(
+        "mpc icem population × particles",
+        &[mpc.icem.population, mpc.particles],
+        "rollout rows",
+        row,
+    ));
+    if strategy == Strategy::Pets {
+        f.add(Need::count(
+            "pets members × icem population × particles",
+            &[members, mpc.icem.population, mpc.particles],
+            "member predictions",
+            2 * ds * 8,
+        ));
+    }
+    f
 }
 
 /// What one episode taught, recorded after its refit.
@@ -267,6 +387,12 @@ impl Explorer {
                 });
             }
         }
+        let rows = sets
+            .iter()
+            .map(|s| s.inputs.len() / (ds + da))
+            .max()
+            .unwrap_or(0);
+        config.footprint(ds, da, rows, zero_shot.len()).check()?;
         let model = config.model.build()?;
         Ok(Explorer {
             train: Dataset::new(ds, da)?,

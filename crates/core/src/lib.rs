@@ -44,6 +44,7 @@ pub mod batch;
 pub mod data;
 pub mod error;
 pub mod explore;
+pub mod memory;
 pub mod model;
 pub mod names;
 pub mod plan;

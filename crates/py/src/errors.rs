@@ -19,6 +19,7 @@ fn class_of(e: &rfx_core::Error) -> &'static str {
         E::EpisodeTerminated { .. } | E::System { .. } => "SimError",
         E::Log { .. } => "LogError",
         E::Interrupted { .. } => "Interrupted",
+        E::Memory { .. } => "MemoryLimitError",
         _ => "RfxError",
     }
 }

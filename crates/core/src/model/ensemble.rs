@@ -55,6 +55,7 @@ use super::nn::{AdamW, Mlp, VarianceHead, Workspace, fast_exp};
 use super::{FitReport, MemberPredictions, Model, Prediction, Samples, batch_rows};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 use crate::seed::derive;
 
 /// Rows per prediction chunk: fixed (never derived from the thread count) so that results do
@@ -195,6 +196,65 @@ impl EnsembleConfig {
         }
         Ok(())
     }
+
+    /// Parameters of one member for `din` inputs and `dout` outputs (the layout of
+    /// [`Mlp::new`]), `None` when the count overflows.
+    pub fn member_parameters(&self, din: usize, dout: usize) -> Option<u64> {
+        let out = 2 * dout as u64;
+        let widths = std::iter::once(din as u64)
+            .chain(self.hidden.iter().map(|&h| h as u64))
+            .chain(std::iter::once(out));
+        let mut total = 0u64;
+        let mut previous: Option<u64> = None;
+        for w in widths {
+            if let Some(p) = previous {
+                total = total.checked_add(p.checked_mul(w)?.checked_add(w)?)?;
+            }
+            previous = Some(w);
+        }
+        match self.variance {
+            VarianceHead::SoftBoundedLogVar => total.checked_add(out),
+            VarianceHead::Softplus => Some(total),
+        }
+    }
+
+    /// A lower bound of the memory a fit on `rows` rows of `din` inputs and `dout` outputs
+    /// holds: every member's weights with AdamW's two moments, one member's gradient, and the
+    /// training data as `f32` with its row order.
+    pub fn footprint(&self, din: usize, dout: usize, rows: usize) -> Footprint {
+        let mut f = Footprint::default();
+        let hidden = format!("hidden = {:?}", self.hidden);
+        match self
+            .member_parameters(din, dout)
+            .and_then(|p| usize::try_from(p).ok())
+        {
+            Some(p) => {
+                f.add(Need::count(
+                    &format!("ensemble members × parameters per member ({hidden})"),
+                    &[self.members, p],
+                    "parameters (f32 weights and two AdamW moments)",
+                    12,
+                ));
+                f.add(Need::count(
+                    &format!("ensemble gradient ({hidden})"),
+                    &[p],
+                    "parameters",
+                    4,
+                ));
+            }
+            None => {
+                f.add(Need::bytes(
+                    format!(
+                        "ensemble parameters per member ({hidden}, {din} inputs, {dout} outputs)"
+                    ),
+                    None,
+                ));
+            }
+        }
+        let row = (din + dout) * 4 + 8;
+        f.add(Need::count("ensemble training rows", &[rows], "rows", row));
+        f
+    }
 }
 
 /// One network and its optimiser state.
@@ -305,6 +365,10 @@ impl Ensemble {
     /// An unfitted ensemble; the options are validated here.
     pub fn new(config: EnsembleConfig) -> Result<Self> {
         config.validate()?;
+        // The smallest network these settings can build (one input, one output, no data):
+        // refusing it here keeps `members`/`hidden` too large for this machine from growing
+        // memory until the first fit aborts.
+        config.footprint(1, 1, 0).check()?;
         Ok(Ensemble {
             config,
             members: Vec::new(),
@@ -584,6 +648,7 @@ impl Model for Ensemble {
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let (din, dout, n) = (data.input_dim(), data.output_dim(), data.len());
+        self.config.footprint(din, dout, n).check()?;
         let inputs = Standardizer::fit(data.inputs(), din)?;
         let targets = Standardizer::fit(data.targets(), dout)?;
         let x = normalised_f32(&inputs, data.inputs(), "ensemble inputs")?;

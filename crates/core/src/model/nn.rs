@@ -93,23 +93,39 @@ impl Mlp {
         widths.extend_from_slice(hidden);
         widths.push(2 * output_dim);
         let mut layers = Vec::with_capacity(widths.len() - 1);
-        let mut offset = 0;
+        let mut offset = 0usize;
+        // Checked: widths from a user's settings must not wrap into a small buffer.
+        let overflow = || crate::Error::Memory {
+            setting: format!(
+                "network parameters (input {input_dim}, hidden = {hidden:?}, output {output_dim})"
+            ),
+            bytes: None,
+            available: crate::memory::total_memory(),
+        };
         for pair in widths.windows(2) {
             let (inputs, outputs) = (pair[0], pair[1]);
+            let weights = inputs.checked_mul(outputs).ok_or_else(overflow)?;
+            let biases = offset.checked_add(weights).ok_or_else(overflow)?;
             layers.push(Layer {
                 inputs,
                 outputs,
                 weights: offset,
-                biases: offset + inputs * outputs,
+                biases,
             });
-            offset += inputs * outputs + outputs;
+            offset = biases.checked_add(outputs).ok_or_else(overflow)?;
         }
         let bounds = match head {
             VarianceHead::SoftBoundedLogVar => Some(offset),
             VarianceHead::Softplus => None,
         };
-        let total = offset + bounds.map_or(0, |_| 2 * output_dim);
-        let mut params = vec![0.0f32; total];
+        let total = offset
+            .checked_add(bounds.map_or(0, |_| 2 * output_dim))
+            .ok_or_else(overflow)?;
+        let mut params = crate::memory::try_vec(
+            || format!("network parameters (hidden = {hidden:?})"),
+            total,
+            0.0f32,
+        )?;
         let last = layers.len() - 1;
         for (l, layer) in layers.iter().enumerate() {
             let limit = if l == last {

@@ -101,7 +101,9 @@ where
     let mut evaluations = 1;
     let mut memory: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new();
     let mut d = vec![0.0; n];
-    let mut alpha = vec![0.0; config.memory.max(1)];
+    // The history holds at most one pair per iteration: a `memory` beyond `max_iterations`
+    // must not size this buffer.
+    let mut alpha = vec![0.0; config.memory.max(1).min(config.max_iterations.max(1))];
     let mut x_new = vec![0.0; n];
     let mut g_new = vec![0.0; n];
     let mut converged = false;

@@ -6,6 +6,7 @@ use super::{
     SparseGpConfig,
 };
 use crate::error::Result;
+use crate::memory::Footprint;
 
 crate::name_enum! {
     /// The model family, by name.
@@ -46,6 +47,24 @@ impl Default for ModelSpec {
 }
 
 impl ModelSpec {
+    /// A lower bound of the memory the configured family holds fitted on `rows` rows of
+    /// `din` inputs and `dout` outputs (see each family's `footprint`).
+    pub fn footprint(&self, rows: usize, din: usize, dout: usize) -> Footprint {
+        match self.kind {
+            ModelKind::Gp => self.gp.footprint(rows, din, dout),
+            ModelKind::SparseGp => self.sparse_gp.footprint(rows, din, dout),
+            ModelKind::Ensemble => self.ensemble.footprint(din, dout, rows),
+        }
+    }
+
+    /// Members a prediction reports per row (PETS rolls out each): the ensemble's, else 1.
+    pub fn members(&self) -> usize {
+        match self.kind {
+            ModelKind::Ensemble => self.ensemble.members,
+            ModelKind::Gp | ModelKind::SparseGp => 1,
+        }
+    }
+
     /// Builds the model (validating its settings), unfitted.
     pub fn build(&self) -> Result<AnyModel> {
         Ok(match self.kind {

@@ -27,6 +27,7 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 
 /// iCEM settings.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -126,6 +127,34 @@ impl IcemConfig {
     }
 }
 
+impl IcemConfig {
+    /// A lower bound of the memory an optimiser over `dim` values per step holds: the first
+    /// iteration's candidates, their scores and order, and the colored-noise tables, which
+    /// grow with the square of the horizon.
+    pub fn footprint(&self, dim: usize) -> Footprint {
+        let mut f = Footprint::default();
+        f.add(Need::count(
+            "icem population × horizon × dims",
+            &[self.population, self.horizon, dim],
+            "candidate values",
+            8,
+        ));
+        f.add(Need::count(
+            "icem population",
+            &[self.population],
+            "scores and indices",
+            16,
+        ));
+        f.add(Need::count(
+            "icem colored-noise tables (horizon/2 + 1) × horizon × 2",
+            &[self.horizon / 2 + 1, self.horizon, 2],
+            "entries",
+            8,
+        ));
+        f
+    }
+}
+
 /// The result of one optimisation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
@@ -175,6 +204,8 @@ impl Icem {
                 "finite bounds with lower < upper",
             ));
         }
+        // Before the noise tables (quadratic in the horizon) and any candidate buffer.
+        config.footprint(lower.len()).check()?;
         let noise = ColoredNoise::new(config.horizon, config.noise_exponent);
         let mut icem = Icem {
             lower,
@@ -264,7 +295,12 @@ impl Icem {
                 .max(1);
             let n = sampled + carried.len() + usize::from(inject);
             candidates.clear();
-            candidates.reserve(n * len);
+            crate::memory::try_reserve(&mut candidates, n * len, || {
+                format!(
+                    "icem candidates × horizon × dims = {n} × {} × {dim}",
+                    c.horizon
+                )
+            })?;
             for _ in 0..sampled {
                 let start = candidates.len();
                 candidates.resize(start + len, 0.0);

@@ -38,6 +38,7 @@ use rand::{RngExt, SeedableRng};
 use super::policy::PolicyKind;
 use super::search::{SearchConfig, SearchResult, search_from};
 use crate::error::{Error, Result, check_finite};
+use crate::memory::{Footprint, Need};
 use crate::model::{Model, Prediction};
 use crate::plan::RobustStrategy;
 use crate::seed::derive;
@@ -116,6 +117,41 @@ impl ModelSearchConfig {
             ));
         }
         Ok(())
+    }
+}
+
+impl ModelSearchConfig {
+    /// A lower bound of the memory a search on a model of `ds` states, `da` actions and `dd`
+    /// disturbances from `starts` start states holds: both searches, the random constant
+    /// disturbances and one evaluation's batched rollout of every play from every start.
+    pub fn footprint(&self, ds: usize, da: usize, dd: usize, starts: usize) -> Result<Footprint> {
+        let eta = PolicyKind::Linear.params(ds, ds)?;
+        let agent = self.policy.params(ds, da)?.saturating_add(eta);
+        let adversary = PolicyKind::Linear.params(ds, dd)?.saturating_add(eta);
+        let mut f = self.agent.footprint(agent);
+        f.extend(self.adversary.footprint(adversary));
+        let plays = if self.strategy.randomized() {
+            self.samples
+        } else {
+            2
+        };
+        if self.strategy.randomized() {
+            f.add(Need::count(
+                "model search samples × disturbances",
+                &[self.samples, dd],
+                "values",
+                8,
+            ));
+        }
+        // States, inputs, actions, rewards, totals and the prediction's three arrays.
+        let row = (ds + (ds + da + dd) + da + 2 + 3 * ds) * 8;
+        f.add(Need::count(
+            "model search plays × starts",
+            &[plays, starts],
+            "rollout rows",
+            row,
+        ));
+        Ok(f)
     }
 }
 
@@ -313,6 +349,9 @@ pub fn search_on_model(
         check_finite("model search start state", s, ds)?;
     }
     check_finite("model search calibration scale", scale, ds)?;
+    config
+        .footprint(ds, agent_dim, disturbance_dim, starts.len())?
+        .check()?;
     if da == 0 || dd == 0 || task.action_dim() != da {
         return Err(Error::Dimension {
             what: "model search agent and disturbance inputs (task actions, at least 1 each)",

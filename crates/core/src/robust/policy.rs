@@ -30,7 +30,15 @@ impl PolicyKind {
             PolicyKind::Mlp { hidden: 0 } => {
                 Err(Error::invalid("mlp policy hidden units", 0, "at least 1"))
             }
-            PolicyKind::Mlp { hidden } => Ok(hidden * ds + hidden + da * hidden + da),
+            // Checked: a `hidden` from the settings must not wrap into a small count.
+            PolicyKind::Mlp { hidden } => (ds + 1 + da)
+                .checked_mul(hidden)
+                .and_then(|n| n.checked_add(da))
+                .ok_or_else(|| Error::Memory {
+                    setting: format!("mlp policy hidden units = {hidden}"),
+                    bytes: None,
+                    available: crate::memory::total_memory(),
+                }),
         }
     }
 

@@ -53,6 +53,7 @@ use rayon::prelude::*;
 
 use super::policy::PolicyKind;
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 use crate::seed::derive;
 use crate::system::System;
 use crate::task::Task;
@@ -185,6 +186,42 @@ impl SearchConfig {
             ));
         }
         Ok(())
+    }
+}
+
+impl SearchConfig {
+    /// A lower bound of the memory a search over `params` parameters holds: the
+    /// per-iteration history, one iteration's candidates (ARS evaluates each direction at ±)
+    /// with their scores, and one evaluation's returns.
+    pub fn footprint(&self, params: usize) -> Footprint {
+        let mut f = Footprint::default();
+        f.add(Need::count(
+            "search iterations",
+            &[self.iterations],
+            "history values",
+            8,
+        ));
+        f.add(Need::count(
+            "search population × parameters × 2",
+            &[self.population, params, 2],
+            "candidate values",
+            8,
+        ));
+        f.add(Need::count(
+            "search episodes",
+            &[self.episodes],
+            "returns",
+            8,
+        ));
+        if self.alpha_pi > 0.0 {
+            f.add(Need::count(
+                "search perturbations",
+                &[self.perturbations],
+                "mean returns",
+                8,
+            ));
+        }
+        f
     }
 }
 
@@ -369,6 +406,7 @@ pub fn search_from(
         return Err(Error::invalid("search parameters", 0, "at least 1"));
     }
     crate::error::check_finite("search start", &start, n)?;
+    config.footprint(n).check()?;
     let eval = Evaluator { episode, config };
     let mut rng = StdRng::seed_from_u64(derive(config.seed, 99));
     let gauss = |rng: &mut StdRng| -> f64 { StandardNormal.sample(rng) };

@@ -10,6 +10,7 @@
 mod common;
 
 mod determinism;
+mod memory_limits;
 mod model_calibrated;
 mod model_calibration;
 mod model_ensemble;

@@ -246,9 +246,52 @@ impl RobustConfig {
                 rfx_core::Error::invalid("robust epopt fraction", fraction, "in (0, 1]").into(),
             );
         }
+        self.check_footprint()?;
+        Ok(())
+    }
+
+    /// Refuses sizes whose memory this machine does not have (or that overflow), before any
+    /// experiment allocates: each experiment's largest buffers on the cart-pole.
+    fn check_footprint(&self) -> Result<()> {
+        use rfx_core::memory::{Footprint, Need};
+        let (ds, da, dd) = (CARTPOLE_OBSERVATIONS, 1, 1);
+        let steps = self.search.steps;
+        let mut train = self.search.footprint(self.policy.params(ds, da)?);
+        train.add(Need::count(
+            "robust eval_episodes",
+            &[self.eval_episodes],
+            "returns",
+            8,
+        ));
+        // The visited states of the noise reference: one vector per step of every episode.
+        train.add(Need::count(
+            "robust noise_reference_episodes × (search steps + 1)",
+            &[self.noise_reference_episodes, steps.saturating_add(1)],
+            "states",
+            std::mem::size_of::<Vec<f64>>() + ds * 8,
+        ));
+        train.check()?;
+        self.adversary
+            .footprint(PolicyKind::Linear.params(ds, dd)?)
+            .check()?;
+        let mut model: Footprint = self.model.search.footprint(ds, da, dd, self.model.starts)?;
+        model.add(Need::count(
+            "robust model starts",
+            &[self.model.starts],
+            "start states",
+            std::mem::size_of::<Vec<f64>>() + ds * 8,
+        ));
+        model.check()?;
+        // The exploration the model learns from (checked again with its system's sizes).
+        let explore = model::explore_config(self, 0);
+        explore.validate()?;
+        explore.footprint(ds, da + dd, 0, 0).check()?;
         Ok(())
     }
 }
+
+/// Observations of the cart-pole every experiment runs on.
+const CARTPOLE_OBSERVATIONS: usize = 4;
 
 /// Reads a [`RobustConfig`] from TOML over the defaults; keys it does not know are an error.
 pub fn load(path: &Path) -> Result<RobustConfig> {

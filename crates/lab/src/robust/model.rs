@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use rfx_core::explore::ExplorerConfig;
 use rfx_core::model::{AnyModel, ModelKind};
 use rfx_core::plan::{RobustStrategy, Strategy};
 use rfx_core::record::Recorder;
@@ -36,16 +37,7 @@ pub fn learn_model(
 ) -> Result<LearnedModel> {
     config.validate()?;
     let m = &config.model;
-    let mut explore = crate::preset::preset(
-        EnvKind::CartPole,
-        Strategy::Random,
-        ModelKind::SparseGp,
-        m.explore_episodes,
-        seed,
-    );
-    explore.steps = config.search.steps;
-    explore.zero_shot_every = 0;
-    explore.model.sparse_gp.inducing_points = m.inducing_points;
+    let explore = explore_config(config, seed);
     let bound = m.bound;
     let joint = JointInputs::new(Box::new(cartpole(|c| c.disturbance_bound = bound)?))?;
     let target = crate::target::Target {
@@ -68,6 +60,22 @@ pub fn learn_model(
         alpha,
         log: run.recorder,
     })
+}
+
+/// The settings of the `model` experiment's exploration of the joint input.
+pub(super) fn explore_config(config: &RobustConfig, seed: u64) -> ExplorerConfig {
+    let m = &config.model;
+    let mut explore = crate::preset::preset(
+        EnvKind::CartPole,
+        Strategy::Random,
+        ModelKind::SparseGp,
+        m.explore_episodes,
+        seed,
+    );
+    explore.steps = config.search.steps;
+    explore.zero_shot_every = 0;
+    explore.model.sparse_gp.inducing_points = m.inducing_points;
+    explore
 }
 
 /// The `kind` of the `model` experiment's results in a run log's `/results`.

@@ -2,6 +2,8 @@
 
 Every error of the engine is an :class:`RfxError`. Errors about values the caller passed are
 also :class:`ValueError` (``ConfigError``, ``DataError``), so generic handlers keep working.
+A size that needs more memory than the machine has (or whose allocation fails) raises
+:class:`MemoryLimitError`, also a ``MemoryError``, before anything large is allocated.
 Bad arrays (wrong shape, NaN, non-numeric) raise plain ``ValueError`` / ``TypeError`` naming
 the expected shape and dtype. An exception raised inside a Python environment during a run
 comes back unchanged, not wrapped.
@@ -18,6 +20,7 @@ __all__ = [
     "SimError",
     "LogError",
     "Interrupted",
+    "MemoryLimitError",
 ]
 
 
@@ -52,3 +55,9 @@ class LogError(RfxError):
 
 class Interrupted(RfxError):
     """A run was stopped by its caller; what it collected so far is saved in its log."""
+
+
+class MemoryLimitError(RfxError, MemoryError):
+    """A size setting (episodes × steps, an ensemble's layers, a planner's population …) that
+    would need more memory than this machine has, overflows, or whose allocation failed; the
+    message names the settings, the memory needed and the memory available."""

@@ -202,6 +202,15 @@ impl GaussianProcess {
         let n = fitted.len();
         let m = data.len();
         let d = fitted.input_dim;
+        // The extended factors are built while the old ones are still held.
+        let mut need = self.config.footprint(n + m, d, fitted.output_dim);
+        need.add(crate::memory::Need::count(
+            "gp previous training rows² × outputs",
+            &[n, n, fitted.output_dim],
+            "kernel entries",
+            8,
+        ));
+        need.check()?;
         let mut x_new = data.inputs().to_vec();
         fitted.input_norm.transform(&mut x_new)?;
         let mut t_new = data.targets().to_vec();
@@ -419,6 +428,9 @@ impl Model for GaussianProcess {
 
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
+        self.config
+            .footprint(data.len(), data.input_dim(), data.output_dim())
+            .check()?;
         let every = self.config.optimize_every;
         let due = every > 0 && self.fits.is_multiple_of(every);
         if !due && self.extends_previous(&data) {

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::factor::{factor_gram, gram, solve_alpha};
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 use crate::model::kernel::{Kernel, KernelKind, sq_dist};
 use crate::model::linalg;
 use crate::model::optim::{LbfgsConfig, minimize};
@@ -135,6 +136,32 @@ impl GpConfig {
 }
 
 impl GpConfig {
+    /// A lower bound of the memory an exact GP on `rows` rows of `din` inputs and `dout`
+    /// outputs holds: one `rows × rows` Cholesky factor per output, the data (raw and
+    /// normalised) and one prediction chunk's cross-kernel.
+    pub fn footprint(&self, rows: usize, din: usize, dout: usize) -> Footprint {
+        let mut f = Footprint::default();
+        f.add(Need::count(
+            "gp training rows² × outputs",
+            &[rows, rows, dout],
+            "kernel entries",
+            8,
+        ));
+        f.add(Need::count(
+            "gp training rows",
+            &[rows],
+            "rows",
+            16 * (din + dout),
+        ));
+        f.add(Need::count(
+            "gp training rows × prediction chunk",
+            &[rows, super::predict::CHUNK],
+            "kernel entries",
+            8,
+        ));
+        f
+    }
+
     /// The configured starting hyperparameters for `d` inputs.
     pub fn initial_hyperparameters(&self, d: usize) -> Result<Hyperparameters> {
         Ok(Hyperparameters {

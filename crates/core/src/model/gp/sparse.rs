@@ -43,6 +43,7 @@ use super::jacobian::{MeanTerms, mean_jacobian};
 use super::predict::{Names, Normalised, predict_chunked};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
+use crate::memory::{Footprint, Need};
 use crate::model::kernel::Kernel;
 use crate::model::{FitReport, Model, Prediction, Samples};
 use crate::model::{linalg, simd};
@@ -75,6 +76,40 @@ impl SparseGpConfig {
             return Err(Error::invalid("sparse gp inducing_points", 0, "at least 1"));
         }
         Ok(())
+    }
+
+    /// A lower bound of the memory a fit on `rows` rows of `din` inputs and `dout` outputs
+    /// holds, with `M = min(inducing_points, rows)`: one output's `rows × M` factor, every
+    /// output's two `M × M` factors, the hyperparameter subset's kernel matrix and the data.
+    pub fn footprint(&self, rows: usize, din: usize, dout: usize) -> Footprint {
+        let m = self.inducing_points.min(rows);
+        let k = self.gp.max_optimization_points.min(rows);
+        let mut f = Footprint::default();
+        f.add(Need::count(
+            "sparse gp training rows × inducing_points",
+            &[rows, m],
+            "factor entries",
+            8,
+        ));
+        f.add(Need::count(
+            "sparse gp inducing_points² × outputs × 2",
+            &[m, m, dout, 2],
+            "factor entries",
+            8,
+        ));
+        f.add(Need::count(
+            "sparse gp max_optimization_points²",
+            &[k, k],
+            "kernel entries",
+            8,
+        ));
+        f.add(Need::count(
+            "sparse gp training rows",
+            &[rows],
+            "rows",
+            16 * (din + dout),
+        ));
+        f
     }
 }
 
@@ -293,6 +328,7 @@ impl Model for SparseGaussianProcess {
         let d = data.input_dim();
         let outputs = data.output_dim();
         let n = data.len();
+        self.config.footprint(n, d, outputs).check()?;
         let input_norm = Standardizer::fit(data.inputs(), d)?;
         let target_norm = Standardizer::fit(data.targets(), outputs)?;
         let mut x = data.inputs().to_vec();
