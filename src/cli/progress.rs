@@ -63,3 +63,27 @@ impl Progress {
         self.bar.finish_and_clear();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_total_is_the_exact_product_or_an_error() {
+        let config = ExplorerConfig {
+            episodes: 3,
+            steps: 7,
+            ..Default::default()
+        };
+        let progress = Progress::new(&config).unwrap();
+        assert_eq!(progress.bar.length(), Some(21));
+        // Saturating, this showed a total of u64::MAX steps.
+        let huge = ExplorerConfig {
+            episodes: usize::MAX,
+            steps: 2,
+            ..Default::default()
+        };
+        let err = Progress::new(&huge).err().unwrap().to_string();
+        assert!(err.contains("episodes × steps"), "{err}");
+    }
+}

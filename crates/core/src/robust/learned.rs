@@ -130,10 +130,14 @@ impl ModelSearchConfig {
         let adversary = PolicyKind::Linear.params(ds, dd)?.saturating_add(eta);
         let mut f = self.agent.footprint(agent);
         f.extend(self.adversary.footprint(adversary));
+        // Plays per evaluation: the random constants, or the box's two corners and every
+        // adversary found before the last round.
         let plays = if self.strategy.randomized() {
             self.samples
+        } else if self.strategy.has_adversary() {
+            self.rounds.saturating_add(1)
         } else {
-            2
+            1
         };
         if self.strategy.randomized() {
             f.add(Need::count(

@@ -257,3 +257,16 @@ fn the_defaults_pass_every_check() {
     Ensemble::new(EnsembleConfig::default()).unwrap();
     Icem::new(IcemConfig::default(), vec![-1.0], vec![1.0], 0).unwrap();
 }
+
+#[test]
+fn an_lbfgs_memory_beyond_its_iterations_allocates_nothing() {
+    // `optimizer.memory` sized a buffer of that many values; the history never holds more
+    // pairs than iterations, so a huge value must fit as well as the default.
+    let x: Vec<f64> = (0..20).map(|i| i as f64 / 10.0).collect();
+    let y: Vec<f64> = x.iter().map(|v| v.sin()).collect();
+    let mut config = GpConfig::default();
+    config.optimizer.memory = 1 << 50;
+    let mut huge = GaussianProcess::new(config).unwrap();
+    huge.fit(Samples::new(&x, &y, 1, 1).unwrap()).unwrap();
+    assert!(huge.predict(&x).unwrap().mean.iter().all(|v| v.is_finite()));
+}
