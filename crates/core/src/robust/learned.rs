@@ -353,9 +353,6 @@ pub fn search_on_model(
         check_finite("model search start state", s, ds)?;
     }
     check_finite("model search calibration scale", scale, ds)?;
-    config
-        .footprint(ds, agent_dim, disturbance_dim, starts.len())?
-        .check()?;
     if da == 0 || dd == 0 || task.action_dim() != da {
         return Err(Error::Dimension {
             what: "model search agent and disturbance inputs (task actions, at least 1 each)",
@@ -377,6 +374,7 @@ pub fn search_on_model(
             got: model.output_dim().unwrap_or(0),
         });
     }
+    config.footprint(ds, da, dd, starts.len())?.check()?;
     let strategy = config.strategy;
     let agent_eta = strategy.agent_eta();
     let searched = strategy.has_adversary();
