@@ -36,7 +36,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
             let log = settings.log_target(true);
-            let progress = Progress::new(&c);
+            let progress = Progress::new(&c)?;
             let target = rfx::lab::Target::builtin(env, c.seed)?;
             let outcome = session::run_target(target, c, log.as_ref(), |event| {
                 progress.show(event);

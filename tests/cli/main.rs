@@ -15,6 +15,7 @@ mod cli_explore;
 mod docs_commands;
 mod example_simulate;
 mod layering;
+mod memory_limits;
 mod messages;
 mod outputs;
 mod record_log;

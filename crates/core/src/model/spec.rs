@@ -6,6 +6,7 @@ use super::{
     SparseGpConfig,
 };
 use crate::error::Result;
+use crate::memory::Footprint;
 
 crate::name_enum! {
     /// The model family, by name.
@@ -53,6 +54,24 @@ impl ModelSpec {
             ModelKind::Gp => self.gp.validate().map_err(|e| e.within("gp")),
             ModelKind::SparseGp => self.sparse_gp.validate().map_err(|e| e.within("sparse_gp")),
             ModelKind::Ensemble => self.ensemble.validate().map_err(|e| e.within("ensemble")),
+        }
+    }
+
+    /// A lower bound of the memory the configured family holds fitted on `rows` rows of
+    /// `din` inputs and `dout` outputs (see each family's `footprint`).
+    pub fn footprint(&self, rows: usize, din: usize, dout: usize) -> Footprint {
+        match self.kind {
+            ModelKind::Gp => self.gp.footprint(rows, din, dout),
+            ModelKind::SparseGp => self.sparse_gp.footprint(rows, din, dout),
+            ModelKind::Ensemble => self.ensemble.footprint(din, dout, rows),
+        }
+    }
+
+    /// Members a prediction reports per row (PETS rolls out each): the ensemble's, else 1.
+    pub fn members(&self) -> usize {
+        match self.kind {
+            ModelKind::Ensemble => self.ensemble.members,
+            ModelKind::Gp | ModelKind::SparseGp => 1,
         }
     }
 

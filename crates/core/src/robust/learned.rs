@@ -38,6 +38,7 @@ use rand::{RngExt, SeedableRng};
 use super::policy::PolicyKind;
 use super::search::{SearchConfig, SearchResult, search_from};
 use crate::error::{Error, Result, check_finite};
+use crate::memory::{Footprint, Need};
 use crate::model::{Model, Prediction};
 use crate::plan::RobustStrategy;
 use crate::seed::derive;
@@ -116,6 +117,45 @@ impl ModelSearchConfig {
             ));
         }
         Ok(())
+    }
+}
+
+impl ModelSearchConfig {
+    /// A lower bound of the memory a search on a model of `ds` states, `da` actions and `dd`
+    /// disturbances from `starts` start states holds: both searches, the random constant
+    /// disturbances and one evaluation's batched rollout of every play from every start.
+    pub fn footprint(&self, ds: usize, da: usize, dd: usize, starts: usize) -> Result<Footprint> {
+        let eta = PolicyKind::Linear.params(ds, ds)?;
+        let agent = self.policy.params(ds, da)?.saturating_add(eta);
+        let adversary = PolicyKind::Linear.params(ds, dd)?.saturating_add(eta);
+        let mut f = self.agent.footprint(agent);
+        f.extend(self.adversary.footprint(adversary));
+        // Plays per evaluation: the random constants, or the box's two corners and every
+        // adversary found before the last round.
+        let plays = if self.strategy.randomized() {
+            self.samples
+        } else if self.strategy.has_adversary() {
+            self.rounds.saturating_add(1)
+        } else {
+            1
+        };
+        if self.strategy.randomized() {
+            f.add(Need::count(
+                "model search samples × disturbances",
+                &[self.samples, dd],
+                "values",
+                8,
+            ));
+        }
+        // States, inputs, actions, rewards, totals and the prediction's three arrays.
+        let row = (ds + (ds + da + dd) + da + 2 + 3 * ds) * 8;
+        f.add(Need::count(
+            "model search plays × starts",
+            &[plays, starts],
+            "rollout rows",
+            row,
+        ));
+        Ok(f)
     }
 }
 
@@ -334,6 +374,7 @@ pub fn search_on_model(
             got: model.output_dim().unwrap_or(0),
         });
     }
+    config.footprint(ds, da, dd, starts.len())?.check()?;
     let strategy = config.strategy;
     let agent_eta = strategy.agent_eta();
     let searched = strategy.has_adversary();
