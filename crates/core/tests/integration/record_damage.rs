@@ -215,10 +215,9 @@ fn check(name: &str, damaged: &[u8]) -> std::result::Result<(), TestCaseError> {
 
 fn config(cases: u32) -> ProptestConfig {
     ProptestConfig {
-        cases,
         // The damaged files are data, not code paths: shrinking them says little more.
         max_shrink_iters: 64,
-        ..ProptestConfig::default()
+        ..crate::common::proptest_config(cases)
     }
 }
 

@@ -15,6 +15,8 @@ use rfx_lab::Error;
 use rfx_lab::settings::{Layer, explorer, to_toml};
 use rfx_sim::EnvKind;
 
+use crate::common::proptest_config;
+
 /// Every preset (each system, strategy and model family) as the TOML `--print-config` shows.
 fn preset_texts() -> Vec<String> {
     let mut out = Vec::new();
@@ -47,6 +49,13 @@ fn check(result: rfx_lab::Result<ExplorerConfig>) -> Result<(), TestCaseError> {
         }
         Error::Core(rfx_core::Error::UnknownName { valid, .. }) => {
             prop_assert!(!valid.is_empty(), "{message}")
+        }
+        // A size too big for this machine, named with the memory it would need.
+        Error::Core(rfx_core::Error::Memory { setting, .. }) => {
+            prop_assert!(
+                !setting.is_empty() && message.contains("memory"),
+                "{message}"
+            )
         }
         other => prop_assert!(false, "an untyped settings error: {other:?}"),
     }
@@ -223,7 +232,7 @@ fn apply(text: &str, m: &Mutation) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 800, ..ProptestConfig::default() })]
+    #![proptest_config(proptest_config(800))]
     #[test]
     fn random_toml_is_settings_or_a_typed_error(text in toml_text()) {
         check_toml(&text)?;
@@ -231,7 +240,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+    #![proptest_config(proptest_config(600))]
     #[test]
     fn random_bytes_are_a_typed_error_or_settings(bytes in prop::collection::vec(any::<u8>(), 0..200)) {
         let text = String::from_utf8_lossy(&bytes);
@@ -245,7 +254,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+    #![proptest_config(proptest_config(2000))]
     #[test]
     fn mutated_presets_are_settings_or_a_typed_error(
         preset in prop::sample::select(preset_texts()),
@@ -257,7 +266,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(proptest_config(400))]
     #[test]
     fn an_unknown_key_in_a_preset_is_named(
         preset in prop::sample::select(preset_texts()),
