@@ -69,3 +69,9 @@ def test_processes_racing_for_one_log_name_never_share_a_file(tmp_path):
         run = rfx.logs.load(path)
         assert run.messages("/run/end")[-1]["status"] == "completed"
         assert len(run.messages("/metrics")) == 2
+
+
+def test_compare_refuses_one_log_path_for_many_runs(tmp_path):
+    with pytest.raises(TypeError, match="log_dir"):
+        rfx.compare(env="pendulum", strategies=["random"], seeds=2, log=tmp_path / "one.mcap")
+    assert list(tmp_path.iterdir()) == []

@@ -297,7 +297,9 @@ def compare(
         from rfx.errors import ConfigError
 
         raise ConfigError(f"compare: seeds = {seeds!r}: expected at least one seed")
-    _log_path(kwargs.get("log"))
+    if _log_path(kwargs.get("log")) is not None:
+        # One path for every run would be one log for the first and an error for the rest.
+        raise TypeError("compare: log= names one file; pass log_dir= (one log per run in it)")
     if log_dir is not None:
         log_dir = _log_path(log_dir, "log_dir")
     jobs = []
