@@ -85,7 +85,7 @@ pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
     let seed = std::env::var("PROPTEST_RNG_SEED")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(0x5eed_17);
+        .unwrap_or(0x5eed_1700);
     proptest::test_runner::Config {
         cases,
         rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
