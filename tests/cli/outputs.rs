@@ -65,7 +65,7 @@ fn bad_output_paths_are_refused_before_the_first_step() {
 fn ctrl_c_finishes_the_log_as_interrupted_and_writes_the_metrics() {
     let d = log_dir("outputs-interrupt");
     let config = d.join("long.toml");
-    std::fs::write(&config, format!("episodes = 30\n{TINY}")).unwrap();
+    std::fs::write(&config, format!("episodes = 200\n{TINY}")).unwrap();
     let log = d.join("run.mcap");
     let out = d.join("metrics.json");
     let mut child = Command::new(env!("CARGO_BIN_EXE_rfx"))
@@ -106,7 +106,7 @@ fn ctrl_c_finishes_the_log_as_interrupted_and_writes_the_metrics() {
     };
     assert!(why.contains("interrupted"), "{why}");
     let k = read.episodes.len();
-    assert!((2..30).contains(&k), "{k} episodes");
+    assert!((2..200).contains(&k), "{k} episodes");
     // --out has the same episodes.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
