@@ -13,6 +13,7 @@
 
 use std::time::Instant;
 
+use crate::accuracy::SetError;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
 use crate::memory::{Footprint, Need};
@@ -45,6 +46,10 @@ pub struct EvaluationSet {
     pub name: String,
     /// `n × (observation_dim + action_dim)`.
     pub inputs: Vec<f64>,
+    /// The true `Δs = s' − s` of every point (`n × observation_dim`), when known: the model's
+    /// error and the calibrated interval's coverage are then measured on the set too
+    /// ([`EpisodeMetrics::model_error`]).
+    pub targets: Option<Vec<f64>>,
 }
 
 /// A grid over two state coordinates where a picture of the uncertainty is drawn (the run
@@ -293,6 +298,12 @@ pub struct EpisodeMetrics {
     pub coverage: Vec<f64>,
     /// Per evaluation set: (name, max Σ_j σ_ep, mean Σ_j σ_ep).
     pub uncertainty: Vec<(String, f64, f64)>,
+    /// Per evaluation set with true transitions, then per zero-shot task evaluated this
+    /// episode (on the transitions its controller visited, `set` named after the task): the
+    /// model's error against the truth and the coverage of its calibrated interval at the
+    /// exploration's β. Empty for logs written before rfx measured it.
+    #[serde(default)]
+    pub model_error: Vec<SetError>,
     /// Per zero-shot task: (name, return); empty when not evaluated this episode.
     pub zero_shot: Vec<(String, f64)>,
     /// Sum of the information-gain reward over the episode's real steps.
@@ -388,6 +399,17 @@ impl Explorer {
                         ds + da
                     ),
                 ));
+            }
+            if let Some(targets) = &set.targets {
+                let n = set.inputs.len() / (ds + da);
+                if targets.len() != n * ds {
+                    return Err(Error::invalid(
+                        "evaluation set targets",
+                        format!("'{}' with {} values", set.name, targets.len()),
+                        format!("the true Δs of its {n} points: {n} × {ds} = {}", n * ds),
+                    ));
+                }
+                crate::model::check_all_finite("evaluation set targets", targets)?;
             }
         }
         for z in &zero_shot {
@@ -623,6 +645,9 @@ impl Explorer {
         })?;
 
         let mut uncertainty = Vec::new();
+        let mut model_error = Vec::new();
+        // The confidence set the optimistic planners search: μ ± β α σ_ep.
+        let interval: Vec<f64> = self.alpha.iter().map(|a| c.mpc.beta * a).collect();
         for set in &self.sets {
             self.model.predict_into(&set.inputs, &mut prediction)?;
             let d = prediction.dim();
@@ -634,6 +659,14 @@ impl Explorer {
             let max = sums.iter().copied().fold(0.0, f64::max);
             let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
             uncertainty.push((set.name.clone(), max, mean));
+            if let Some(targets) = &set.targets {
+                model_error.push(SetError::measure(
+                    &set.name,
+                    &prediction,
+                    targets,
+                    &interval,
+                )?);
+            }
         }
 
         let zs_start = Instant::now();
@@ -642,7 +675,7 @@ impl Explorer {
         let mut zero_shot = Vec::new();
         if due {
             for (k, z) in self.zero_shot.iter_mut().enumerate() {
-                let ret = solve_zero_shot(
+                let run = solve_zero_shot(
                     self.model.as_model(),
                     z,
                     c.zero_shot_planner,
@@ -651,7 +684,18 @@ impl Explorer {
                     c.zero_shot_steps,
                     seed::derive(c.seed, 5000 + k as u64),
                 )?;
-                zero_shot.push((z.task.name().to_string(), ret));
+                let name = z.task.name().to_string();
+                // The states the task's controller reached, with what really followed them.
+                if !run.targets.is_empty() {
+                    self.model.predict_into(&run.inputs, &mut prediction)?;
+                    model_error.push(SetError::measure(
+                        &name,
+                        &prediction,
+                        &run.targets,
+                        &interval,
+                    )?);
+                }
+                zero_shot.push((name, run.value));
             }
         }
         Ok(EpisodeMetrics {
@@ -662,6 +706,7 @@ impl Explorer {
             alpha: self.alpha.clone(),
             coverage,
             uncertainty,
+            model_error,
             zero_shot,
             information_gain,
             violations,
@@ -673,9 +718,20 @@ impl Explorer {
     }
 }
 
+/// A zero-shot episode on the true system.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZeroShotRun {
+    /// The task's return.
+    pub value: f64,
+    /// The visited `(s, a)`, row-major (`steps × (observation_dim + action_dim)`).
+    pub inputs: Vec<f64>,
+    /// What followed each: the true `Δs = s' − s` (`steps × observation_dim`).
+    pub targets: Vec<f64>,
+}
+
 /// Plans a task's reward with the learned model alone (`planner`; `scale` is the calibration
-/// α used by the pessimistic planner) and runs it on the true system; returns the return over
-/// `steps` steps (or until the episode terminates).
+/// α used by the pessimistic planner) and runs it on the true system for `steps` steps (or
+/// until the episode terminates); returns the return and the transitions visited.
 pub fn solve_zero_shot(
     model: &dyn Model,
     z: &mut ZeroShot,
@@ -684,7 +740,7 @@ pub fn solve_zero_shot(
     config: &MpcConfig,
     steps: usize,
     seed: u64,
-) -> Result<f64> {
+) -> Result<ZeroShotRun> {
     let ds = z.system.observation_dim();
     let bounds = z.system.action_bounds();
     enum Planner {
@@ -709,18 +765,26 @@ pub fn solve_zero_shot(
     };
     let ones = vec![1.0; ds];
     let mut obs = z.system.reset(seed)?;
-    let mut total = 0.0;
+    let mut run = ZeroShotRun {
+        value: 0.0,
+        inputs: Vec::new(),
+        targets: Vec::new(),
+    };
     for _ in 0..steps {
         let d = match &mut plan {
             Planner::Mean(m) => m.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?,
             Planner::Pessimistic(p) => p.act(model, scale, &obs, z.task.as_ref())?,
         };
-        total += z.task.reward(&obs, &d.action)?;
+        run.value += z.task.reward(&obs, &d.action)?;
         let next = z.system.step(&d.action)?;
+        run.inputs.extend(&obs);
+        run.inputs.extend(&d.action);
+        run.targets
+            .extend(next.observation.iter().zip(&obs).map(|(n, o)| n - o));
         obs = next.observation;
         if next.terminated {
             break;
         }
     }
-    Ok(total)
+    Ok(run)
 }

@@ -40,6 +40,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
+pub mod accuracy;
 pub mod batch;
 pub mod data;
 pub mod error;

@@ -3,7 +3,7 @@
 
 use rfx_core::System;
 use rfx_core::explore::{EvaluationSet, SigmaMap, ZeroShot};
-use rfx_sim::EnvKind;
+use rfx_sim::{EnvKind, SystemConfig};
 
 use crate::error::Result;
 
@@ -26,18 +26,24 @@ pub struct Target {
 }
 
 impl Target {
-    /// A built-in system with its evaluation sets (drawn from `seed`), tasks and σ map.
+    /// A built-in system with its evaluation sets (drawn from `seed`, with their true
+    /// transitions), tasks and σ map.
     pub fn builtin(env: EnvKind, seed: u64) -> Result<Self> {
-        Self::builtin_with(env, env.make()?, seed)
+        Self::configured(&SystemConfig::default_for(env), seed)
     }
 
-    /// [`Target::builtin`] with `system` (the same kind, other settings) explored instead
-    /// of the default one.
-    pub fn builtin_with(env: EnvKind, system: Box<dyn System>, seed: u64) -> Result<Self> {
+    /// [`Target::builtin`] for the system of `config` (the same kind, other settings): its
+    /// evaluation sets' true transitions are those of this system.
+    pub fn configured(config: &SystemConfig, seed: u64) -> Result<Self> {
+        let env = config.kind();
+        let mut sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77));
+        for set in &mut sets {
+            set.targets = Some(config.true_transitions(&set.inputs)?);
+        }
         Ok(Target {
             name: env.name().to_string(),
-            system,
-            sets: env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77)),
+            system: config.build()?,
+            sets,
             zero_shot: env.zero_shot()?,
             sigma_map: Some(env.sigma_map()),
         })

@@ -5,7 +5,7 @@ use std::sync::Mutex;
 
 use pyo3::prelude::*;
 use rfx_core::{System, Task};
-use rfx_sim::{CartPole, CartPoleConfig, EnvKind, Pendulum, PendulumConfig};
+use rfx_sim::{CartPoleConfig, EnvKind, PendulumConfig};
 
 use crate::{conv, errors, settings};
 
@@ -24,20 +24,7 @@ pub struct Env {
 }
 
 /// The simulator's configuration, by kind.
-#[derive(Clone)]
-pub(crate) enum Config {
-    Pendulum(PendulumConfig),
-    CartPole(CartPoleConfig),
-}
-
-impl Config {
-    pub(crate) fn build(&self) -> PyResult<Box<dyn System>> {
-        Ok(match self {
-            Config::Pendulum(c) => Box::new(Pendulum::new(c.clone()).map_err(errors::sim)?),
-            Config::CartPole(c) => Box::new(CartPole::new(c.clone()).map_err(errors::sim)?),
-        })
-    }
-}
+pub(crate) type Config = rfx_sim::SystemConfig;
 
 impl Env {
     fn task(&self, name: &str) -> PyResult<usize> {
@@ -76,7 +63,7 @@ impl Env {
                 config,
             )?),
         };
-        let system = Mutex::new(config.build()?);
+        let system = Mutex::new(config.build().map_err(errors::sim)?);
         Ok(Env {
             kind,
             config,

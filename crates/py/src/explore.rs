@@ -86,8 +86,7 @@ pub fn explore_builtin(
     progress: bool,
 ) -> PyResult<Run> {
     let config = config_for(builtin_preset(env.kind), layers)?;
-    let target =
-        Target::builtin_with(env.kind, env.config.build()?, config.seed).map_err(errors::lab)?;
+    let target = Target::configured(&env.config, config.seed).map_err(errors::lab)?;
     run(py, target, config, log, progress, Raised::default())
 }
 
@@ -134,6 +133,7 @@ pub fn explore_python(
             vec![EvaluationSet {
                 name: "eval".into(),
                 inputs: m.values()?.to_vec(),
+                targets: None,
             }]
         }
         None => Vec::new(),

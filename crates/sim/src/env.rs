@@ -78,7 +78,8 @@ impl EnvKind {
     /// - cart-pole `reference`: x ∈ [−1, 1], ẋ ∈ [−1, 1], θ ∈ [−π, π], θ̇ ∈ [−1, 1],
     ///   u ∈ [−1, 1], and `wide`: x ∈ [−2.4, 2.4], ẋ ∈ [−4, 4], θ̇ ∈ [−8, 8].
     ///
-    /// Rows are model inputs: the observation (with θ as cos θ, sin θ) then the action.
+    /// Rows are model inputs: the observation (with θ as cos θ, sin θ) then the action. Their
+    /// true transitions come from [`SystemConfig::true_transitions`](crate::SystemConfig).
     pub fn evaluation_sets(self, n: usize, seed: u64) -> Vec<EvaluationSet> {
         let mut rng = StdRng::seed_from_u64(seed);
         let pi = std::f64::consts::PI;
@@ -99,6 +100,7 @@ impl EnvKind {
             EvaluationSet {
                 name: name.to_string(),
                 inputs,
+                targets: None,
             }
         };
         match self {

@@ -33,6 +33,7 @@ pub mod ode;
 pub mod pendulum;
 pub mod randomize;
 pub mod tasks;
+pub mod truth;
 mod world;
 
 pub use cartpole::{CartPole, CartPoleConfig, CartPoleParams, CartPoleStart, TrackMode};
@@ -42,3 +43,4 @@ pub use noise::ObservationNoise;
 pub use pendulum::{Pendulum, PendulumConfig, PendulumParams, PendulumStart};
 pub use randomize::{Multiplier, Randomization};
 pub use tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
+pub use truth::SystemConfig;

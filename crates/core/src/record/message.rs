@@ -207,6 +207,10 @@ pub struct EpisodeMetrics {
     pub information_gain: f64,
     /// Safety-filter interventions (`null` without safe exploration).
     pub interventions: Option<usize>,
+    /// The model against the true transitions, per evaluation set that has them and per
+    /// zero-shot task evaluated (on the transitions it visited); absent in older logs.
+    #[serde(default)]
+    pub model_error: Vec<crate::accuracy::SetError>,
     /// Wall-clock seconds of planning.
     pub plan_seconds: f64,
     /// Simulated seconds of the episode's last step.
@@ -228,6 +232,7 @@ impl EpisodeMetrics {
             episode: m.episode,
             information_gain: m.information_gain,
             interventions: m.interventions,
+            model_error: m.model_error.clone(),
             plan_seconds: m.plan_seconds,
             time,
             uncertainty: m
@@ -266,6 +271,7 @@ impl EpisodeMetrics {
                 .into_iter()
                 .map(|u| (u.set, u.max, u.mean))
                 .collect(),
+            model_error: self.model_error,
             zero_shot: self
                 .zero_shot
                 .into_iter()

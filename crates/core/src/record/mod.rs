@@ -58,7 +58,12 @@
 //! let mut config = ExplorerConfig { episodes: 2, steps: 10, zero_shot_every: 0, ..Default::default() };
 //! config.model.kind = ModelKind::Gp;
 //! config.mpc.icem = IcemConfig { horizon: 3, population: 8, elites: 2, iterations: 1, ..Default::default() };
-//! let set = EvaluationSet { name: "box".into(), inputs: vec![0.0, 0.5, 0.5, -0.5] };
+//! // The drift's true Δs = 0.1 a: the model is measured against it too.
+//! let set = EvaluationSet {
+//!     name: "box".into(),
+//!     inputs: vec![0.0, 0.5, 0.5, -0.5],
+//!     targets: Some(vec![0.05, -0.05]),
+//! };
 //! let mut explorer = Explorer::new(config, Box::new(Drift { x: 0.0 }), vec![set], vec![])?;
 //!
 //! let path = std::env::temp_dir().join(format!("rfx-doc-{}.mcap", std::process::id()));
@@ -67,6 +72,8 @@
 //! recorder.finish(outcome.as_ref().err())?;
 //! let metrics = outcome?;
 //!
+//! // The model after each episode, against the truth on the set's two points.
+//! assert_eq!(metrics[1].model_error[0].points, 2);
 //! let log = RunLog::open(&path)?;
 //! assert_eq!(log.episodes, metrics);
 //! assert_eq!(log.count("/trajectory"), 20);

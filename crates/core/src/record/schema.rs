@@ -138,6 +138,15 @@ mod tests {
                 episode: 1,
                 information_gain: 4.0,
                 interventions: Some(2),
+                model_error: vec![crate::accuracy::SetError {
+                    set: "reference".into(),
+                    points: 100,
+                    max: 0.5,
+                    mean: 0.1,
+                    per_dim: vec![0.05, 0.05],
+                    coverage: vec![0.9, 0.95],
+                    coverage_joint: 0.88,
+                }],
                 plan_seconds: 0.2,
                 time: 3.0,
                 uncertainty: vec![SetUncertainty {
@@ -220,6 +229,7 @@ mod tests {
         "/system/action_high",
         "/system/action_low",
         "/interventions",
+        "/model_error",
         "/violations",
         "/error",
         "/entities[]/arrows",

@@ -110,6 +110,7 @@ fn huge_particles_and_evaluation_sets_are_counted() {
     let sets = vec![EvaluationSet {
         name: "ok".into(),
         inputs: vec![0.0; 4 * 10],
+        targets: None,
     }];
     let system = Box::new(Pendulum::new(PendulumConfig::default()).unwrap());
     Explorer::new(small, system, sets, vec![]).unwrap();

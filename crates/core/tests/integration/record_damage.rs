@@ -93,6 +93,7 @@ fn fixture() -> &'static Fixture {
         let set = EvaluationSet {
             name: "box".into(),
             inputs: vec![0.0, 0.5, 0.5, -0.5],
+            targets: None,
         };
         let mut explorer =
             Explorer::new(config, Box::new(Drift { x: 0.0 }), vec![set], vec![]).unwrap();

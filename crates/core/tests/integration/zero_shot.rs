@@ -44,7 +44,7 @@ fn a_well_fitted_model_swings_the_true_pendulum_up() {
         },
         ..Default::default()
     };
-    let ret = solve_zero_shot(
+    let run = solve_zero_shot(
         &model,
         &mut swing_up,
         ZeroShotPlanner::Mean,
@@ -54,6 +54,13 @@ fn a_well_fitted_model_swings_the_true_pendulum_up() {
         3,
     )
     .unwrap();
-    eprintln!("zero-shot swing-up return over 200 steps: {ret:.1}");
-    assert!(ret > -600.0, "{ret}");
+    eprintln!("zero-shot swing-up return over 200 steps: {:.1}", run.value);
+    assert!(run.value > -600.0, "{}", run.value);
+    // The visited transitions come back, each with what truly followed it.
+    assert_eq!(run.inputs.len(), 200 * 4);
+    assert_eq!(run.targets.len(), 200 * 3);
+    let (s0, s1) = (&run.inputs[..3], &run.inputs[4..7]);
+    for j in 0..3 {
+        assert!((s0[j] + run.targets[j] - s1[j]).abs() < 1e-12);
+    }
 }

@@ -17,12 +17,15 @@ const LEADING: [&str; 9] = [
     "max_sigma",
     "mean_sigma",
 ];
-const TRAILING: [&str; 5] = [
+const TRAILING: [&str; 8] = [
     "information_gain",
     "plan_seconds",
     "fit_seconds",
     "zero_shot_seconds",
     "violations",
+    "max_error",
+    "mean_error",
+    "coverage",
 ];
 
 /// Every zero-shot task of `results`, in order of first appearance.
@@ -95,6 +98,16 @@ pub fn csv(results: &[RunResult]) -> Result<String> {
                     m.zero_shot_seconds.to_string(),
                     m.violations.map(|v| v.to_string()).unwrap_or_default(),
                 ]);
+                // Against the truth, where the set has it: empty cells otherwise.
+                let error = m.model_error.iter().find(|e| &e.set == set);
+                row.extend(
+                    [
+                        error.map(|e| e.max),
+                        error.map(|e| e.mean),
+                        error.map(|e| e.coverage_joint),
+                    ]
+                    .map(|v| v.map(|v| v.to_string()).unwrap_or_default()),
+                );
                 rows.push(row);
             }
         }

@@ -6,7 +6,8 @@ use rfx_core::explore::EpisodeMetrics;
 
 use crate::session::RunResult;
 
-/// The results table: one row per episode.
+/// The results table: one row per episode, with the model's mean error (`err`, mean of
+/// `Σ_j |μ_j − Δs_j|`) and joint coverage (`cov`) beside σ on sets with true transitions.
 pub fn table(r: &RunResult) -> String {
     episode_table(&r.episodes)
 }
@@ -23,14 +24,25 @@ pub fn episode_table(episodes: &[EpisodeMetrics]) -> String {
         .find(|m| !m.zero_shot.is_empty())
         .map(|m| m.zero_shot.iter().map(|z| z.0.clone()).collect())
         .unwrap_or_default();
+    let truth: Vec<bool> = sets
+        .iter()
+        .map(|s| {
+            episodes
+                .iter()
+                .any(|m| m.model_error.iter().any(|e| e.set == *s))
+        })
+        .collect();
     let _ = write!(out, "{:>7} {:>6}", "episode", "data");
-    for s in &sets {
+    for (s, t) in sets.iter().zip(&truth) {
         let _ = write!(
             out,
             " {:>12} {:>12}",
             format!("{s} max"),
             format!("{s} mean")
         );
+        if *t {
+            let _ = write!(out, " {:>12} {:>8}", format!("{s} err"), "cov");
+        }
     }
     for t in &tasks {
         let _ = write!(out, " {t:>10}");
@@ -38,8 +50,17 @@ pub fn episode_table(episodes: &[EpisodeMetrics]) -> String {
     out.push('\n');
     for m in episodes {
         let _ = write!(out, "{:>7} {:>6}", m.episode, m.train_size);
-        for u in &m.uncertainty {
+        for (u, t) in m.uncertainty.iter().zip(&truth) {
             let _ = write!(out, " {:>12.4} {:>12.4}", u.1, u.2);
+            match m.model_error.iter().find(|e| e.set == u.0) {
+                Some(e) => {
+                    let _ = write!(out, " {:>12.4} {:>8.3}", e.mean, e.coverage_joint);
+                }
+                None if *t => {
+                    let _ = write!(out, " {:>12} {:>8}", "", "");
+                }
+                None => {}
+            }
         }
         for t in &tasks {
             match m.zero_shot.iter().find(|z| &z.0 == t) {
@@ -56,14 +77,23 @@ pub fn episode_table(episodes: &[EpisodeMetrics]) -> String {
     out
 }
 
-/// One line per episode: the uncertainty on each evaluation set and the zero-shot returns.
+/// One line per episode: the uncertainty on each evaluation set and the zero-shot returns,
+/// each with the model's mean error against the truth and the joint coverage of its calibrated
+/// interval where the truth is known (on a task, the transitions its controller visited).
 pub fn episode_line(m: &EpisodeMetrics) -> String {
     let mut s = format!("episode {:>3}  data {:>5}", m.episode, m.train_size);
+    let error = |set: &str| m.model_error.iter().find(|e| e.set == set);
     for (name, max, mean) in &m.uncertainty {
         let _ = write!(s, "  {name} max {max:.4} mean {mean:.4}");
+        if let Some(e) = error(name) {
+            let _ = write!(s, " err {:.4} cov {:.2}", e.mean, e.coverage_joint);
+        }
     }
     for (name, ret) in &m.zero_shot {
         let _ = write!(s, "  {name} {ret:.1}");
+        if let Some(e) = error(name) {
+            let _ = write!(s, " (err {:.4} cov {:.2})", e.mean, e.coverage_joint);
+        }
     }
     if let Some(v) = m.violations {
         let _ = write!(s, "  violations {v}");

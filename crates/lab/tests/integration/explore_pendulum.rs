@@ -96,6 +96,7 @@ fn bad_explorer_settings_are_typed_errors() {
     let wrong = rfx_core::explore::EvaluationSet {
         name: "x".into(),
         inputs: vec![0.0; 3],
+        targets: None,
     };
     assert!(
         Explorer::new(

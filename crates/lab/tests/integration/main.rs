@@ -12,6 +12,7 @@ mod common;
 
 mod errors;
 mod explore_pendulum;
+mod model_error;
 mod outputs;
 mod record_log;
 mod robust_eval;

@@ -13,3 +13,4 @@ mod conventions;
 mod energy;
 mod options;
 mod sim_vs_ode;
+mod truth;

@@ -1,0 +1,115 @@
+//! The true transitions of a built-in system, for measuring a learned model against them.
+//!
+//! Every point `(s, a)` of an evaluation set can be stepped on the simulator itself: put the
+//! system at `s`, apply `a`, and `Δs = s' − s` is what a perfect model would predict. The
+//! truth is the noise-free system with its nominal parameters (observation noise and
+//! per-episode randomisation off), so that it is one function of `(s, a)`.
+
+use rayon::prelude::*;
+use rfx_core::System;
+
+use crate::cartpole::{CartPole, CartPoleConfig};
+use crate::env::EnvKind;
+use crate::error::{Error, Result};
+use crate::pendulum::{Pendulum, PendulumConfig};
+use crate::randomize::Randomization;
+
+/// Points stepped on one fresh simulator. Setting a state moves the chain from the one before
+/// (in f32), so the chunks are fixed, not sized by the thread count: the same points give the
+/// same bits with any number of threads.
+const CHUNK: usize = 256;
+
+/// A built-in system with its settings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SystemConfig {
+    /// The pendulum.
+    Pendulum(PendulumConfig),
+    /// The cart-pole.
+    CartPole(CartPoleConfig),
+}
+
+impl SystemConfig {
+    /// `env` with its default settings (those of [`EnvKind::make`]).
+    pub fn default_for(env: EnvKind) -> Self {
+        match env {
+            EnvKind::Pendulum => SystemConfig::Pendulum(PendulumConfig::default()),
+            EnvKind::CartPole => SystemConfig::CartPole(CartPoleConfig::default()),
+        }
+    }
+
+    /// Which system.
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            SystemConfig::Pendulum(_) => EnvKind::Pendulum,
+            SystemConfig::CartPole(_) => EnvKind::CartPole,
+        }
+    }
+
+    /// The system.
+    pub fn build(&self) -> Result<Box<dyn System>> {
+        Ok(match self {
+            SystemConfig::Pendulum(c) => Box::new(Pendulum::new(c.clone())?),
+            SystemConfig::CartPole(c) => Box::new(CartPole::new(c.clone())?),
+        })
+    }
+
+    /// The true `Δs` of every row `(s, a)` of `inputs` (row-major, observation then action):
+    /// `n × observation_dim` values, on the noise-free system with nominal parameters.
+    pub fn true_transitions(&self, inputs: &[f64]) -> Result<Vec<f64>> {
+        let (ds, da) = match self {
+            SystemConfig::Pendulum(_) => (3, 1),
+            SystemConfig::CartPole(_) => (5, 1),
+        };
+        let width = ds + da;
+        if !inputs.len().is_multiple_of(width) {
+            return Err(Error::Core(rfx_core::Error::Dimension {
+                what: "points to step for their true transitions",
+                expected: inputs.len().div_ceil(width) * width,
+                got: inputs.len(),
+            }));
+        }
+        let chunks: Vec<Result<Vec<f64>>> = inputs
+            .par_chunks(CHUNK * width)
+            .map(|rows| self.step_each(rows, ds, da))
+            .collect();
+        let mut out = Vec::with_capacity(inputs.len() / width * ds);
+        for chunk in chunks {
+            out.extend(chunk?);
+        }
+        Ok(out)
+    }
+
+    fn step_each(&self, rows: &[f64], ds: usize, da: usize) -> Result<Vec<f64>> {
+        let mut out = Vec::with_capacity(rows.len() / (ds + da) * ds);
+        let mut stepped = |obs: &[f64], next: Vec<f64>| {
+            out.extend(next.iter().zip(obs).map(|(n, o)| n - o));
+        };
+        match self {
+            SystemConfig::Pendulum(c) => {
+                let mut p = Pendulum::new(PendulumConfig {
+                    noise: None,
+                    randomization: Randomization::default(),
+                    ..c.clone()
+                })?;
+                for row in rows.chunks_exact(ds + da) {
+                    let (obs, action) = row.split_at(ds);
+                    p.set_state(obs[1].atan2(obs[0]), obs[2])?;
+                    stepped(obs, p.step(action)?.observation);
+                }
+            }
+            SystemConfig::CartPole(c) => {
+                let mut cp = CartPole::new(CartPoleConfig {
+                    noise: None,
+                    randomization: Randomization::default(),
+                    ..c.clone()
+                })?;
+                for row in rows.chunks_exact(ds + da) {
+                    let (obs, action) = row.split_at(ds);
+                    cp.set_state([obs[0], obs[1], obs[3].atan2(obs[2]), obs[4]])?;
+                    stepped(obs, cp.step(action)?.observation);
+                }
+            }
+        }
+        Ok(out)
+    }
+}

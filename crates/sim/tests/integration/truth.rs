@@ -1,0 +1,98 @@
+//! The true transitions of the built-in systems: what a rollout does from the same point, the
+//! same bits with any number of threads, and zero error for a model that is the truth.
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rfx_core::accuracy::SetError;
+use rfx_core::model::Prediction;
+use rfx_sim::{EnvKind, SystemConfig};
+
+/// `(s, a, s' − s)` of a random-action rollout of `env`'s default (noise-free) system.
+fn rollout(env: EnvKind, steps: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut system = env.make().unwrap();
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut obs = system.reset(1).unwrap();
+    let (mut inputs, mut deltas) = (Vec::new(), Vec::new());
+    for _ in 0..steps {
+        let a = [rng.random_range(-1.0..=1.0)];
+        let step = system.step(&a).unwrap();
+        if step.terminated {
+            break;
+        }
+        inputs.extend(&obs);
+        inputs.extend(a);
+        deltas.extend(step.observation.iter().zip(&obs).map(|(n, o)| n - o));
+        obs = step.observation;
+    }
+    (inputs, deltas)
+}
+
+#[test]
+fn the_truth_is_what_a_rollout_does_from_the_same_point() {
+    for env in EnvKind::ALL.iter().copied() {
+        let (inputs, deltas) = rollout(env, 300);
+        let truth = SystemConfig::default_for(env)
+            .true_transitions(&inputs)
+            .unwrap();
+        assert_eq!(truth.len(), deltas.len());
+        // The simulator keeps its state in f32: setting it from an observation rounds it.
+        let worst = truth
+            .iter()
+            .zip(&deltas)
+            .map(|(t, d)| (t - d).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-4, "{env}: {worst}");
+    }
+}
+
+#[test]
+fn the_truth_has_the_same_bits_with_any_thread_count() {
+    for env in EnvKind::ALL.iter().copied() {
+        let sets = env.evaluation_sets(1500, 9);
+        let config = SystemConfig::default_for(env);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| config.true_transitions(&sets[1].inputs).unwrap())
+        };
+        let one = on(1);
+        // One Δs per point: the observation's width (the input's minus the action).
+        assert_eq!(one.len(), sets[1].inputs.len() - 1500);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&one), bits(&on(2)), "{env}");
+        assert_eq!(bits(&one), bits(&on(3)), "{env}");
+    }
+}
+
+#[test]
+fn the_true_dynamics_as_a_model_have_no_error_and_full_coverage() {
+    for env in EnvKind::ALL.iter().copied() {
+        let config = SystemConfig::default_for(env);
+        for set in env.evaluation_sets(2000, 5) {
+            let truth = config.true_transitions(&set.inputs).unwrap();
+            let d = truth.len() / 2000;
+            let mut p = Prediction::zeros(2000, d);
+            p.mean.copy_from_slice(&truth);
+            let e = SetError::measure(&set.name, &p, &truth, &vec![1.0; d]).unwrap();
+            assert_eq!(
+                (e.max, e.mean, e.points),
+                (0.0, 0.0, 2000),
+                "{env} {}",
+                set.name
+            );
+            assert_eq!(e.coverage, vec![1.0; d]);
+            assert_eq!(e.coverage_joint, 1.0);
+            // And a model that predicts no change is measurably wrong.
+            let still = SetError::measure(
+                &set.name,
+                &Prediction::zeros(2000, d),
+                &truth,
+                &vec![1.0; d],
+            )
+            .unwrap();
+            assert!(still.mean > 1e-3, "{env} {}: {}", set.name, still.mean);
+        }
+    }
+}
