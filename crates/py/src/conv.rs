@@ -78,6 +78,26 @@ pub fn matrix<'py>(
     Ok(m)
 }
 
+/// Reads `obj` as a `rows × cols` matrix, all finite: values paired row by row with another
+/// argument's (`paired_with`, named in the error), such as true transitions of given points.
+pub fn matrix_paired<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    rows: usize,
+    cols: usize,
+    paired_with: &str,
+) -> PyResult<Matrix<'py>> {
+    let m = matrix(obj, name, Some(cols))?;
+    if m.rows != rows {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape ({rows}, {cols}), one row per row of {paired_with}, got \
+             shape ({}, {cols})",
+            m.rows
+        )));
+    }
+    Ok(m)
+}
+
 /// Reads `obj` as a 1-D float64 vector of length `len`, all finite.
 pub fn vector(obj: &Bound<'_, PyAny>, name: &str, len: usize) -> PyResult<Vec<f64>> {
     let array = float64_array(obj.py(), obj, name)?;

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rfx_core::explore::{EvaluationSet, Event, ExplorerConfig};
 use rfx_core::model::ModelKind;
@@ -91,11 +92,13 @@ pub fn explore_builtin(
 }
 
 /// Explores a Python environment with Gymnasium's `reset`/`step`. Its spaces come as bounds;
-/// `eval_inputs` (`n × (d_s + d_a)`), when given, is the set the uncertainty is measured on.
+/// `eval_inputs` (`n × (d_s + d_a)`), when given, is the set the uncertainty is measured on,
+/// and `eval_targets` (`n × d_s`), when given, its true `Δs`, which the model's error and the
+/// coverage of its calibrated interval are measured against.
 /// Its settings start from the foreign-system preset at `dt` with episodes of
 /// `episode_steps` (the environment's step limit, when it has one).
 #[pyfunction]
-#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, layers = Vec::new(), eval_inputs = None, log = None, progress = true, episode_steps = None))]
+#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, layers = Vec::new(), eval_inputs = None, eval_targets = None, log = None, progress = true, episode_steps = None))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 pub fn explore_python(
     py: Python<'_>,
@@ -106,6 +109,7 @@ pub fn explore_python(
     dt: f64,
     layers: Layers,
     eval_inputs: Option<&Bound<'_, PyAny>>,
+    eval_targets: Option<&Bound<'_, PyAny>>,
     log: Option<PathBuf>,
     progress: bool,
     episode_steps: Option<usize>,
@@ -127,16 +131,37 @@ pub fn explore_python(
         )));
     }
     let width = observation.dim() + action.dim();
-    let sets = match eval_inputs {
-        Some(x) => {
+    let sets = match (eval_inputs, eval_targets) {
+        (Some(x), y) => {
             let m = conv::matrix(x, "eval_inputs", Some(width))?;
+            // The true Δs of each point: the model's error is measured against them.
+            let targets = match y {
+                Some(y) => Some(
+                    conv::matrix_paired(
+                        y,
+                        "eval_targets",
+                        m.rows,
+                        observation.dim(),
+                        "eval_inputs",
+                    )?
+                    .values()?
+                    .to_vec(),
+                ),
+                None => None,
+            };
             vec![EvaluationSet {
                 name: "eval".into(),
                 inputs: m.values()?.to_vec(),
-                targets: None,
+                targets,
             }]
         }
-        None => Vec::new(),
+        (None, Some(_)) => {
+            return Err(PyValueError::new_err(
+                "eval_targets: given without eval_inputs; pass the points (n × (d_obs + d_act)) \
+                 whose true Δs (n × d_obs) it holds",
+            ));
+        }
+        (None, None) => Vec::new(),
     };
     let raised = Raised::default();
     let system = PySystem::new(env, name.clone(), observation, action, dt, raised.clone());

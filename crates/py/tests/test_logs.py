@@ -130,8 +130,8 @@ def test_a_truncated_log_is_refused_then_recovered(logs, tmp_path):
 def test_plots_are_written(logs, tmp_path):
     assert rfx.plot.main([*map(str, logs), "--out", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert names == ["returns.png", "sigma_map_opax_0.png", "sigma_map_opax_1.png",
-                     "sigma_map_random_0.png", "uncertainty.png"]
+    assert names == ["model_error.png", "returns.png", "sigma_map_opax_0.png",
+                     "sigma_map_opax_1.png", "sigma_map_random_0.png", "uncertainty.png"]
     assert all(p.stat().st_size > 10_000 for p in tmp_path.glob("*.png"))
 
 

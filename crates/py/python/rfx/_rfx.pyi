@@ -72,6 +72,7 @@ def explore_python(
     dt: float,
     layers: Layers = [],
     eval_inputs: Any = None,
+    eval_targets: Any = None,
     log: str | PathLike[str] | None = None,
     progress: bool = True,
     episode_steps: int | None = None,

@@ -3,6 +3,8 @@
     result = rfx.explore(env="pendulum", strategy="opax", episodes=10, seed=0, log="run.mcap")
     result.max_sigma("reference")      # per episode, max Σ_j σ_ep on the reference set
     result.returns("swing-up")         # per episode, NaN where the task was not evaluated
+    result.model_error("reference")    # per episode, mean Σ_j |μ_j − Δs_j| against the truth
+    result.coverage("reference")       # how often μ ± βασ_ep held the true Δs
     result.model.predict(X)            # the fitted model
     result.to_pandas()                 # one row per episode and evaluation set
 
@@ -30,6 +32,7 @@ import numpy as np
 from rfx import _rfx
 from rfx._settings import log_path as _log_path
 from rfx._settings import settings_json
+from rfx.logs import _coverage, _episode_error, _error_set_names, _model_error
 from rfx.models import Model
 
 __all__ = ["explore", "compare", "ExploreResult", "Comparison", "explorer_config"]
@@ -88,6 +91,27 @@ class ExploreResult:
             [next(u[k] for u in m["uncertainty"] if u[0] == name) for m in self.episodes]
         )
 
+    def error_set_names(self) -> list[str]:
+        """The sets the model was measured against the truth on: the evaluation sets with true
+        transitions (a built-in system's ``reference`` and ``wide``; a Gymnasium
+        environment's ``eval`` when ``eval_targets`` was given), then the zero-shot tasks
+        evaluated (on the transitions their controllers visited)."""
+        return _error_set_names(self.episodes)
+
+    def model_error(self, set: str = "reference", stat: str = "mean",
+                    per_dim: bool = False) -> np.ndarray:
+        """Per episode, the ``stat`` (``"max"`` or ``"mean"``) over the set's points of the
+        model's error ``Σ_j |μ_j − Δs_j|`` against the true transitions; NaN in episodes
+        without it (a task not evaluated that episode). ``per_dim=True``: episodes × d, the
+        mean ``|μ_j − Δs_j|`` per output. A ``KeyError`` for a set never measured."""
+        return _model_error(self.episodes, set, stat, per_dim, f"this {self.env} run")
+
+    def coverage(self, set: str = "reference", per_dim: bool = False) -> np.ndarray:
+        """Per episode, the fraction of the set's points whose true ``Δs`` lies inside the
+        calibrated interval ``μ_j ± β α_j σ_ep,j`` in every output at once (``per_dim=True``:
+        episodes × d, per output); NaN in episodes without it."""
+        return _coverage(self.episodes, set, per_dim, f"this {self.env} run")
+
     def returns(self, task: str) -> np.ndarray:
         """Per episode, the zero-shot return of ``task``; NaN where it was not evaluated."""
         if task not in self.task_names():
@@ -127,6 +151,8 @@ class ExploreResult:
         for m in self.episodes:
             tasks = dict(m["zero_shot"])
             for name, mx, mean in m["uncertainty"] or [("", np.nan, np.nan)]:
+                # Against the truth, where the set has it (NaN otherwise), as the CLI's CSV.
+                error = _episode_error(m, name)
                 row = {
                     "env": self.env,
                     "strategy": self.strategy,
@@ -141,6 +167,9 @@ class ExploreResult:
                     "plan_seconds": m["plan_seconds"],
                     "fit_seconds": m["fit_seconds"],
                     "zero_shot_seconds": m["zero_shot_seconds"],
+                    "max_error": np.nan if error is None else error["max"],
+                    "mean_error": np.nan if error is None else error["mean"],
+                    "coverage": np.nan if error is None else error["coverage_joint"],
                 }
                 for t in self.task_names():
                     row[t] = tasks.get(t, np.nan)
@@ -204,6 +233,7 @@ def explore(
     progress: bool = True,
     config: dict | str | os.PathLike | None = None,
     eval_inputs: Any = None,
+    eval_targets: Any = None,
     **options: Any,
 ) -> ExploreResult:
     """Runs reward-free exploration and returns its per-episode metrics and final model.
@@ -216,6 +246,10 @@ def explore(
     log keeps what was done) and raises ``KeyboardInterrupt``. For a Gymnasium environment,
     ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
     uniform points of its observation and action boxes when both are bounded.
+    ``eval_targets`` (n × d_obs), the true ``Δs = s' − s`` of each row of ``eval_inputs``,
+    makes every episode measure the model against them too (:meth:`ExploreResult.model_error`,
+    :meth:`ExploreResult.coverage` on the set ``"eval"``); without it only σ is measured. A
+    built-in system measures both on its own sets (``reference``, ``wide``) and takes neither.
     """
     # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
     # 10 episodes of 200 steps, seed 0).
@@ -232,13 +266,22 @@ def explore(
 
     native_env = _builtin(env)
     if native_env is not None:
+        for name, value in (("eval_inputs", eval_inputs), ("eval_targets", eval_targets)):
+            if value is not None:
+                # Ignoring it would report errors on other points than the caller's.
+                raise TypeError(
+                    f"{name}: only for a Gymnasium environment; the built-in {native_env.kind} "
+                    "measures σ and the model's error on its own evaluation sets "
+                    "(reference, wide)"
+                )
         run = _rfx.explore_builtin(native_env, layers, log_path, progress)
     else:
         gym_env = _gym(env)
         obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
         dt = _dt(gym_env)
         episode_steps = _episode_steps(gym_env)
-        if eval_inputs is None:
+        # Default points have no known truth: eval_targets alone is refused by the engine.
+        if eval_inputs is None and eval_targets is None:
             effective = json.loads(_rfx.explorer_config(None, layers, dt, episode_steps))
             eval_inputs = _uniform_inputs(
                 obs_low, obs_high, act_low, act_high, int(effective["seed"])
@@ -251,6 +294,7 @@ def explore(
             dt,
             layers,
             eval_inputs,
+            eval_targets,
             log_path,
             progress,
             episode_steps,

@@ -3,6 +3,8 @@
     run = rfx.logs.load("runs/20261213-140000_pendulum_opax_s0.mcap")
     run.max_sigma("reference")      # numpy array, one value per episode
     run.returns("swing-up")         # (episodes, returns) where the task was evaluated
+    run.model_error("reference")    # mean error of the model against the true transitions
+    run.coverage("reference")       # how often the calibrated interval holds the truth
     run.messages("/trajectory")     # list of dicts, in file order
     run.arrays("/trajectory")       # the same as numpy columns: {"observation": (n, d), ...}
 
@@ -85,6 +87,26 @@ class Run:
             out.append(values[0])
         return np.array(out, dtype=float)
 
+    def error_set_names(self) -> list[str]:
+        """The sets the model was measured against the truth on (evaluation sets with true
+        transitions, then zero-shot tasks by name); empty for logs written before rfx
+        measured it."""
+        return _error_set_names(self.messages("/metrics"))
+
+    def model_error(self, set: str = "reference", stat: str = "mean",
+                    per_dim: bool = False) -> np.ndarray:
+        """Per episode, the ``stat`` (``"max"`` or ``"mean"``) over the set's points of the
+        model's error ``sum_j |mu_j - ds_j|`` against the true transitions; NaN in episodes
+        without it (a task not evaluated). ``per_dim=True``: episodes x d, the mean
+        ``|mu_j - ds_j|`` per output."""
+        return _model_error(self.messages("/metrics"), set, stat, per_dim, str(self.path))
+
+    def coverage(self, set: str = "reference", per_dim: bool = False) -> np.ndarray:
+        """Per episode, the fraction of the set's points whose true transition lies inside the
+        calibrated interval ``mu_j +/- beta alpha_j sigma_ep,j`` in every output at once
+        (``per_dim=True``: episodes x d, per output); NaN in episodes without it."""
+        return _coverage(self.messages("/metrics"), set, per_dim, str(self.path))
+
     def returns(self, task: str) -> tuple[np.ndarray, np.ndarray]:
         """Episodes where ``task`` was solved zero-shot, and its returns there."""
         eps, rets = [], []
@@ -101,6 +123,68 @@ class Run:
             if m["episode"] == episode:
                 return (np.array(m["x"]), np.array(m["y"]), np.array(m["sigma"]), m)
         raise KeyError(f"no /sigma_map for episode {episode} in {self.path}")
+
+
+# The model against the truth, from per-episode metrics (``rfx.explore``'s and the logs'
+# ``/metrics`` messages hold the same ``model_error`` entries): the one reading of them.
+
+def _error_set_names(episodes: list[dict]) -> list[str]:
+    """The sets with a ``model_error`` entry in any of ``episodes``, in order of appearance."""
+    names: list[str] = []
+    for m in episodes:
+        for e in m.get("model_error") or []:
+            if e["set"] not in names:
+                names.append(e["set"])
+    return names
+
+
+def _episode_error(m: dict, name: str) -> dict | None:
+    """An episode's ``model_error`` entry of set ``name``, ``None`` when it has none."""
+    return next((e for e in m.get("model_error") or [] if e["set"] == name), None)
+
+
+def _set_errors(episodes: list[dict], name: str, where: str) -> list[dict | None]:
+    """Per episode, the ``model_error`` entry of set ``name`` (``None`` where the episode has
+    none); a ``KeyError`` naming the measured sets when no episode has one."""
+    per = [_episode_error(m, name) for m in episodes]
+    if episodes and all(e is None for e in per):
+        measured = _error_set_names(episodes)
+        why = (f"it was measured on {measured}" if measured else
+               "it was not measured (a foreign environment without eval_targets, or a log "
+               "written before rfx measured it)")
+        raise KeyError(f"no model error against the truth on set {name!r} in {where}; {why}")
+    return per
+
+
+def _rows(per: list[dict | None], key: str) -> np.ndarray:
+    """``key`` of each entry as rows of an episodes x d array, NaN rows where missing."""
+    d = next(len(e[key]) for e in per if e is not None)
+    return np.array([e[key] if e is not None else [np.nan] * d for e in per],
+                    dtype=float).reshape(len(per), d)
+
+
+def _model_error(episodes: list[dict], name: str, stat: str, per_dim: bool,
+                where: str) -> np.ndarray:
+    if stat not in ("max", "mean"):
+        raise ValueError(f"stat: expected 'max' or 'mean', got {stat!r}")
+    per = _set_errors(episodes, name, where)
+    if not per:
+        return np.zeros((0, 0) if per_dim else 0)
+    if per_dim:
+        if stat != "mean":
+            raise ValueError("stat: per_dim=True gives the mean error per output; "
+                             f"got stat={stat!r}")
+        return _rows(per, "per_dim")
+    return np.array([np.nan if e is None else e[stat] for e in per], dtype=float)
+
+
+def _coverage(episodes: list[dict], name: str, per_dim: bool, where: str) -> np.ndarray:
+    per = _set_errors(episodes, name, where)
+    if not per:
+        return np.zeros((0, 0) if per_dim else 0)
+    if per_dim:
+        return _rows(per, "coverage")
+    return np.array([np.nan if e is None else e["coverage_joint"] for e in per], dtype=float)
 
 
 _MAGIC = b"\x89MCAP0\r\n"

@@ -7,7 +7,9 @@ mean and a +/- one standard deviation band over seeds):
 
     python -m rfx.plot runs/*.mcap --out figures
 
-writes ``uncertainty.png``, ``returns.png`` and, per run, ``sigma_map_<run>.png``. The JSON
+writes ``uncertainty.png``, ``returns.png``, ``model_error.png`` (the model's mean error
+against the true transitions, when the logs measured it) and, per run,
+``sigma_map_<run>.png``. The JSON
 files ``rfx robust ... --out FILE.json`` writes can be given as well (alone or with logs):
 
     python -m rfx.plot results/robust/*.json --out figures
@@ -30,7 +32,7 @@ import numpy as np
 
 from rfx.logs import Run, load
 
-__all__ = ["uncertainty", "returns", "sigma_map", "phi", "sweep", "adversary", "model",
+__all__ = ["uncertainty", "model_error", "returns", "sigma_map", "phi", "sweep", "adversary", "model",
            "mass_sweep", "main"]
 
 MASS_SWEEP_HEADER = "seed,strategy,mass,adversary,return"
@@ -111,6 +113,30 @@ def uncertainty(runs, *, evaluation_set: str = "reference", stat: str = "max", o
     ax.set_title(f"{runs[0].system}: epistemic uncertainty")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    fig.tight_layout()
+    return _finish(fig, out)
+
+
+def model_error(runs, *, evaluation_set: str = "reference", stat: str = "mean", out=None):
+    """The model's mean (or max) error ``sum_j |mu_j - ds_j|`` against the true transitions of
+    an evaluation set per episode, one line per run (strategy and seed), log scale: the
+    truth beside the model's own uncertainty of :func:`uncertainty`. Runs whose log has no
+    such measurement (logs written before rfx measured it) are left out."""
+    plt = _pyplot()
+    runs = _runs(runs)
+    drawn = [r for r in runs if evaluation_set in r.error_set_names()]
+    if not drawn:
+        raise KeyError(f"no run has the model's error on the {evaluation_set} set")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for r in drawn:
+        ax.plot(r.episodes(), r.model_error(evaluation_set, stat), marker=".",
+                label=f"{r.strategy} seed {r.seed}")
+    ax.set_yscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"{stat} Σ|μ − Δs| on the {evaluation_set} set")
+    ax.set_title(f"{drawn[0].system}: model error against the truth")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
     fig.tight_layout()
     return _finish(fig, out)
 
@@ -366,6 +392,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if runs:
         written += [a.out / "uncertainty.png", a.out / "returns.png"]
         uncertainty(runs, evaluation_set=a.set, out=a.out / "uncertainty.png")
+        # Beside σ, the truth: only logs that measured it (older logs have no model_error).
+        if any(a.set in r.error_set_names() for r in runs):
+            model_error(runs, evaluation_set=a.set, out=a.out / "model_error.png")
+            written.append(a.out / "model_error.png")
         returns(runs, out=a.out / "returns.png")
     episodes = [int(e) for e in a.episodes.split(",")] if a.episodes else None
     for r in runs:
