@@ -405,6 +405,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             written.append(path)
     for w in written:
         print(w)
+    # The figures are files now: free them (main may run many times in one process).
+    _pyplot().close("all")
     return 0
 
 
