@@ -298,6 +298,14 @@ pub struct EpisodeMetrics {
     pub coverage: Vec<f64>,
     /// Per evaluation set: (name, max Σ_j σ_ep, mean Σ_j σ_ep).
     pub uncertainty: Vec<(String, f64, f64)>,
+    /// The same in the reference's units: `Σ_j σ_ep,j / std_j`, where `std_j` is the standard
+    /// deviation of output `j` over the training targets (as the reference's output
+    /// normaliser scales them). Empty for logs written before rfx measured it.
+    #[serde(default)]
+    pub uncertainty_normalized: Vec<(String, f64, f64)>,
+    /// `std_j` of the training targets per output, the scale of `uncertainty_normalized`.
+    #[serde(default)]
+    pub target_std: Vec<f64>,
     /// Per evaluation set with true transitions, then per zero-shot task evaluated this
     /// episode (on the transitions its controller visited, `set` named after the task): the
     /// model's error against the truth and the coverage of its calibrated interval at the
@@ -645,6 +653,8 @@ impl Explorer {
         })?;
 
         let mut uncertainty = Vec::new();
+        let mut uncertainty_normalized = Vec::new();
+        let target_std = column_std(self.train.targets(), self.train.observation_dim());
         let mut model_error = Vec::new();
         // The confidence set the optimistic planners search: μ ± β α σ_ep.
         let interval: Vec<f64> = self.alpha.iter().map(|a| c.mpc.beta * a).collect();
@@ -659,6 +669,16 @@ impl Explorer {
             let max = sums.iter().copied().fold(0.0, f64::max);
             let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
             uncertainty.push((set.name.clone(), max, mean));
+            let scaled: Vec<f64> = prediction
+                .epistemic_std
+                .chunks_exact(d)
+                .map(|r| r.iter().zip(&target_std).map(|(s, t)| s / t).sum())
+                .collect();
+            uncertainty_normalized.push((
+                set.name.clone(),
+                scaled.iter().copied().fold(0.0, f64::max),
+                scaled.iter().sum::<f64>() / scaled.len().max(1) as f64,
+            ));
             if let Some(targets) = &set.targets {
                 model_error.push(SetError::measure(
                     &set.name,
@@ -706,6 +726,8 @@ impl Explorer {
             alpha: self.alpha.clone(),
             coverage,
             uncertainty,
+            uncertainty_normalized,
+            target_std,
             model_error,
             zero_shot,
             information_gain,
@@ -716,6 +738,20 @@ impl Explorer {
             zero_shot_seconds: zs_start.elapsed().as_secs_f64(),
         })
     }
+}
+
+/// The standard deviation (over rows, `1/n`) of each of the `d` columns of row-major `values`,
+/// floored at `1e-12` so that a constant output does not divide by zero.
+pub fn column_std(values: &[f64], d: usize) -> Vec<f64> {
+    let n = values.len() / d.max(1);
+    (0..d)
+        .map(|j| {
+            let column = values.iter().skip(j).step_by(d.max(1)).take(n);
+            let mean = column.clone().sum::<f64>() / n.max(1) as f64;
+            let var = column.map(|v| (v - mean) * (v - mean)).sum::<f64>() / n.max(1) as f64;
+            var.sqrt().max(1e-12)
+        })
+        .collect()
 }
 
 /// A zero-shot episode on the true system.

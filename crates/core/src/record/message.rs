@@ -213,10 +213,17 @@ pub struct EpisodeMetrics {
     pub model_error: Vec<crate::accuracy::SetError>,
     /// Wall-clock seconds of planning.
     pub plan_seconds: f64,
+    /// Standard deviation of each output over the training targets (absent in older logs).
+    #[serde(default)]
+    pub target_std: Vec<f64>,
     /// Simulated seconds of the episode's last step.
     pub time: f64,
     /// `Σσ_ep` per evaluation set.
     pub uncertainty: Vec<SetUncertainty>,
+    /// `Σ_j σ_ep,j / target_std_j` per evaluation set, the reference's units (absent in older
+    /// logs).
+    #[serde(default)]
+    pub uncertainty_normalized: Vec<SetUncertainty>,
     /// Constraint violations (`null` without safe exploration).
     pub violations: Option<usize>,
     /// Zero-shot returns per task (empty in episodes without an evaluation).
@@ -234,16 +241,10 @@ impl EpisodeMetrics {
             interventions: m.interventions,
             model_error: m.model_error.clone(),
             plan_seconds: m.plan_seconds,
+            target_std: m.target_std.clone(),
             time,
-            uncertainty: m
-                .uncertainty
-                .iter()
-                .map(|(set, max, mean)| SetUncertainty {
-                    max: *max,
-                    mean: *mean,
-                    set: set.clone(),
-                })
-                .collect(),
+            uncertainty: sets(&m.uncertainty),
+            uncertainty_normalized: sets(&m.uncertainty_normalized),
             violations: m.violations,
             zero_shot: m
                 .zero_shot
@@ -271,6 +272,12 @@ impl EpisodeMetrics {
                 .into_iter()
                 .map(|u| (u.set, u.max, u.mean))
                 .collect(),
+            uncertainty_normalized: self
+                .uncertainty_normalized
+                .into_iter()
+                .map(|u| (u.set, u.max, u.mean))
+                .collect(),
+            target_std: self.target_std,
             model_error: self.model_error,
             zero_shot: self
                 .zero_shot
@@ -285,6 +292,16 @@ impl EpisodeMetrics {
             zero_shot_seconds: self.zero_shot_seconds,
         }
     }
+}
+
+fn sets(u: &[(String, f64, f64)]) -> Vec<SetUncertainty> {
+    u.iter()
+        .map(|(set, max, mean)| SetUncertainty {
+            max: *max,
+            mean: *mean,
+            set: set.clone(),
+        })
+        .collect()
 }
 
 /// The uncertainty over one evaluation set, in [`EpisodeMetrics`].

@@ -18,6 +18,7 @@ mod model_ensemble;
 mod model_gp;
 mod model_jacobian;
 mod model_sparse;
+mod paper_units;
 mod plan_convex;
 mod plan_filter;
 mod plan_icem;

@@ -17,7 +17,7 @@ const LEADING: [&str; 9] = [
     "max_sigma",
     "mean_sigma",
 ];
-const TRAILING: [&str; 8] = [
+const TRAILING: [&str; 10] = [
     "information_gain",
     "plan_seconds",
     "fit_seconds",
@@ -26,6 +26,8 @@ const TRAILING: [&str; 8] = [
     "max_error",
     "mean_error",
     "coverage",
+    "max_sigma_normalized",
+    "mean_sigma_normalized",
 ];
 
 /// Every zero-shot task of `results`, in order of first appearance.
@@ -107,6 +109,11 @@ pub fn csv(results: &[RunResult]) -> Result<String> {
                         error.map(|e| e.coverage_joint),
                     ]
                     .map(|v| v.map(|v| v.to_string()).unwrap_or_default()),
+                );
+                let normalized = m.uncertainty_normalized.iter().find(|u| &u.0 == set);
+                row.extend(
+                    [normalized.map(|u| u.1), normalized.map(|u| u.2)]
+                        .map(|v| v.map(|v| v.to_string()).unwrap_or_default()),
                 );
                 rows.push(row);
             }

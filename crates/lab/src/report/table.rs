@@ -85,6 +85,9 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
     let error = |set: &str| m.model_error.iter().find(|e| e.set == set);
     for (name, max, mean) in &m.uncertainty {
         let _ = write!(s, "  {name} max {max:.4} mean {mean:.4}");
+        if let Some((_, paper, _)) = m.uncertainty_normalized.iter().find(|u| &u.0 == name) {
+            let _ = write!(s, " (ref. units {paper:.4})");
+        }
         if let Some(e) = error(name) {
             let _ = write!(s, " err {:.4} cov {:.2}", e.mean, e.coverage_joint);
         }
