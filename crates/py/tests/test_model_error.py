@@ -190,3 +190,14 @@ def test_the_error_figure_is_drawn_only_from_logs_that_have_it(builtin, tmp_path
     without = tmp_path / "without"
     assert rfx.plot.main([str(log), "--set", "eval", "--out", str(without)]) == 0
     assert sorted(p.name for p in without.glob("*.png")) == ["returns.png", "uncertainty.png"]
+
+
+def test_sigma_in_the_reference_units_is_sigma_over_the_target_spread():
+    r = rfx.explore(env="pendulum", seed=3, **QUICK)
+    raw, paper = r.max_sigma(), r.max_sigma(normalized=True)
+    assert raw.shape == paper.shape == (QUICK["episodes"],)
+    assert np.all(np.isfinite(paper)) and np.all(paper > 0)
+    # Each output's σ is divided by its targets' std: the two differ unless every std is 1.
+    std = np.array([m["target_std"] for m in r.episodes])
+    assert std.shape == (QUICK["episodes"], 3) and np.all(std > 0)
+    assert not np.allclose(raw, paper)

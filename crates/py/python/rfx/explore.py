@@ -76,19 +76,23 @@ class ExploreResult:
                     names.append(name)
         return names
 
-    def max_sigma(self, evaluation_set: str = "reference") -> np.ndarray:
-        """Per episode, the max over the set of ``Σ_j σ_ep,j``."""
-        return self._sigma(evaluation_set, 1)
+    def max_sigma(self, evaluation_set: str = "reference", *, normalized: bool = False) -> np.ndarray:
+        """Per episode, the max over the set of ``Σ_j σ_ep,j``; with ``normalized=True`` in the
+        reference's units, ``Σ_j σ_ep,j / std_j`` (``std_j``: output ``j``'s standard deviation
+        over the training targets)."""
+        return self._sigma(evaluation_set, 1, normalized)
 
-    def mean_sigma(self, evaluation_set: str = "reference") -> np.ndarray:
-        """Per episode, the mean over the set of ``Σ_j σ_ep,j``."""
-        return self._sigma(evaluation_set, 2)
+    def mean_sigma(self, evaluation_set: str = "reference", *, normalized: bool = False) -> np.ndarray:
+        """Per episode, the mean over the set of ``Σ_j σ_ep,j`` (see :meth:`max_sigma`)."""
+        return self._sigma(evaluation_set, 2, normalized)
 
-    def _sigma(self, name: str, k: int) -> np.ndarray:
+    def _sigma(self, name: str, k: int, normalized: bool = False) -> np.ndarray:
         if name not in self.set_names():
             raise KeyError(f"no evaluation set '{name}'; this run has {self.set_names()}")
+        key = "uncertainty_normalized" if normalized else "uncertainty"
+        # NaN for episodes of older results that did not measure the normalised form.
         return np.array(
-            [next(u[k] for u in m["uncertainty"] if u[0] == name) for m in self.episodes]
+            [next((u[k] for u in m.get(key, []) if u[0] == name), np.nan) for m in self.episodes]
         )
 
     def error_set_names(self) -> list[str]:
