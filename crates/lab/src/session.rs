@@ -164,19 +164,17 @@ pub fn run_target(
         log_seconds,
         model: open.explorer.into_any_model(),
     };
-    match (error, log_error) {
-        (None, None) => Ok(result),
-        (Some(error), log_error) => Err(Error::Stopped {
-            error: Box::new(error),
-            log_error: log_error.map(Box::new),
-            result: Box::new(result),
-        }),
-        (None, Some(error)) => Err(Error::Stopped {
-            error: Box::new(error),
-            log_error: None,
-            result: Box::new(result),
-        }),
-    }
+    // The run's own error comes first; the log's joins it, or stands alone.
+    let (error, log_error) = match (error, log_error) {
+        (None, None) => return Ok(result),
+        (Some(e), log_error) => (e, log_error),
+        (None, Some(e)) => (e, None),
+    };
+    Err(Error::Stopped {
+        error: Box::new(error),
+        log_error: log_error.map(Box::new),
+        result: Box::new(result),
+    })
 }
 
 /// A run whose log is still open: what [`run_open`] leaves for results to be appended

@@ -40,15 +40,18 @@ pub fn core(e: rfx_core::Error) -> PyErr {
     Python::attach(|py| raise(py, class_of(&e), e.to_string()))
 }
 
+/// The `rfx.errors` class a simulator error maps to.
+fn sim_class(e: &rfx_sim::Error) -> &'static str {
+    match e {
+        rfx_sim::Error::Core(c) => class_of(c),
+        rfx_sim::Error::InvalidParameter { .. } => "ConfigError",
+        _ => "SimError",
+    }
+}
+
 /// A simulator error as its Python exception.
 pub fn sim(e: rfx_sim::Error) -> PyErr {
-    match e {
-        rfx_sim::Error::Core(c) => core(c),
-        rfx_sim::Error::InvalidParameter { .. } => {
-            Python::attach(|py| raise(py, "ConfigError", e.to_string()))
-        }
-        other => Python::attach(|py| raise(py, "SimError", other.to_string())),
-    }
+    Python::attach(|py| raise(py, sim_class(&e), e.to_string()))
 }
 
 /// An application-layer error as its Python exception: the class of its cause (a run stopped
@@ -58,9 +61,8 @@ pub fn lab(e: rfx_lab::Error) -> PyErr {
     let message = e.to_string();
     let class = match e.cause() {
         E::Core(c) => class_of(c),
-        E::Sim(rfx_sim::Error::Core(c)) => class_of(c),
-        E::Sim(rfx_sim::Error::InvalidParameter { .. }) | E::Config(_) => "ConfigError",
-        E::Sim(_) => "SimError",
+        E::Sim(s) => sim_class(s),
+        E::Config(_) => "ConfigError",
         E::ConfigType(_) => return PyTypeError::new_err(message),
         // (errno, message, filename): Python picks the subclass (FileNotFoundError, ...) and
         // prints the errno itself: "[Errno 2] config file: No such file …: 'x.toml'".

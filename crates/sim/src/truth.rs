@@ -56,10 +56,8 @@ impl SystemConfig {
     /// The true `Δs` of every row `(s, a)` of `inputs` (row-major, observation then action):
     /// `n × observation_dim` values, on the noise-free system with nominal parameters.
     pub fn true_transitions(&self, inputs: &[f64]) -> Result<Vec<f64>> {
-        let (ds, da) = match self {
-            SystemConfig::Pendulum(_) => (3, 1),
-            SystemConfig::CartPole(_) => (5, 1),
-        };
+        let system = self.build()?;
+        let (ds, da) = (system.observation_dim(), system.action_dim());
         let width = ds + da;
         if !inputs.len().is_multiple_of(width) {
             return Err(Error::Core(rfx_core::Error::Dimension {
