@@ -255,8 +255,10 @@ fn an_extended_factor_equals_a_full_refactorisation() {
 #[test]
 fn hyperparameters_are_re_optimised_on_schedule_and_warm_started() {
     let (x, y) = sine_problem(4, 120, 3);
+    // One start only: the warm start's saving is what is measured.
     let mut gp = GaussianProcess::new(GpConfig {
         optimize_every: 2,
+        restarts: 0,
         ..Default::default()
     })
     .unwrap();
@@ -271,13 +273,83 @@ fn hyperparameters_are_re_optimised_on_schedule_and_warm_started() {
     let r3 = gp.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
     assert!(!r3.incremental);
     // Starting from the optimum of similar data takes fewer iterations than from scratch.
-    let mut cold = GaussianProcess::new(GpConfig::default()).unwrap();
+    let mut cold = GaussianProcess::new(GpConfig {
+        restarts: 0,
+        ..Default::default()
+    })
+    .unwrap();
     let rc = cold.fit(Samples::new(&x, &y, 3, 2).unwrap()).unwrap();
     assert!(
         r3.iterations <= rc.iterations,
         "warm {} cold {}",
         r3.iterations,
         rc.iterations
+    );
+}
+
+#[test]
+fn optimisation_stops_once_the_data_passes_optimize_until() {
+    let (x, y) = sine_problem(5, 120, 3);
+    let mut gp = GaussianProcess::new(GpConfig {
+        optimize_until: 70,
+        ..Default::default()
+    })
+    .unwrap();
+    let fit = |gp: &mut GaussianProcess, n: usize| {
+        gp.fit(Samples::new(&x[..n * 3], &y[..n * 2], 3, 2).unwrap())
+            .unwrap()
+    };
+    let r1 = fit(&mut gp, 60);
+    assert!(r1.iterations > 0 && !r1.incremental);
+    let settled = gp.hyperparameters().to_vec();
+    let std_before = gp.predict(&[0.1, -0.4, 2.5]).unwrap().epistemic_std;
+    // Past 70 points the hyperparameters are kept and the factor extended, so σ can only fall.
+    let r2 = fit(&mut gp, 90);
+    assert!(r2.incremental && r2.iterations == 0);
+    let r3 = fit(&mut gp, 120);
+    assert!(r3.incremental && r3.iterations == 0);
+    assert_eq!(gp.hyperparameters(), &settled[..]);
+    let std_after = gp.predict(&[0.1, -0.4, 2.5]).unwrap().epistemic_std;
+    for (a, b) in std_after.iter().zip(&std_before) {
+        assert!(a <= b, "σ rose from {b} to {a} with kept hyperparameters");
+    }
+    // A fresh GP's first fit optimises whatever the data's size.
+    let mut big = GaussianProcess::new(GpConfig {
+        optimize_until: 70,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(fit(&mut big, 120).iterations > 0);
+}
+
+#[test]
+fn restarts_escape_a_warm_start_stuck_at_a_tiny_lengthscale() {
+    let x: Vec<f64> = (0..40).map(|i| -3.0 + 6.0 * i as f64 / 39.0).collect();
+    let y: Vec<f64> = x.iter().map(|v| v.sin()).collect();
+    let stuck = Hyperparameters {
+        kernel: Kernel::new(KernelKind::Rbf, vec![0.011], 1.0).unwrap(),
+        noise_variance: 1e-2,
+    };
+    let fit = |restarts: usize| {
+        let mut gp = GaussianProcess::new(GpConfig {
+            restarts,
+            ..Default::default()
+        })
+        .unwrap();
+        gp.set_hyperparameters(vec![stuck.clone()]).unwrap();
+        gp.fit(Samples::new(&x, &y, 1, 1).unwrap()).unwrap();
+        let nlml = gp.negative_log_marginal_likelihood()[0];
+        (nlml, gp.hyperparameters()[0].kernel.lengthscales[0])
+    };
+    let (nlml_warm, l_warm) = fit(0);
+    let (nlml_restarts, l_restarts) = fit(2);
+    assert!(
+        l_warm < 0.1,
+        "the warm start alone left the flat region: ℓ = {l_warm}"
+    );
+    assert!(
+        nlml_restarts < nlml_warm - 1.0 && l_restarts > 0.3,
+        "restarts: nlml {nlml_restarts} (ℓ {l_restarts}) against the warm start's {nlml_warm} (ℓ {l_warm})"
     );
 }
 
@@ -358,6 +430,10 @@ fn bad_input_gives_typed_errors() {
         },
         GpConfig {
             max_jitter: f64::NAN,
+            ..Default::default()
+        },
+        GpConfig {
+            restarts: 11,
             ..Default::default()
         },
     ] {

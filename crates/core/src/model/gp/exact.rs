@@ -431,8 +431,7 @@ impl Model for GaussianProcess {
         self.config
             .footprint(data.len(), data.input_dim(), data.output_dim())
             .check()?;
-        let every = self.config.optimize_every;
-        let due = every > 0 && self.fits.is_multiple_of(every);
+        let due = self.config.optimization_due(self.fits, data.len());
         if !due && self.extends_previous(&data) {
             let n = self.len();
             return self.extend(data.rows(n..data.len()));

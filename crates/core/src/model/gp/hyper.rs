@@ -33,6 +33,18 @@ pub struct GpConfig {
     /// never, keep the initial values). Fits in between keep the hyperparameters and extend
     /// the factor when the data only grew.
     pub optimize_every: usize,
+    /// Re-optimise only while the training set holds at most this many points (0: no
+    /// limit). Later fits keep the hyperparameters and the normalisation, and extend the
+    /// factor, so the posterior variance can only fall as data arrives: hyperparameters
+    /// settled on early data and then kept (see `docs/models.md`, "GP hyperparameters
+    /// during exploration").
+    pub optimize_until: usize,
+    /// Extra starts of each optimisation besides the previous fit's hyperparameters: start
+    /// `k` (1-based) has every lengthscale and the signal variance at `10^(k−1)` times their
+    /// initial values (clamped to the bounds); the lowest negative log marginal likelihood
+    /// wins. Warm starts alone follow the optimum they found on less data and miss better
+    /// ones that appear as the data spreads.
+    pub restarts: usize,
     /// Largest number of points the marginal likelihood is optimised on; larger sets use a
     /// seeded random subset (the final posterior always uses every point).
     pub max_optimization_points: usize,
@@ -60,6 +72,8 @@ impl Default for GpConfig {
             noise_variance: 1e-2,
             learn_noise: true,
             optimize_every: 1,
+            optimize_until: 0,
+            restarts: 2,
             max_optimization_points: 1000,
             optimizer: LbfgsConfig {
                 max_iterations: 60,
@@ -75,6 +89,9 @@ impl Default for GpConfig {
         }
     }
 }
+
+/// Starts beyond this scale the initial values past any sensible bound (10¹⁰).
+const MAX_RESTARTS: usize = 10;
 
 fn check_range(name: &str, (lo, hi): (f64, f64)) -> Result<()> {
     if lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi {
@@ -117,6 +134,13 @@ impl GpConfig {
             self.variance_bounds,
         )?;
         check_within("noise_variance", self.noise_variance, self.noise_bounds)?;
+        if self.restarts > MAX_RESTARTS {
+            return Err(Error::invalid(
+                "restarts",
+                self.restarts,
+                format!("at most {MAX_RESTARTS} (start k scales the initial values by 10^(k-1))"),
+            ));
+        }
         if self.max_optimization_points < 2 {
             return Err(Error::invalid(
                 "max_optimization_points",
@@ -160,6 +184,14 @@ impl GpConfig {
             8,
         ));
         f
+    }
+
+    /// Whether fit number `fits` (counted from 0) on `rows` points re-optimises the
+    /// hyperparameters (`optimize_every`, `optimize_until`).
+    pub fn optimization_due(&self, fits: usize, rows: usize) -> bool {
+        self.optimize_every > 0
+            && fits.is_multiple_of(self.optimize_every)
+            && (self.optimize_until == 0 || rows <= self.optimize_until || fits == 0)
     }
 
     /// The configured starting hyperparameters for `d` inputs.
@@ -373,22 +405,50 @@ fn optimize_hyper(
         let h = unpack(p, kind, d, fixed_noise);
         nlml_and_gradient(&h, x, y, learn_noise, config.max_jitter, g)
     };
-    let first = minimize(objective, &x0, &lower, &upper, &config.optimizer);
-    let best = match first {
-        Ok(m) => m,
-        // The warm start may be unusable for new data; restart from the defaults.
-        Err(_) => {
-            let fresh = config.initial_hyperparameters(d)?;
-            minimize(
-                objective,
-                &pack(&fresh, learn_noise),
-                &lower,
-                &upper,
-                &config.optimizer,
-            )?
+    let mut starts = vec![x0];
+    let fresh = config.initial_hyperparameters(d)?;
+    for k in 0..config.restarts {
+        let factor = 10f64.powi(k as i32);
+        let mut h = fresh.clone();
+        h.kernel.lengthscales.iter_mut().for_each(|l| *l *= factor);
+        h.kernel.variance *= factor;
+        let mut p = pack(&h, learn_noise);
+        for ((v, l), u) in p.iter_mut().zip(&lower).zip(&upper) {
+            *v = v.clamp(*l, *u);
+        }
+        if !starts.contains(&p) {
+            starts.push(p);
+        }
+    }
+    // Every start is tried (a failed one, e.g. a kernel matrix that cannot be factorised
+    // from a stale warm start, is skipped); the lowest objective wins, the earliest on ties.
+    let mut best: Option<crate::model::optim::Minimum> = None;
+    let mut iterations = 0;
+    let mut first_error = None;
+    for start in &starts {
+        match minimize(objective, start, &lower, &upper, &config.optimizer) {
+            Ok(m) => {
+                iterations += m.iterations;
+                if best.as_ref().is_none_or(|b| m.value < b.value) {
+                    best = Some(m);
+                }
+            }
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    let best = match (best, first_error) {
+        (Some(b), _) => b,
+        (None, Some(e)) => return Err(e),
+        (None, None) => {
+            return Err(Error::Numerical {
+                what: "gp hyperparameters",
+                reason: "no optimisation start".into(),
+            });
         }
     };
-    Ok((unpack(&best.x, kind, d, fixed_noise), best.iterations))
+    Ok((unpack(&best.x, kind, d, fixed_noise), iterations))
 }
 
 #[cfg(test)]
