@@ -189,7 +189,11 @@ fn near_noise_free_data_matches_the_exact_gp() {
         obs = next.observation;
     }
     let data = Samples::from_dataset(&data).unwrap();
-    let config = GpConfig::default();
+    // The near-noise-free regime: a noise floor far below the default's.
+    let config = GpConfig {
+        noise_bounds: (1e-8, 10.0),
+        ..Default::default()
+    };
     let mut exact = GaussianProcess::new(config.clone()).unwrap();
     let exact_fit = exact.fit(data).unwrap();
     let mut sparse = SparseGaussianProcess::new(SparseGpConfig {

@@ -1,7 +1,9 @@
-//! Exploration on the true pendulum with a GP model: after 10 episodes OpAX and ORX leave less
-//! epistemic uncertainty on the reference set than random actions, for 3 seeds. The slowest
-//! test of the suite (about two minutes in the dev profile); episodes are 80 steps and the
-//! planner small to keep it there.
+//! Exploration on the true pendulum with a GP model (the preset's hyperparameter policy:
+//! re-optimised every episode with restarts): after 5 episodes OpAX leaves a model with less
+//! epistemic uncertainty and a smaller error against the true transitions on the reference
+//! set than random actions, and so does ORX, for 3 seeds. Budget: 5 episodes of 100
+//! steps, iCEM with horizon 10, 60 candidates and 3 iterations, hyperparameters on ≤ 300
+//! points; the slowest test of the suite.
 
 use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig};
 use rfx_core::model::ModelKind;
@@ -11,8 +13,8 @@ use rfx_sim::EnvKind;
 use crate::common::with_threads;
 
 fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
-    let mut c = rfx_lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 10, seed);
-    c.steps = 80;
+    let mut c = rfx_lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 5, seed);
+    c.steps = 100;
     c.model.gp.max_optimization_points = 300;
     c.zero_shot_every = 0;
     c.model.sparse_gp.inducing_points = 200;
@@ -21,9 +23,9 @@ fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
     c.mpc = MpcConfig {
         icem: IcemConfig {
             horizon: 10,
-            population: 40,
-            elites: 5,
-            iterations: 2,
+            population: 60,
+            elites: 6,
+            iterations: 3,
             ..Default::default()
         },
         ..Default::default()
@@ -33,7 +35,11 @@ fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
 
 fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
     let env = EnvKind::Pendulum;
-    let sets = env.evaluation_sets(2000, 77);
+    let mut sets = env.evaluation_sets(2000, 77);
+    let truth = rfx_sim::SystemConfig::default_for(env);
+    for set in &mut sets {
+        set.targets = Some(truth.true_transitions(&set.inputs).unwrap());
+    }
     let mut explorer =
         Explorer::new(config(strategy, seed), env.make().unwrap(), sets, vec![]).unwrap();
     explorer.run(|_| Ok(())).unwrap()
@@ -43,6 +49,7 @@ fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
 fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
     for seed in 0..3 {
         let max = |m: &[EpisodeMetrics]| m.last().unwrap().uncertainty[0].1;
+        let error = |m: &[EpisodeMetrics]| m.last().unwrap().model_error[0].mean;
         let random = run(Strategy::Random, seed);
         let opax = run(Strategy::Opax, seed);
         let orx = run(Strategy::Orx, seed);
@@ -59,15 +66,21 @@ fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
             curve(&random)
         );
         eprintln!(
-            "seed {seed}: max Σσ_ep after 10 episodes: opax {:.4}, orx {:.4}, random {:.4}",
+            "seed {seed}: after 5 episodes max Σσ_ep opax {:.4}, orx {:.4}, random {:.4}; \
+             mean error opax {:.5}, orx {:.5}, random {:.5}",
             max(&opax),
             max(&orx),
-            max(&random)
+            max(&random),
+            error(&opax),
+            error(&orx),
+            error(&random)
         );
         // Episode 0 is random for every strategy: the same data, the same model.
         assert_eq!(opax[0].uncertainty, random[0].uncertainty);
         assert!(max(&opax) < max(&random), "seed {seed}");
+        assert!(error(&opax) < error(&random), "seed {seed}");
         assert!(max(&orx) < max(&random), "seed {seed}");
+        assert!(error(&orx) < error(&random), "seed {seed}");
     }
 }
 

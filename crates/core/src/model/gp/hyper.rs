@@ -54,7 +54,11 @@ pub struct GpConfig {
     pub lengthscale_bounds: (f64, f64),
     /// Bounds on the signal variance.
     pub variance_bounds: (f64, f64),
-    /// Bounds on the noise variance.
+    /// Bounds on the noise variance (normalised units). The default floor, 10⁻⁴ (a noise std
+    /// of 1 % of the targets'), keeps the likelihood from treating simulator data as exact:
+    /// at the old 10⁻⁸ floor, exploring GPs on the pendulum interpolated the speed limit's
+    /// kink with short lengthscales and extrapolated wildly (RESULTS.md, "GP hyperparameters
+    /// during exploration").
     pub noise_bounds: (f64, f64),
     /// Largest jitter added to the diagonal, relative to the signal variance, before a kernel
     /// matrix is declared not positive definite.
@@ -83,7 +87,7 @@ impl Default for GpConfig {
             },
             lengthscale_bounds: (1e-2, 1e3),
             variance_bounds: (1e-3, 1e3),
-            noise_bounds: (1e-8, 10.0),
+            noise_bounds: (1e-4, 10.0),
             max_jitter: 1e-3,
             seed: 0,
         }
