@@ -2,9 +2,11 @@
 
     python examples/python/gymnasium_env.py --env Pendulum-v1 --episodes 5
 
-The Rust explorer drives the Python environment step by step; the uncertainty is measured on
-uniform points of its observation and action boxes. Any environment with a bounded
-continuous Box action space works (try MountainCarContinuous-v0).
+The Rust explorer drives the Python environment step by step. The uncertainty, and the
+model's error against the truth, are measured on 2000 transitions that a separate instance of
+the environment visits under seeded random actions (rfx.explore's default evaluation set).
+Any environment with a bounded continuous Box action space works (try
+MountainCarContinuous-v0).
 """
 
 import argparse
@@ -42,12 +44,16 @@ def main() -> None:
     seconds = time.perf_counter() - start
     last = result.episodes[-1]
     steps = last["train_size"] + last["holdout_size"]
-    for episode, sigma in zip(result.episode(), result.max_sigma("eval")):
-        print(f"episode {episode:3d}: max sigma {sigma:.4f}")
+    # The error is there when the default set has its truth (the environment has a spec).
+    measured = "eval" in result.error_set_names()
+    errors = result.model_error("eval") if measured else [float("nan")] * len(result.episodes)
+    for episode, sigma, error in zip(result.episode(), result.max_sigma("eval"), errors):
+        print(f"episode {episode:3d}: max sigma {sigma:.4f}, mean error {error:.4f}")
     print(
         f"summary: {args.env} explored for {len(result.episodes)} episodes "
         f"({steps} steps, {steps / seconds:.0f} steps/s), "
-        f"final max sigma {result.max_sigma('eval')[-1]:.4f}"
+        f"final max sigma {result.max_sigma('eval')[-1]:.4f}, "
+        f"final mean error {errors[-1]:.4f}"
     )
 
 

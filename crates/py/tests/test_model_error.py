@@ -184,9 +184,10 @@ def test_the_error_figure_is_drawn_only_from_logs_that_have_it(builtin, tmp_path
     assert rfx.plot.main([str(run.path), "--out", str(with_it)]) == 0
     assert (with_it / "model_error.png").stat().st_size > 10_000
     assert (with_it / "uncertainty.png").exists() and (with_it / "returns.png").exists()
-    # A Gymnasium run without eval_targets measured σ only: no error figure.
+    # A Gymnasium run given eval_inputs without eval_targets measured σ only: no error figure.
     log = tmp_path / "gym.mcap"
-    rfx.explore(env="Pendulum-v1", log=log, **dict(QUICK, episodes=2))
+    x, _ = _pendulum_truth(100, seed=0)
+    rfx.explore(env="Pendulum-v1", log=log, eval_inputs=x, **dict(QUICK, episodes=2))
     without = tmp_path / "without"
     assert rfx.plot.main([str(log), "--set", "eval", "--out", str(without)]) == 0
     assert sorted(p.name for p in without.glob("*.png")) == ["returns.png", "uncertainty.png"]

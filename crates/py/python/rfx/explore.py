@@ -98,7 +98,8 @@ class ExploreResult:
     def error_set_names(self) -> list[str]:
         """The sets the model was measured against the truth on: the evaluation sets with true
         transitions (a built-in system's ``reference`` and ``wide``; a Gymnasium
-        environment's ``eval`` when ``eval_targets`` was given), then the zero-shot tasks
+        environment's ``eval`` when it has targets: ``eval_targets``, or the default set of
+        visited states), then the zero-shot tasks
         evaluated (on the transitions their controllers visited)."""
         return _error_set_names(self.episodes)
 
@@ -247,13 +248,26 @@ def explore(
     ``config`` when given. ``log`` (a ``str`` or ``os.PathLike``) writes the run's MCAP log
     there (``rfx inspect``, ``rfx.logs.load``); ``None`` or ``False`` writes none.
     ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
-    log keeps what was done) and raises ``KeyboardInterrupt``. For a Gymnasium environment,
-    ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is measured; by default 2000
-    uniform points of its observation and action boxes when both are bounded.
-    ``eval_targets`` (n × d_obs), the true ``Δs = s' − s`` of each row of ``eval_inputs``,
-    makes every episode measure the model against them too (:meth:`ExploreResult.model_error`,
-    :meth:`ExploreResult.coverage` on the set ``"eval"``); without it only σ is measured. A
-    built-in system measures both on its own sets (``reference``, ``wide``) and takes neither.
+    log keeps what was done) and raises ``KeyboardInterrupt``.
+
+    For a Gymnasium environment, ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is
+    measured, as the set ``"eval"``; ``eval_targets`` (n × d_obs), the true ``Δs = s' − s`` of
+    each row of ``eval_inputs``, makes every episode measure the model against them too
+    (:meth:`ExploreResult.model_error`, :meth:`ExploreResult.coverage`); with ``eval_inputs``
+    alone only σ is measured. Given neither, the set is visited states with their truth:
+    a separate instance of the environment, ``gymnasium.make(env.spec)`` (the caller's ``env``,
+    its state and random generators are not touched), runs random-action episodes seeded from
+    the run's ``seed`` until it has 2000 transitions (or has taken 40 000 steps, for an
+    environment whose episodes end at once); their ``(obs, action)`` are the inputs
+    and their ``obs' − obs`` the targets (transitions that end an episode are left out, so that
+    no reset counts as a step). Changes made to ``env`` outside its spec (attributes set on the
+    instance, wrappers that do not record their arguments) are not in that instance. When no
+    instance can be made (no ``spec``, or ``make`` fails), it falls back to 2000 uniform points
+    of the observation and action boxes, with no truth, and warns: uniform points of the box
+    need not be states the environment can be in (for Pendulum-v1, whose observation is
+    ``(cos θ, sin θ, θ̇)``, almost none are, since cos² + sin² ≠ 1 off the circle), so pass
+    ``eval_inputs``/``eval_targets`` of states it visits. A built-in system measures both on
+    its own sets (``reference``, ``wide``) and takes neither.
     """
     # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
     # 10 episodes of 200 steps, seed 0).
@@ -284,11 +298,11 @@ def explore(
         obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
         dt = _dt(gym_env)
         episode_steps = _episode_steps(gym_env)
-        # Default points have no known truth: eval_targets alone is refused by the engine.
+        # eval_targets alone is refused by the engine: it has no points to belong to.
         if eval_inputs is None and eval_targets is None:
             effective = json.loads(_rfx.explorer_config(None, layers, dt, episode_steps))
-            eval_inputs = _uniform_inputs(
-                obs_low, obs_high, act_low, act_high, int(effective["seed"])
+            eval_inputs, eval_targets = _default_eval_set(
+                gym_env, obs_low, obs_high, act_low, act_high, int(effective["seed"])
             )
         run = _rfx.explore_python(
             gym_env,
@@ -435,6 +449,94 @@ def _box_bounds(env):
         raise ConfigError(f"env: the action space must be bounded, got {act}")
     as64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731
     return as64(obs.low), as64(obs.high), as64(act.low), as64(act.high)
+
+
+# Stream of the default evaluation set's episode seeds and actions, apart from the run's.
+_EVAL_STREAM = 0x65766C  # "evl"
+
+
+def _default_eval_set(env, obs_low, obs_high, act_low, act_high, seed: int):
+    """The evaluation set of a Gymnasium run given neither ``eval_inputs`` nor
+    ``eval_targets``: ``(inputs, targets)`` of visited states when a separate instance of
+    ``env`` can be made, else uniform points of the boxes without targets (with a warning)."""
+    import warnings
+
+    twin, why = _separate_instance(env)
+    if twin is not None:
+        try:
+            inputs, targets = _visited_transitions(twin, seed, act_low, act_high,
+                                                   _episode_steps(env) or 200)
+        finally:
+            twin.close()
+        if len(inputs):
+            return inputs, targets
+        why = "its random-action episodes ended on their first step"
+    uniform = _uniform_inputs(obs_low, obs_high, act_low, act_high, seed)
+    if uniform is None:
+        what = ("the observation box is unbounded, so no uniform points either: σ is not "
+                "measured")
+    else:
+        what = (f"measuring σ on {EVAL_POINTS} uniform points of the observation and action "
+                "boxes instead, which may be states the environment cannot be in (for "
+                "Pendulum-v1 almost all are: cos² + sin² ≠ 1), and not the model's error")
+    warnings.warn(
+        f"rfx.explore: no visited-state evaluation set for this environment ({why}); {what}. "
+        "Pass eval_inputs (and eval_targets, their true Δs) of states it visits.",
+        stacklevel=3,
+    )
+    return uniform, None
+
+
+def _separate_instance(env):
+    """A new instance of ``env`` made from its spec, or ``(None, why not)``."""
+    import gymnasium as gym
+
+    spec = getattr(env, "spec", None)
+    if spec is None:
+        return None, "it has no spec to make a separate instance from"
+    # The caller's render mode would open a window or collect frames for nothing.
+    overrides = {"render_mode": None} if spec.kwargs.get("render_mode") is not None else {}
+    try:
+        twin = gym.make(spec, **overrides)
+    except Exception as e:  # noqa: BLE001 - any failure to build means the fallback
+        return None, f"gymnasium.make(env.spec) failed: {type(e).__name__}: {e}"
+    if (twin.observation_space.shape != env.observation_space.shape
+            or twin.action_space.shape != env.action_space.shape):
+        twin.close()
+        return None, "gymnasium.make(env.spec) made an environment with other spaces"
+    return twin, ""
+
+
+def _visited_transitions(env, seed: int, act_low, act_high, episode_steps: int):
+    """Up to ``EVAL_POINTS`` transitions of uniform random actions on ``env``, each episode
+    reset with a seed drawn from ``seed``: inputs ``(obs, action)`` and targets ``obs' − obs``.
+    Transitions that terminate or truncate an episode are skipped, as are non-finite ones."""
+    rng = np.random.default_rng([_EVAL_STREAM, seed])
+    dtype = env.action_space.dtype
+    inputs, targets = [], []
+    # A bound on the steps: an environment that ends every episode at once yields nothing.
+    budget = 20 * EVAL_POINTS
+    while len(inputs) < EVAL_POINTS and budget > 0:
+        obs, _ = env.reset(seed=int(rng.integers(2**31)))
+        obs = np.asarray(obs, dtype=np.float64)
+        for _ in range(episode_steps):
+            if len(inputs) == EVAL_POINTS or budget == 0:
+                break
+            budget -= 1
+            action = rng.uniform(act_low, act_high).astype(dtype)
+            next_obs, _, terminated, truncated, _ = env.step(action)
+            next_obs = np.asarray(next_obs, dtype=np.float64)
+            if terminated or truncated:
+                break
+            point = np.concatenate([obs, np.asarray(action, dtype=np.float64)])
+            delta = next_obs - obs
+            if np.all(np.isfinite(point)) and np.all(np.isfinite(delta)):
+                inputs.append(point)
+                targets.append(delta)
+            obs = next_obs
+    d_obs = env.observation_space.shape[0]
+    return (np.array(inputs, dtype=np.float64).reshape(-1, d_obs + act_low.size),
+            np.array(targets, dtype=np.float64).reshape(-1, d_obs))
 
 
 def _uniform_inputs(obs_low, obs_high, act_low, act_high, seed: int):
