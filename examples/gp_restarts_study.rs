@@ -14,8 +14,10 @@ use rfx_core::plan::Strategy;
 use rfx_lab::{Target, preset};
 use rfx_sim::EnvKind;
 
-fn err(m: &dyn Model, x: &[f64], t: &[f64]) -> (f64, f64) {
-    let p = m.predict(x).unwrap();
+type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+fn err(m: &dyn Model, x: &[f64], t: &[f64]) -> Result<(f64, f64)> {
+    let p = m.predict(x)?;
     let d = 3;
     let n = t.len() / d;
     let mut e = 0.0;
@@ -26,25 +28,32 @@ fn err(m: &dyn Model, x: &[f64], t: &[f64]) -> (f64, f64) {
             .sum::<f64>();
         s = s.max((0..d).map(|j| p.epistemic_std[i * d + j]).sum::<f64>());
     }
-    (e / n as f64, s)
+    Ok((e / n as f64, s))
 }
 
-fn main() {
+fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let strategy: Strategy = args
-        .get(1)
-        .map(|s| s.parse().unwrap())
-        .unwrap_or(Strategy::Opax);
-    let seed: u64 = args.get(2).map(|s| s.parse().unwrap()).unwrap_or(0);
-    let episodes: usize = args.get(3).map(|s| s.parse().unwrap()).unwrap_or(3);
+    let strategy: Strategy = match args.get(1) {
+        Some(s) => s.parse()?,
+        None => Strategy::Opax,
+    };
+    let seed: u64 = match args.get(2) {
+        Some(s) => s.parse()?,
+        None => 0,
+    };
+    let episodes: usize = match args.get(3) {
+        Some(s) => s.parse()?,
+        None => 3,
+    };
     let mut config = preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, episodes, seed);
     config.zero_shot_every = 0;
-    // The data of a run as before restarts existed: warm starts only.
+    // The data of a run as before restarts and the noise floor: warm starts only, 1e-8.
     config.model.gp.restarts = 0;
-    let target = Target::builtin(EnvKind::Pendulum, seed).unwrap();
+    config.model.gp.noise_bounds = (1e-8, 10.0);
+    let target = Target::builtin(EnvKind::Pendulum, seed)?;
     let sets = target.sets.clone();
-    let mut ex = Explorer::new(config.clone(), target.system, target.sets, vec![]).unwrap();
-    ex.run(|_| Ok(())).unwrap();
+    let mut ex = Explorer::new(config.clone(), target.system, target.sets, vec![])?;
+    ex.run(|_| Ok(()))?;
     if let AnyModel::Gp(gp) = ex.any_model() {
         for h in gp.hyperparameters() {
             println!(
@@ -70,24 +79,27 @@ fn main() {
             &data.targets()[..n * dout],
             din,
             dout,
-        )
-        .unwrap();
+        )?;
         let mut starts: Vec<(String, Vec<rfx_core::model::Hyperparameters>)> = vec![];
         if let Some(p) = &prev {
             starts.push(("prev".into(), p.clone()));
         }
         for (l, v) in [(1.0, 1.0), (10.0, 10.0), (100.0, 100.0), (3.0, 1.0)] {
-            let mut h = base.initial_hyperparameters(din).unwrap();
+            let mut h = base.initial_hyperparameters(din)?;
             h.kernel.lengthscales = vec![l; din];
             h.kernel.variance = v;
             starts.push((format!("l{l}v{v}"), vec![h; dout]));
         }
         let mut best: Option<(f64, Vec<rfx_core::model::Hyperparameters>)> = None;
         for (name, st) in starts {
-            let mut gp = GaussianProcess::new(base.clone()).unwrap();
-            gp.set_hyperparameters(st).unwrap();
-            gp.fit(s).unwrap();
-            let (e0, s0) = err(&gp, &sets[0].inputs, sets[0].targets.as_ref().unwrap());
+            let mut gp = GaussianProcess::new(base.clone())?;
+            gp.set_hyperparameters(st)?;
+            gp.fit(s)?;
+            let truth = sets[0]
+                .targets
+                .as_ref()
+                .ok_or("the reference set has no true transitions")?;
+            let (e0, s0) = err(&gp, &sets[0].inputs, truth)?;
             let nl = gp.negative_log_marginal_likelihood();
             let ls: Vec<String> = gp
                 .hyperparameters()
@@ -117,4 +129,5 @@ fn main() {
         }
         prev = best.map(|b| b.1);
     }
+    Ok(())
 }

@@ -32,7 +32,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             let out = out.map(|p| OutputFile::new("--out", &p)).transpose()?;
             let interrupt = Interrupt::install()?;
             eprintln!(
-                "exploring {env} with {} on a {} model, {} episodes of {} steps, seed {}",
+                "exploring {env} with {} on the {} model, {} episodes of {} steps, seed {}",
                 c.strategy, c.model.kind, c.episodes, c.steps, c.seed
             );
             let log = settings.log_target(true);

@@ -34,9 +34,9 @@ pub struct GpConfig {
     /// the factor when the data only grew.
     pub optimize_every: usize,
     /// Re-optimise only while the training set holds at most this many points (0: no
-    /// limit). Later fits keep the hyperparameters and the normalisation, and extend the
-    /// factor, so the posterior variance can only fall as data arrives: hyperparameters
-    /// settled on early data and then kept (see `docs/models.md`, "GP hyperparameters
+    /// limit; the first fit always optimises). Later fits keep the hyperparameters; the
+    /// exact GP also keeps its normalisation and extends its factor, so its posterior
+    /// variance can only fall as data arrives (see `docs/models.md`, "GP hyperparameters
     /// during exploration").
     pub optimize_until: usize,
     /// Extra starts of each optimisation besides the previous fit's hyperparameters: start

@@ -340,7 +340,7 @@ impl Model for SparseGaussianProcess {
             .flat_map(|j| t.iter().skip(j).step_by(outputs).copied())
             .collect();
         self.hyper = hyperparameters_for(gp, std::mem::take(&mut self.hyper), d, outputs)?;
-        let due = gp.optimize_every > 0 && self.fits.is_multiple_of(gp.optimize_every);
+        let due = gp.optimization_due(self.fits, n);
         let mut iterations = 0;
         if due {
             let (hyper, its) = optimize_outputs(gp, &self.hyper, &x, d, &y, self.fits)?;
