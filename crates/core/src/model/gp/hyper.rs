@@ -56,9 +56,8 @@ pub struct GpConfig {
     pub variance_bounds: (f64, f64),
     /// Bounds on the noise variance (normalised units). The default floor, 10⁻⁴ (a noise std
     /// of 1 % of the targets'), keeps the likelihood from treating simulator data as exact:
-    /// at the old 10⁻⁸ floor, exploring GPs on the pendulum interpolated the speed limit's
-    /// kink with short lengthscales and extrapolated wildly (RESULTS.md, "GP hyperparameters
-    /// during exploration").
+    /// at the old 10⁻⁸ floor, exploring GPs on the pendulum swung between hyperparameters
+    /// that extrapolated wildly (RESULTS.md, "GP hyperparameters during exploration").
     pub noise_bounds: (f64, f64),
     /// Largest jitter added to the diagonal, relative to the signal variance, before a kernel
     /// matrix is declared not positive definite.
@@ -261,7 +260,7 @@ pub(crate) fn hyperparameters_for(
 
 /// Re-optimises every output's hyperparameters, in parallel, on the seeded subset of fit
 /// number `fit`; `y` holds one column of `n` normalised targets per output. Returns the new
-/// hyperparameters and the largest iteration count.
+/// hyperparameters and the largest iteration count of an output (summed over its starts).
 pub(crate) fn optimize_outputs(
     config: &GpConfig,
     hyper: &[Hyperparameters],
@@ -409,8 +408,9 @@ fn optimize_hyper(
         let h = unpack(p, kind, d, fixed_noise);
         nlml_and_gradient(&h, x, y, learn_noise, config.max_jitter, g)
     };
-    let mut starts = vec![x0];
+    // The restarts: the initial values scaled by 1, 10, …, minus any equal to the warm start.
     let fresh = config.initial_hyperparameters(d)?;
+    let mut restarts: Vec<Vec<f64>> = Vec::with_capacity(config.restarts);
     for k in 0..config.restarts {
         let factor = 10f64.powi(k as i32);
         let mut h = fresh.clone();
@@ -420,38 +420,25 @@ fn optimize_hyper(
         for ((v, l), u) in p.iter_mut().zip(&lower).zip(&upper) {
             *v = v.clamp(*l, *u);
         }
-        if !starts.contains(&p) {
-            starts.push(p);
+        if p != x0 && !restarts.contains(&p) {
+            restarts.push(p);
         }
     }
-    // Every start is tried (a failed one, e.g. a kernel matrix that cannot be factorised
-    // from a stale warm start, is skipped); the lowest objective wins, the earliest on ties.
-    let mut best: Option<crate::model::optim::Minimum> = None;
-    let mut iterations = 0;
-    let mut first_error = None;
-    for start in &starts {
-        match minimize(objective, start, &lower, &upper, &config.optimizer) {
-            Ok(m) => {
-                iterations += m.iterations;
-                if best.as_ref().is_none_or(|b| m.value < b.value) {
-                    best = Some(m);
-                }
-            }
-            Err(e) => {
-                first_error.get_or_insert(e);
-            }
-        }
+    // Every start is tried; a failed one (e.g. a kernel matrix that cannot be factorised
+    // from a stale warm start) is skipped, and the lowest objective wins, the earliest on
+    // ties. Only when every start fails is the last failure returned.
+    let mut best = minimize(objective, &x0, &lower, &upper, &config.optimizer);
+    let mut iterations = best.as_ref().map_or(0, |m| m.iterations);
+    for start in &restarts {
+        let found = minimize(objective, start, &lower, &upper, &config.optimizer);
+        iterations += found.as_ref().map_or(0, |m| m.iterations);
+        best = match (best, found) {
+            (Ok(b), Ok(m)) if m.value < b.value => Ok(m),
+            (Ok(b), _) => Ok(b),
+            (Err(_), found) => found,
+        };
     }
-    let best = match (best, first_error) {
-        (Some(b), _) => b,
-        (None, Some(e)) => return Err(e),
-        (None, None) => {
-            return Err(Error::Numerical {
-                what: "gp hyperparameters",
-                reason: "no optimisation start".into(),
-            });
-        }
-    };
+    let best = best?;
     Ok((unpack(&best.x, kind, d, fixed_noise), iterations))
 }
 
