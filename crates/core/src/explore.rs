@@ -330,6 +330,27 @@ pub struct EpisodeMetrics {
     pub zero_shot_seconds: f64,
 }
 
+impl EpisodeMetrics {
+    /// Max `Σ_j σ_ep,j` on the evaluation set `set`.
+    pub fn max_sigma(&self, set: &str) -> Option<f64> {
+        self.uncertainty.iter().find(|u| u.0 == set).map(|u| u.1)
+    }
+
+    /// Mean error against the truth on `set`: an evaluation set with true transitions, or a
+    /// zero-shot task's visited states (named after the task).
+    pub fn mean_error(&self, set: &str) -> Option<f64> {
+        self.model_error
+            .iter()
+            .find(|e| e.set == set)
+            .map(|e| e.mean)
+    }
+
+    /// The true return of zero-shot task `task`, when it was evaluated this episode.
+    pub fn zero_shot_return(&self, task: &str) -> Option<f64> {
+        self.zero_shot.iter().find(|z| z.0 == task).map(|z| z.1)
+    }
+}
+
 /// Something the explorer did, for progress displays and logs.
 pub enum Event<'a> {
     /// One real step.

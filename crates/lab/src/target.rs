@@ -36,10 +36,7 @@ impl Target {
     /// evaluation sets' true transitions are those of this system.
     pub fn configured(config: &SystemConfig, seed: u64) -> Result<Self> {
         let env = config.kind();
-        let mut sets = env.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77));
-        for set in &mut sets {
-            set.targets = Some(config.true_transitions(&set.inputs)?);
-        }
+        let sets = config.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77))?;
         Ok(Target {
             name: env.name().to_string(),
             system: config.build()?,

@@ -7,6 +7,7 @@
 
 use rayon::prelude::*;
 use rfx_core::System;
+use rfx_core::explore::EvaluationSet;
 
 use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::env::EnvKind;
@@ -51,6 +52,16 @@ impl SystemConfig {
             SystemConfig::Pendulum(c) => Box::new(Pendulum::new(c.clone())?),
             SystemConfig::CartPole(c) => Box::new(CartPole::new(c.clone())?),
         })
+    }
+
+    /// The kind's evaluation sets ([`EnvKind::evaluation_sets`])
+    /// of `n` points each, with their true transitions on this system.
+    pub fn evaluation_sets(&self, n: usize, seed: u64) -> Result<Vec<EvaluationSet>> {
+        let mut sets = self.kind().evaluation_sets(n, seed);
+        for set in &mut sets {
+            set.targets = Some(self.true_transitions(&set.inputs)?);
+        }
+        Ok(sets)
     }
 
     /// The true `Δs` of every row `(s, a)` of `inputs` (row-major, observation then action):

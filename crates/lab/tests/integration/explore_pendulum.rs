@@ -35,11 +35,9 @@ fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
 
 fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
     let env = EnvKind::Pendulum;
-    let mut sets = env.evaluation_sets(2000, 77);
-    let truth = rfx_sim::SystemConfig::default_for(env);
-    for set in &mut sets {
-        set.targets = Some(truth.true_transitions(&set.inputs).unwrap());
-    }
+    let sets = rfx_sim::SystemConfig::default_for(env)
+        .evaluation_sets(2000, 77)
+        .unwrap();
     let mut explorer =
         Explorer::new(config(strategy, seed), env.make().unwrap(), sets, vec![]).unwrap();
     explorer.run(|_| Ok(())).unwrap()
@@ -49,7 +47,7 @@ fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
 fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
     for seed in 0..3 {
         let max = |m: &[EpisodeMetrics]| m.last().unwrap().uncertainty[0].1;
-        let error = |m: &[EpisodeMetrics]| m.last().unwrap().model_error[0].mean;
+        let error = |m: &[EpisodeMetrics]| m.last().unwrap().mean_error("reference").unwrap();
         let random = run(Strategy::Random, seed);
         let opax = run(Strategy::Opax, seed);
         let orx = run(Strategy::Orx, seed);
