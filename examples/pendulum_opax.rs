@@ -7,91 +7,46 @@
 //! a model closer to the truth (mean error on the reference set) and a better zero-shot
 //! swing-up than random; otherwise says which failed and exits with status 1.
 
-use rfx::core::model::ModelKind;
+mod common;
+
+use common::{below, episodes_and_seed, explore_each, finish, last};
 use rfx::core::plan::Strategy;
-use rfx::lab::output::OutputFile;
-use rfx::lab::preset::preset;
-use rfx::lab::report::{episode_line, write};
-use rfx::lab::{LogTarget, RunResult, run};
 use rfx::sim::EnvKind;
 
 fn main() -> rfx::Result<()> {
-    let args: Vec<String> = std::env::args().collect();
-    let episodes: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(8);
-    let seed: u64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(0);
-    let out = OutputFile::new("metrics file", std::path::Path::new("pendulum_opax.csv"))?;
-    let mut results: Vec<RunResult> = Vec::new();
-    for strategy in [Strategy::Opax, Strategy::Random] {
-        let mut config = preset(
-            EnvKind::Pendulum,
-            strategy,
-            ModelKind::Ensemble,
-            episodes,
-            seed,
-        );
-        config.zero_shot_every = episodes.div_ceil(2).max(1);
-        println!("== {strategy}");
-        let r = run(
-            EnvKind::Pendulum,
-            config,
-            Some(&LogTarget::dated("runs")),
-            |m| println!("{}", episode_line(m)),
-        )?;
-        if let Some(log) = &r.log {
-            println!("{strategy}: {:.1} s, log {}", r.seconds, log.display());
-        }
-        results.push(r);
-    }
-    write(&out, &results)?;
-    let last_max = |r: &RunResult| {
-        r.episodes
-            .last()
-            .and_then(|m| m.uncertainty.first())
-            .map_or(f64::NAN, |u| u.1)
-    };
-    let swing = |r: &RunResult| {
-        r.episodes
-            .last()
-            .and_then(|m| m.zero_shot.first())
-            .map_or(f64::NAN, |z| z.1)
-    };
-    // σ is the model's own belief; the error is measured against the simulator.
-    let last_error = |r: &RunResult| {
-        r.episodes
-            .last()
-            .and_then(|m| m.model_error.iter().find(|e| e.set == "reference"))
-            .map_or(f64::NAN, |e| e.mean)
-    };
+    let (episodes, seed) = episodes_and_seed(8);
+    let results = explore_each(
+        EnvKind::Pendulum,
+        &[Strategy::Opax, Strategy::Random],
+        episodes,
+        seed,
+        "pendulum_opax.csv",
+    )?;
     let (opax, random) = (&results[0], &results[1]);
-    // NaN (a metric missing) is never below anything: the claim then fails.
-    let below = |a: f64, b: f64| a.partial_cmp(&b) == Some(std::cmp::Ordering::Less);
+    // σ is the model's own belief; the error is measured against the simulator.
+    let sigma = |r| last(r, |m| m.max_sigma("reference"));
+    let error = |r| last(r, |m| m.mean_error("reference"));
+    let swing = |r| last(r, |m| m.zero_shot_return("swing-up"));
     let mut failed = Vec::new();
-    if !below(last_max(opax), last_max(random)) {
+    if !below(sigma(opax), sigma(random)) {
         failed.push("OpAX did not leave less uncertainty than random");
     }
-    if !below(last_error(opax), last_error(random)) {
+    if !below(error(opax), error(random)) {
         failed.push("OpAX's model is not closer to the truth than random's");
     }
     if !below(swing(random), swing(opax)) {
         failed.push("OpAX's model did not swing up better than random's");
     }
-    let verdict = if failed.is_empty() {
-        "ok".to_string()
-    } else {
-        format!("NOT ok ({})", failed.join("; "))
-    };
-    println!(
-        "pendulum_opax: {verdict}, max sigma opax={:.4} random={:.4}, error opax={:.4} \
-         random={:.4}, swing-up opax={:.1} random={:.1}",
-        last_max(opax),
-        last_max(random),
-        last_error(opax),
-        last_error(random),
+    let details = format!(
+        "max sigma opax={:.4} random={:.4}, error opax={:.4} random={:.4}, swing-up opax={:.1} \
+         random={:.1}",
+        sigma(opax),
+        sigma(random),
+        error(opax),
+        error(random),
         swing(opax),
         swing(random)
     );
-    if !failed.is_empty() {
-        std::process::exit(1);
-    }
+    finish("pendulum_opax", &failed, &details);
     Ok(())
 }
