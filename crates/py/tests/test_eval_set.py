@@ -10,17 +10,11 @@ import pytest
 from gymnasium.envs.classic_control.pendulum import PendulumEnv
 
 import rfx
+from quick import quick
 
 explore_module = importlib.import_module("rfx.explore")
 
-QUICK = dict(
-    episodes=2,
-    steps=30,
-    zero_shot_every=0,
-    progress=False,
-    mpc={"icem": {"horizon": 5, "population": 20, "elites": 4, "iterations": 1}},
-    config={"model": {"ensemble": {"members": 3, "hidden": [32, 32], "epochs": 20}}},
-)
+QUICK = quick(episodes=2, steps=30)
 
 
 class Captured(Exception):

@@ -6,15 +6,9 @@ import numpy as np
 import pytest
 
 import rfx
+from quick import quick
 
-# Small runs: a short planner and few steps keep each under a few seconds.
-QUICK = dict(
-    episodes=3,
-    steps=40,
-    zero_shot_every=0,
-    progress=False,
-    mpc={"icem": {"horizon": 5, "population": 20, "elites": 4, "iterations": 1}},
-)
+QUICK = quick(small_ensemble=False)
 
 
 def test_explore_returns_metrics_and_the_fitted_model(tmp_path):

@@ -8,16 +8,9 @@ import pytest
 
 import rfx
 import rfx.plot
+from quick import quick
 
-# Small runs (as test_explore.QUICK) with a small ensemble: a few seconds each.
-QUICK = dict(
-    episodes=3,
-    steps=40,
-    zero_shot_every=0,
-    progress=False,
-    mpc={"icem": {"horizon": 5, "population": 20, "elites": 4, "iterations": 1}},
-    config={"model": {"ensemble": {"members": 3, "hidden": [32, 32], "epochs": 20}}},
-)
+QUICK = quick()
 
 
 @pytest.fixture(scope="module")
