@@ -57,7 +57,6 @@ fn common(strategy: Strategy, model: ModelKind, episodes: usize, seed: u64) -> E
     config.model.kind = model;
     config.model.ensemble.hidden = vec![64, 64];
     config.model.ensemble.epochs = 50;
-    config.model.sparse_gp.inducing_points = 200;
     config.model.gp.max_optimization_points = 500;
     config.model.sparse_gp.gp.max_optimization_points = 500;
     config.mpc = MpcConfig {

@@ -40,6 +40,8 @@ fn converges_to_the_exact_gp_as_the_inducing_set_grows() {
         let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
             gp: fixed(),
             inducing_points: m,
+            inducing_tolerance: 0.0,
+            ..Default::default()
         })
         .unwrap();
         sparse.fit(data).unwrap();
@@ -72,6 +74,8 @@ fn variance_is_not_overconfident_and_returns_to_the_prior_far_away() {
     let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
         gp: fixed(),
         inducing_points: 30,
+        inducing_tolerance: 0.0,
+        ..Default::default()
     })
     .unwrap();
     sparse.fit(data).unwrap();
@@ -113,6 +117,7 @@ fn hyperparameters_match_the_exact_gp_on_the_same_subset() {
     let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
         gp: config,
         inducing_points: 50,
+        ..Default::default()
     })
     .unwrap();
     let report = sparse.fit(data).unwrap();
@@ -162,13 +167,30 @@ fn predictions_are_bit_identical_whatever_the_thread_count() {
 
 #[test]
 fn bad_configuration_and_input_are_typed_errors() {
-    assert!(matches!(
-        SparseGaussianProcess::new(SparseGpConfig {
+    for config in [
+        SparseGpConfig {
             inducing_points: 0,
             ..Default::default()
-        }),
-        Err(Error::InvalidOption { .. })
-    ));
+        },
+        SparseGpConfig {
+            inducing_tolerance: -0.1,
+            ..Default::default()
+        },
+        SparseGpConfig {
+            inducing_tolerance: f64::NAN,
+            ..Default::default()
+        },
+        SparseGpConfig {
+            inducing_floor: 1.0,
+            ..Default::default()
+        },
+    ] {
+        let err = SparseGaussianProcess::new(config.clone()).unwrap_err();
+        assert!(
+            matches!(err, Error::InvalidOption { .. }),
+            "{config:?}: {err}"
+        );
+    }
     let gp = SparseGaussianProcess::new(SparseGpConfig::default()).unwrap();
     assert!(matches!(gp.predict(&[1.0]), Err(Error::NotFitted { .. })));
 }
@@ -196,9 +218,13 @@ fn near_noise_free_data_matches_the_exact_gp() {
     };
     let mut exact = GaussianProcess::new(config.clone()).unwrap();
     let exact_fit = exact.fit(data).unwrap();
+    // Residuals to 0.1 % of a noise variance that is itself at 1e-8: this test is about the
+    // numerics of that regime, so the selection runs nearly to exhaustion.
     let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
         gp: config.clone(),
         inducing_points: 200,
+        inducing_tolerance: 1e-3,
+        ..Default::default()
     })
     .unwrap();
     let sparse_fit = sparse.fit(data).unwrap();
@@ -247,4 +273,133 @@ fn near_noise_free_data_matches_the_exact_gp() {
             "dim {j}: mean differs by {mean_diff}"
         );
     }
+}
+
+/// Transitions of the pendulum from states drawn in `theta` × `theta_dot`, random actions.
+fn pendulum_region(
+    seed: u64,
+    n: usize,
+    theta: (f64, f64),
+    theta_dot: (f64, f64),
+) -> (Vec<f64>, Vec<f64>) {
+    let truth = rfx_sim::SystemConfig::default_for(rfx_sim::EnvKind::Pendulum);
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut x = Vec::with_capacity(4 * n);
+    for _ in 0..n {
+        let t: f64 = rng.random_range(theta.0..theta.1);
+        let w: f64 = rng.random_range(theta_dot.0..theta_dot.1);
+        let u: f64 = rng.random_range(-1.0..1.0);
+        x.extend([t.cos(), t.sin(), w, u]);
+    }
+    let y = truth.true_transitions(&x).unwrap();
+    (x, y)
+}
+
+#[test]
+fn the_inducing_set_grows_where_the_exact_gp_is_uncertain() {
+    // An explorer's two fits: data near hanging down, then more, half of it in the same
+    // region and half swinging, where the first data never went. The exact GP of the first
+    // fit is uncertain on the swinging half only, and that is where the adaptive sparse GP's
+    // new inducing points go. Every fit optimises its own hyperparameters, as in exploration.
+    let (xa, ya) = pendulum_region(0, 300, (-0.6, 0.6), (-1.0, 1.0));
+    let (xk, yk) = pendulum_region(1, 150, (-0.6, 0.6), (-1.0, 1.0));
+    let (xn, yn) = pendulum_region(2, 150, (1.5, 3.1), (-6.0, 6.0));
+    let near = Samples::new(&xa, &ya, 4, 3).unwrap();
+    let xb = [xk, xn].concat();
+    let x = [xa.clone(), xb.clone()].concat();
+    let y = [ya.clone(), yk, yn].concat();
+    let mut exact = GaussianProcess::new(GpConfig::default()).unwrap();
+    exact.fit(near).unwrap();
+    let on_b = exact.predict(&xb).unwrap();
+    let mut sparse = SparseGaussianProcess::new(SparseGpConfig::default()).unwrap();
+    sparse.fit(near).unwrap();
+    let before = sparse.inducing_counts();
+    let both = Samples::new(&x, &y, 4, 3).unwrap();
+    sparse.fit(both).unwrap();
+    let after = sparse.inducing_counts();
+    eprintln!("inducing points before {before:?}, after {after:?}");
+    let mut grown = 0;
+    for (j, indices) in sparse.inducing_indices().iter().enumerate() {
+        let uncertain = |i: usize| {
+            let k = (i - 300) * 3 + j;
+            on_b.epistemic_std[k] > 3.0 * on_b.aleatoric_std[k]
+        };
+        let uncertain_in_b = (300..600).filter(|&i| uncertain(i)).count();
+        let in_b: Vec<usize> = indices.iter().copied().filter(|&i| i >= 300).collect();
+        let where_uncertain = in_b.iter().filter(|&&i| uncertain(i)).count();
+        eprintln!(
+            "output {j}: {uncertain_in_b} of 300 new points uncertain under the first exact GP; \
+             {where_uncertain} of the {} inducing points among the new data are among them",
+            in_b.len()
+        );
+        if uncertain_in_b < 30 {
+            continue;
+        }
+        // Not every new point is new to the model: half repeat the first region.
+        assert!(uncertain_in_b <= 200, "output {j}: {uncertain_in_b}");
+        // A simple output may only move its points (the refitted lengthscales cover the
+        // first region with fewer); the others grow.
+        if after[j] > before[j] {
+            grown += 1;
+        }
+        assert!(!in_b.is_empty(), "output {j}");
+        // Half the new data lies where the first GP was uncertain; ≥ 80 % of the points
+        // chosen among it do.
+        assert!(
+            where_uncertain * 5 >= in_b.len() * 4,
+            "output {j}: only {where_uncertain} of {} inducing points among the new data \
+             lie where the first exact GP was uncertain",
+            in_b.len()
+        );
+    }
+    assert!(grown >= 2, "{before:?} → {after:?}");
+    // A budget caps the set.
+    let cap = before.iter().copied().min().unwrap_or(1).max(1);
+    let mut capped = SparseGaussianProcess::new(SparseGpConfig {
+        inducing_points: cap,
+        ..Default::default()
+    })
+    .unwrap();
+    capped.fit(both).unwrap();
+    assert!(
+        capped.inducing_counts().iter().all(|&m| m <= cap),
+        "{:?} > {cap}",
+        capped.inducing_counts()
+    );
+}
+
+#[test]
+fn adaptive_predictions_meet_the_exact_gp_where_there_is_data() {
+    // The stopping rule (every training residual ≤ 1 % of σ²) is what makes the adaptive GP
+    // agree with the exact one on its training region, with far fewer points than data.
+    let config = GpConfig::default();
+    let (x, y) = pendulum_region(2, 500, (-3.1, 3.1), (-6.0, 6.0));
+    let (q, _) = pendulum_region(3, 500, (-3.1, 3.1), (-6.0, 6.0));
+    let data = Samples::new(&x, &y, 4, 3).unwrap();
+    let mut exact = GaussianProcess::new(config.clone()).unwrap();
+    exact.fit(data).unwrap();
+    let mut sparse = SparseGaussianProcess::new(SparseGpConfig {
+        gp: config,
+        ..Default::default()
+    })
+    .unwrap();
+    sparse.fit(data).unwrap();
+    let e = exact.predict(&q).unwrap();
+    let s = sparse.predict(&q).unwrap();
+    let ratio = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| a / b)
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), r| {
+                (lo.min(r), hi.max(r))
+            })
+    };
+    let (lo, hi) = ratio(&s.epistemic_std, &e.epistemic_std);
+    eprintln!(
+        "inducing {:?} of 500; std ratio in [{lo:.3}, {hi:.3}], mean diff {:.2e}",
+        sparse.inducing_counts(),
+        max_diff(&s.mean, &e.mean)
+    );
+    assert!(lo > 0.8 && hi < 1.5, "[{lo}, {hi}]");
+    assert!(sparse.inducing_counts().iter().all(|&m| m < 250));
 }

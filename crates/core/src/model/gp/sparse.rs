@@ -1,9 +1,16 @@
 //! Sparse GP for planning speed: Titsias' variational (VFE) approximation with inducing
-//! points chosen by greedy maximum variance.
+//! points chosen by greedy maximum variance, as many as the data needs.
 //!
-//! Per output, the `M` inducing points are picked from the training inputs by a pivoted
-//! Cholesky factorisation of `K_nn` (each step takes the point the current selection explains
-//! worst). The pivoted factor `G` (`n × M`) is exactly `K_nm L_m⁻ᵀ`, so the posterior needs no
+//! Per output, the inducing points are picked from the training inputs by a pivoted
+//! Cholesky factorisation of `K_nn`: each step takes the point the current selection explains
+//! worst, the one with the largest residual variance `k(x,x) − Q(x,x)` (the variance an
+//! exact GP would have there without noise, given only the inducing points). Points are added
+//! until every training point's residual is at most `inducing_tolerance × σ²` (a small
+//! fraction of the noise variance, where VFE's predictions meet the exact GP's) or the budget
+//! `inducing_points` is spent. So the inducing set grows with the region the data covers:
+//! exploration data spread over the whole state space gets more points than data near one
+//! state, where a fixed `M` would leave the explored region's variance at the prior (the
+//! curves in RESULTS.md, "Pendulum, sparse GP"). The pivoted factor `G` (`n × M`) is exactly `K_nm L_m⁻ᵀ`, so the posterior needs no
 //! further kernel evaluations:
 //! `B = I + σ⁻² GᵀG`, mean weights `w = L_m⁻ᵀ B⁻¹ σ⁻² Gᵀ y`, and
 //! `var(x) = k(x,x) − k_mᵀ Q k_m` with `Q = L_m⁻ᵀ (I − B⁻¹) L_m⁻¹ = R Rᵀ`.
@@ -54,16 +61,27 @@ use crate::model::{linalg, simd};
 pub struct SparseGpConfig {
     /// Kernel, hyperparameter and optimiser settings, as for the exact GP.
     pub gp: GpConfig,
-    /// Number of inducing points `M` per output (fewer when the data has fewer distinct
-    /// points).
+    /// The budget: at most this many inducing points `M` per output.
     pub inducing_points: usize,
+    /// Inducing points are added until every training point's residual variance is at most
+    /// `inducing_tolerance × σ²` (σ² the fitted noise variance, normalised). 0 spends the
+    /// whole budget (unless the data has fewer distinct points): a fixed `M`.
+    pub inducing_tolerance: f64,
+    /// ... or at most `inducing_floor × σ_f²`, whichever is larger: on near-noise-free data a
+    /// residual below rounding of `k(x,x)` says nothing, and points chosen for it are
+    /// near-duplicates that make `K_mm` singular.
+    pub inducing_floor: f64,
 }
 
 impl Default for SparseGpConfig {
     fn default() -> Self {
         SparseGpConfig {
             gp: GpConfig::default(),
-            inducing_points: 300,
+            inducing_points: 1000,
+            // 1 % of the noise: the Nyström error is then far below what the data can
+            // resolve, and the VFE bound's trace term below 0.005 per point.
+            inducing_tolerance: 0.01,
+            inducing_floor: 1e-14,
         }
     }
 }
@@ -75,11 +93,26 @@ impl SparseGpConfig {
         if self.inducing_points == 0 {
             return Err(Error::invalid("inducing_points", 0, "at least 1"));
         }
+        if !(self.inducing_tolerance.is_finite() && self.inducing_tolerance >= 0.0) {
+            return Err(Error::invalid(
+                "inducing_tolerance",
+                self.inducing_tolerance,
+                "a finite number >= 0 (a fraction of the noise variance)",
+            ));
+        }
+        if !(self.inducing_floor.is_finite() && (0.0..1.0).contains(&self.inducing_floor)) {
+            return Err(Error::invalid(
+                "inducing_floor",
+                self.inducing_floor,
+                "a number in [0, 1) (a fraction of the signal variance)",
+            ));
+        }
         Ok(())
     }
 
     /// A lower bound of the memory a fit on `rows` rows of `din` inputs and `dout` outputs
-    /// holds, with `M = min(inducing_points, rows)`: one output's `rows × M` factor, every
+    /// holds, with `M = min(inducing_points, rows)` (the budget, which the data may not
+    /// need): one output's `rows × M` factor, every
     /// output's two `M × M` factors, the hyperparameter subset's kernel matrix and the data.
     pub fn footprint(&self, rows: usize, din: usize, dout: usize) -> Footprint {
         let m = self.inducing_points.min(rows);
@@ -184,16 +217,25 @@ impl SparseGaussianProcess {
             .map(|f| f.outputs.iter().map(|o| o.indices.len()).collect())
             .unwrap_or_default()
     }
+
+    /// Per output, the rows of the last fit's training data chosen as inducing points, in
+    /// the order they were chosen (largest residual variance first).
+    pub fn inducing_indices(&self) -> Vec<Vec<usize>> {
+        self.fitted
+            .as_ref()
+            .map(|f| f.outputs.iter().map(|o| o.indices.clone()).collect())
+            .unwrap_or_default()
+    }
 }
 
-/// Greedy maximum-variance selection by pivoted Cholesky of `K_nn`: returns the chosen
-/// indices, the factor `G` (column-major `n × M`) and the residual diagonal
-/// `diag(K_nn − G Gᵀ)`.
+/// Greedy maximum-variance selection by pivoted Cholesky of `K_nn`, at most `m` points and
+/// until every residual is at most `tolerance`: returns the chosen indices, the factor `G`
+/// (column-major `n × M`) and the residual diagonal `diag(K_nn − G Gᵀ)`.
 fn pivoted_cholesky(
     kernel: &Kernel,
     s: &[f64],
     m: usize,
-    noise_variance: f64,
+    tolerance: f64,
 ) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     let d = kernel.dim();
     let n = s.len() / d;
@@ -201,12 +243,6 @@ fn pivoted_cholesky(
     let mut residual = vec![kernel.diag(); n];
     let mut g: Vec<f64> = Vec::with_capacity(n * m.min(n));
     let mut chosen = Vec::with_capacity(m.min(n));
-    // Stop once every point is explained to well below the noise: a residual comparable to
-    // σ² biases the VFE mean and bound. Near-noise-free data (σ² at its lower bound) needs a
-    // tolerance below the kernel's own scale, down to what rounding of `k(x,x)` allows.
-    let tolerance = (1e-10 * kernel.diag())
-        .min(1e-3 * noise_variance)
-        .max(1e-14 * kernel.diag());
     for k in 0..m.min(n) {
         let (p, &best) = residual
             .iter()
@@ -244,12 +280,20 @@ fn pivoted_cholesky(
     (chosen, g, residual)
 }
 
-fn fit_output(h: &Hyperparameters, x: &[f64], y: &[f64], m: usize) -> Result<SparseOutput> {
+fn fit_output(
+    config: &SparseGpConfig,
+    h: &Hyperparameters,
+    x: &[f64],
+    y: &[f64],
+) -> Result<SparseOutput> {
     let kernel = &h.kernel;
     let d = kernel.dim();
     let n = y.len();
     let s = kernel.scale_inputs(x);
-    let (indices, g, residual) = pivoted_cholesky(kernel, &s, m, h.noise_variance);
+    // A residual comparable to σ² biases the VFE mean and bound; one far below it does not.
+    let tolerance =
+        (config.inducing_tolerance * h.noise_variance).max(config.inducing_floor * kernel.diag());
+    let (indices, g, residual) = pivoted_cholesky(kernel, &s, config.inducing_points, tolerance);
     let m = indices.len();
     let sigma2 = h.noise_variance;
     // L_m: rows of G at the pivots, lower triangular in pivot order.
@@ -347,12 +391,12 @@ impl Model for SparseGaussianProcess {
             self.hyper = hyper;
             iterations = its;
         }
-        let m = self.config.inducing_points;
+        let config = &self.config;
         let fitted_outputs: Vec<SparseOutput> = self
             .hyper
             .par_iter()
             .zip(y.par_chunks(n))
-            .map(|(h, yj)| fit_output(h, &x, yj, m))
+            .map(|(h, yj)| fit_output(config, h, &x, yj))
             .collect::<Result<_>>()?;
         let loss = fitted_outputs.iter().map(|o| o.loss).sum();
         self.fitted = Some(Fitted {
@@ -484,7 +528,7 @@ mod tests {
             .map(|i| ((i * 17 % 23) as f64 / 11.0) - 1.0)
             .collect();
         let s = kernel.scale_inputs(&x);
-        let (chosen, g, residual) = pivoted_cholesky(&kernel, &s, 20, 1e-2);
+        let (chosen, g, residual) = pivoted_cholesky(&kernel, &s, 20, 1e-10 * kernel.diag());
         // It stops once every residual is below 1e-10 σ_f², possibly before 20 points.
         let m = chosen.len();
         assert!(m > 10);
