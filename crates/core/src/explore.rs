@@ -1,6 +1,11 @@
 //! The exploration loop: episodes of model-predictive control on a system, refitting and
 //! recalibrating the model after each, and measuring what was learned.
 //!
+//! The reward-free strategies plan the information gain. `hucrl`, the baseline that explores
+//! for one task, plans the reward of the zero-shot task named by
+//! [`ExplorerConfig::exploration_task`], optimistically over η, and is then judged zero-shot
+//! on every task like the others.
+//!
 //! Episode 0 collects data with uniform random actions for every strategy (there is no model
 //! to plan with yet), so runs with the same seed share it. After each episode:
 //! - every `holdout_every`-th transition goes to a held-out set, the rest to the training set;
@@ -86,6 +91,9 @@ pub struct ExplorerConfig {
     pub steps: usize,
     /// The exploration strategy.
     pub strategy: Strategy,
+    /// The zero-shot task (by name) whose reward a task-planning strategy (`hucrl`) explores
+    /// on; `None` for the reward-free strategies, which need none.
+    pub exploration_task: Option<String>,
     /// The model.
     pub model: ModelSpec,
     /// Planner settings during exploration.
@@ -113,6 +121,7 @@ impl Default for ExplorerConfig {
             episodes: 10,
             steps: 200,
             strategy: Strategy::Opax,
+            exploration_task: None,
             model: ModelSpec::default(),
             mpc: MpcConfig::default(),
             zero_shot_mpc: MpcConfig::default(),
@@ -135,12 +144,31 @@ impl ExplorerConfig {
         if self.steps == 0 {
             return Err(Error::invalid("steps", 0, "at least 1"));
         }
-        if self.strategy == Strategy::Hucrl {
-            return Err(Error::invalid(
-                "strategy",
-                "hucrl",
-                "a reward-free strategy (opax, orx, mean, pets, random); H-UCRL needs a task",
-            ));
+        // Which names exist is the system's business: `Explorer::new` resolves the name.
+        match (&self.exploration_task, self.strategy.plans_task()) {
+            (None, true) => {
+                return Err(Error::invalid(
+                    "exploration_task",
+                    "none",
+                    format!(
+                        "the name of one of the system's zero-shot tasks, whose reward {} \
+                         explores on",
+                        self.strategy
+                    ),
+                ));
+            }
+            (Some(task), false) => {
+                return Err(Error::invalid(
+                    "exploration_task",
+                    format!("'{task}' with strategy {}", self.strategy),
+                    format!(
+                        "none: {} is reward-free; only {} plans a task",
+                        self.strategy,
+                        task_strategies()
+                    ),
+                ));
+            }
+            _ => {}
         }
         // 1 would hold out every transition and leave the model nothing to train on.
         if self.holdout_every == 1 {
@@ -162,6 +190,27 @@ impl ExplorerConfig {
         // sizes no system could run on this machine are refused with the settings.
         self.footprint(1, 1, 0, 0).check()?;
         Ok(())
+    }
+
+    /// The index in `tasks` (the zero-shot tasks' names, in order) of the exploration task;
+    /// `None` when the strategy needs none. An unknown name is an error listing the valid ones.
+    pub fn exploration_task_index(&self, tasks: &[&str]) -> Result<Option<usize>> {
+        let Some(name) = &self.exploration_task else {
+            return Ok(None);
+        };
+        match tasks.iter().position(|t| t == name) {
+            Some(k) => Ok(Some(k)),
+            None if tasks.is_empty() => Err(Error::invalid(
+                "exploration_task",
+                format!("'{name}'"),
+                "a zero-shot task of the system; this one has none",
+            )),
+            None => Err(Error::invalid(
+                "exploration_task",
+                format!("'{name}'"),
+                format!("one of the system's zero-shot tasks: {}", tasks.join(", ")),
+            )),
+        }
     }
 
     /// A lower bound of the memory a run holds on a system with `ds` observations and `da`
@@ -245,6 +294,16 @@ impl ExplorerConfig {
         }
         f
     }
+}
+
+/// The strategies that plan a task, as a list for messages.
+fn task_strategies() -> String {
+    let names: Vec<&str> = Strategy::ALL
+        .iter()
+        .filter(|s| s.plans_task())
+        .map(|s| s.name())
+        .collect();
+    names.join(", ")
 }
 
 /// A lower bound of one planner's memory: its iCEM (over actions, and η for the optimistic
@@ -396,6 +455,8 @@ pub struct Explorer {
     system: Box<dyn System>,
     sets: Vec<EvaluationSet>,
     zero_shot: Vec<ZeroShot>,
+    /// The index in `zero_shot` of the task a task-planning strategy explores on.
+    exploration_task: Option<usize>,
     model: AnyModel,
     train: Dataset,
     holdout: Dataset,
@@ -450,6 +511,8 @@ impl Explorer {
                 });
             }
         }
+        let names: Vec<&str> = zero_shot.iter().map(|z| z.task.name()).collect();
+        let exploration_task = config.exploration_task_index(&names)?;
         let rows = sets
             .iter()
             .map(|s| s.inputs.len() / (ds + da))
@@ -467,6 +530,7 @@ impl Explorer {
             system,
             sets,
             zero_shot,
+            exploration_task,
             model,
         })
     }
@@ -579,13 +643,13 @@ impl Explorer {
         let mut interventions = filter.as_ref().map(|_| 0);
         let dt = self.system.dt();
         let bounds = self.system.action_bounds();
+        // H-UCRL plans its task's reward (optimistic over η); the others the information gain.
+        let objective = match self.exploration_task {
+            Some(k) => Objective::Task(self.zero_shot[k].task.as_ref()),
+            None => Objective::InformationGain,
+        };
         for step in 0..c.steps {
-            let mut decision = mpc.act(
-                self.model.as_model(),
-                &self.alpha,
-                &obs,
-                Objective::InformationGain,
-            )?;
+            let mut decision = mpc.act(self.model.as_model(), &self.alpha, &obs, objective)?;
             if let (Some(f), Some(safety), Some(count)) =
                 (filter.as_mut(), &c.mpc.safety, interventions.as_mut())
             {

@@ -41,7 +41,8 @@ crate::name_enum! {
         Pets => "pets",
         /// Uniform random actions, no planning.
         Random => "random",
-        /// H-UCRL: a task's reward with optimistic η (needs a task).
+        /// H-UCRL: a task's reward with actions and η optimised jointly (optimism for a task;
+        /// the explorer's `exploration_task` names it).
         Hucrl => "hucrl",
     }
 }
@@ -50,6 +51,11 @@ impl Strategy {
     /// `true` when η is part of the optimised sequence.
     pub fn optimises_eta(self) -> bool {
         matches!(self, Strategy::Opax | Strategy::Hucrl)
+    }
+
+    /// `true` when the strategy plans a task's reward rather than a reward-free objective.
+    pub fn plans_task(self) -> bool {
+        self == Strategy::Hucrl
     }
 }
 
