@@ -165,6 +165,10 @@ pub struct Settings {
     /// Steps per episode [default: 200].
     #[arg(long, value_parser = unsigned::<usize>)]
     pub steps: Option<usize>,
+    /// The zero-shot task whose reward hucrl explores on (the pendulum's swing-up or
+    /// keep-down, the cart-pole's balance or swing-up); compare gives it to hucrl only.
+    #[arg(long, value_name = "TASK")]
+    pub exploration_task: Option<String>,
     /// Solve the zero-shot tasks every N episodes (and after the last; 0: never)
     /// [default: 1 for explore, 5 for compare].
     #[arg(long, value_parser = unsigned::<usize>)]
@@ -182,12 +186,40 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// The preset, then the file, then the flags (with `strategy` and `seed` when given).
+    /// The preset, then the file, then the flags (with `strategy` and `seed` when given),
+    /// validated; an exploration task the system does not have is refused here too, before
+    /// any compute.
     pub fn resolve(
         &self,
         zero_shot_every: usize,
         strategy: Option<Strategy>,
         seed: Option<u64>,
+    ) -> rfx::Result<ExplorerConfig> {
+        self.resolve_with(zero_shot_every, strategy, seed, None)
+    }
+
+    /// The settings of `compare`'s runs of `strategy`: [`Settings::resolve`], except that a
+    /// reward-free strategy drops the exploration task (of the flag or the file), which is
+    /// the task-planning strategies' alone, so that one comparison can hold both kinds.
+    pub fn resolve_compare(
+        &self,
+        zero_shot_every: usize,
+        strategy: Strategy,
+    ) -> rfx::Result<ExplorerConfig> {
+        let drop_task = (!strategy.plans_task()).then(|| {
+            let mut m = serde_json::Map::new();
+            m.insert("exploration_task".into(), serde_json::Value::Null);
+            Layer::new(format!("compare (strategy {strategy})"), m)
+        });
+        self.resolve_with(zero_shot_every, Some(strategy), None, drop_task)
+    }
+
+    fn resolve_with(
+        &self,
+        zero_shot_every: usize,
+        strategy: Option<Strategy>,
+        seed: Option<u64>,
+        last: Option<Layer>,
     ) -> rfx::Result<ExplorerConfig> {
         let mut base = preset(self.env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
         base.zero_shot_every = zero_shot_every;
@@ -207,10 +239,19 @@ impl Settings {
         set("episodes", self.episodes.map(Into::into));
         set("steps", self.steps.map(Into::into));
         set("zero_shot_every", self.zero_shot_every.map(Into::into));
+        set(
+            "exploration_task",
+            self.exploration_task.clone().map(Into::into),
+        );
         set("strategy", strategy.map(|s| s.name().into()));
         set("seed", seed.map(Into::into));
         layers.push(Layer::new("flags", flags));
-        rfx::lab::settings::explorer(&base, layers)
+        layers.extend(last);
+        let c = rfx::lab::settings::explorer(&base, layers)?;
+        let tasks = self.env.tasks();
+        let names: Vec<&str> = tasks.iter().map(|t| t.name()).collect();
+        c.exploration_task_index(&names)?;
+        Ok(c)
     }
 
     /// Where the runs' logs go: `--log` names the file (explore, `file`) or the directory of

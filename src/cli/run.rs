@@ -101,16 +101,19 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             out,
         } => {
             let env = settings.env;
-            let base = settings.resolve(5, None, None)?;
+            // Every strategy's settings are checked before the first run.
+            let configs = strategies
+                .iter()
+                .map(|s| settings.resolve_compare(5, *s))
+                .collect::<rfx::Result<Vec<_>>>()?;
             let seeds = seed_range(first_seed, seeds)?;
             let out = OutputFile::new("--out", &out)?;
             let interrupt = Interrupt::install()?;
             let log = settings.log_target(false);
             let mut results = Vec::new();
-            for strategy in &strategies {
+            for (strategy, base) in strategies.iter().zip(&configs) {
                 for seed in seeds.clone() {
                     let config = ExplorerConfig {
-                        strategy: *strategy,
                         seed,
                         ..base.clone()
                     };

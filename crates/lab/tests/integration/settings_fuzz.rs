@@ -83,6 +83,7 @@ const KEYS: &[&str] = &[
     "seed",
     "holdout_every",
     "zero_shot_every",
+    "exploration_task",
     "model",
     "kind",
     "ensemble",
