@@ -22,11 +22,23 @@ fn environments() -> Vec<&'static str> {
     rfx_sim::EnvKind::names()
 }
 
+/// Names of the strategies that plan a task's reward (`exploration_task`); the others are
+/// reward-free.
+#[pyfunction]
+fn task_strategies() -> Vec<&'static str> {
+    rfx_core::plan::Strategy::ALL
+        .into_iter()
+        .filter(|s| s.plans_task())
+        .map(|s| s.name())
+        .collect()
+}
+
 /// The native half of the `rfx` package.
 #[pymodule]
 fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(environments, m)?)?;
+    m.add_function(wrap_pyfunction!(task_strategies, m)?)?;
     m.add_function(wrap_pyfunction!(explore::explorer_config, m)?)?;
     m.add_function(wrap_pyfunction!(explore::explore_builtin, m)?)?;
     m.add_function(wrap_pyfunction!(explore::explore_python, m)?)?;

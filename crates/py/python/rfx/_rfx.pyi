@@ -10,6 +10,9 @@ __version__: str
 def environments() -> list[str]:
     """Names of the built-in environments."""
 
+def task_strategies() -> list[str]:
+    """Names of the strategies that plan a task's reward (``exploration_task``)."""
+
 Layers = list[tuple[str, str, str]]
 """Settings layers, in order: `(source, format, text)`, format `json` (text: a JSON object)
 or `toml-file` (text: a path)."""

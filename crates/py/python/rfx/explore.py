@@ -245,7 +245,10 @@ def explore(
 
     ``strategy`` (``opax``, ``orx``, ``mean``, ``pets``, ``random``, ``hucrl``), ``model``
     (``ensemble``, ``gp``, ``sparse-gp``), ``episodes``, ``steps`` and ``seed`` override
-    ``config`` when given. ``log`` (a ``str`` or ``os.PathLike``) writes the run's MCAP log
+    ``config`` when given. ``hucrl`` (H-UCRL) is the baseline that explores for one task: it
+    plans the reward of the zero-shot task named by the setting ``exploration_task``
+    (``rfx.explore(strategy="hucrl", exploration_task="keep-down")``), optimistically over
+    the hallucinated η; the other strategies are reward-free and take no task. ``log`` (a ``str`` or ``os.PathLike``) writes the run's MCAP log
     there (``rfx inspect``, ``rfx.logs.load``); ``None`` or ``False`` writes none.
     ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
     log keeps what was done) and raises ``KeyboardInterrupt``.
@@ -339,7 +342,9 @@ def compare(
     """Runs every strategy on every seed, in parallel over ``processes`` worker processes
     (default: the CPU count), with the other arguments of :func:`explore`. ``env`` must be a
     name (built-in or Gymnasium id) so workers can build it. Results come back in
-    strategy-then-seed order whatever the scheduling; each run is deterministic.
+    strategy-then-seed order whatever the scheduling; each run is deterministic. An
+    ``exploration_task`` (a keyword or in ``config``) is given to the strategies that plan a
+    task (``hucrl``) only, so that one comparison can hold both kinds, as ``rfx compare``.
     """
     if not isinstance(env, str):
         raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
@@ -368,6 +373,9 @@ def compare(
     for strategy in strategies:
         for seed in seed_list:
             job = dict(kwargs, env=env, strategy=strategy, seed=seed, progress=False)
+            if strategy not in _rfx.task_strategies():
+                # A keyword layer over ``config``: a reward-free strategy takes no task.
+                job["exploration_task"] = None
             if log_dir is not None:
                 job["log"] = str(Path(log_dir) / f"{env}_{strategy}_s{seed}.mcap")
             jobs.append(job)
