@@ -101,6 +101,99 @@ fn compare_writes_one_csv_for_all_runs() {
 }
 
 #[test]
+fn hucrl_explores_on_the_task_it_is_given() {
+    let dir = cli_dir("hucrl");
+    let json = dir.join("c.json");
+    // One comparison holds both kinds: the task goes to hucrl, not to random.
+    let out = rfx(&[
+        "compare",
+        "--strategies",
+        "random,hucrl",
+        "--exploration-task",
+        "keep-down",
+        "--seeds",
+        "1",
+        "--config",
+        tiny_config(&dir).to_str().unwrap(),
+        "--steps",
+        "10",
+        "--out",
+        json.to_str().unwrap(),
+        "--no-log",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(summary.contains("| hucrl / ensemble | 1 |"), "{summary}");
+    let runs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(runs[0]["config"]["strategy"], "random");
+    assert_eq!(
+        runs[0]["config"]["exploration_task"],
+        serde_json::Value::Null
+    );
+    assert_eq!(runs[1]["config"]["strategy"], "hucrl");
+    assert_eq!(runs[1]["config"]["exploration_task"], "keep-down");
+    assert_eq!(runs[1]["episodes"].as_array().unwrap().len(), 2);
+    let printed = rfx(&[
+        "explore",
+        "--strategy",
+        "hucrl",
+        "--exploration-task",
+        "swing-up",
+        "--print-config",
+    ]);
+    let toml = String::from_utf8_lossy(&printed.stdout);
+    assert!(toml.contains("exploration_task = \"swing-up\""), "{toml}");
+    // Each setting that means nothing exits with status 2 before any run, naming the setting
+    // and what is valid.
+    let refused = |args: &[&str], says: &str| {
+        let out = rfx(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("exploration_task") && err.contains(says),
+            "{args:?}: {err}"
+        );
+    };
+    refused(&["explore", "--strategy", "hucrl"], "zero-shot tasks");
+    refused(
+        &["compare", "--strategies", "opax,hucrl"],
+        "zero-shot tasks",
+    );
+    refused(
+        &[
+            "explore",
+            "--strategy",
+            "hucrl",
+            "--exploration-task",
+            "keep-up",
+        ],
+        "swing-up, keep-down",
+    );
+    refused(
+        &[
+            "explore",
+            "--env",
+            "cartpole",
+            "--strategy",
+            "hucrl",
+            "--exploration-task",
+            "keep-down",
+        ],
+        "balance, swing-up",
+    );
+    refused(
+        &["explore", "--exploration-task", "keep-down"],
+        "reward-free",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn bad_explore_settings_exit_with_a_message() {
     let dir = cli_dir("bad");
     let bad = dir.join("bad.toml");

@@ -96,6 +96,51 @@ def test_settings_errors_name_the_setting():
         rfx.explore(env="nope", progress=False)
 
 
+def _keep_down_after_episode_0(log):
+    steps = rfx.logs.load(log).messages("/trajectory")
+    return sum(m["rewards"]["keep-down"] for m in steps if m["episode"] > 0)
+
+
+def test_hucrl_explores_on_its_exploration_task(tmp_path):
+    settings = dict(quick(), seed=2)
+    r = rfx.explore(env="pendulum", strategy="hucrl", exploration_task="keep-down",
+                    log=tmp_path / "hucrl.mcap", **settings)
+    assert r.strategy == "hucrl" and r.config["exploration_task"] == "keep-down"
+    assert list(r.episode()) == [0, 1, 2]
+    random = rfx.explore(env="pendulum", strategy="random", log=tmp_path / "random.mcap",
+                         **settings)
+    assert random.config["exploration_task"] is None
+    # Planning the keep-down reward keeps the pendulum nearer its hanging rest than random
+    # torques do (episode 0 is random for both).
+    assert _keep_down_after_episode_0(r.log) > _keep_down_after_episode_0(random.log)
+
+
+def test_hucrl_settings_errors_name_the_setting():
+    with pytest.raises(rfx.ConfigError, match="exploration_task.*zero-shot tasks"):
+        rfx.explore(env="pendulum", strategy="hucrl", progress=False)
+    with pytest.raises(rfx.ConfigError, match="exploration_task.*swing-up, keep-down"):
+        rfx.explore(env="pendulum", strategy="hucrl", exploration_task="keep-up", **quick())
+    with pytest.raises(rfx.ConfigError, match="exploration_task.*reward-free"):
+        rfx.explore(env="pendulum", strategy="opax", exploration_task="keep-down",
+                    progress=False)
+    # A Gymnasium environment has no zero-shot tasks to explore on.
+    with pytest.raises(rfx.ConfigError, match="exploration_task.*has none"):
+        rfx.explore(env="Pendulum-v1", strategy="hucrl", exploration_task="keep-down",
+                    **quick())
+
+
+def test_compare_gives_the_exploration_task_to_hucrl_only():
+    # The task in config= reaches hucrl; the reward-free strategy runs without it.
+    settings = dict(quick(episodes=2, steps=10))
+    settings["config"] = dict(settings["config"], exploration_task="keep-down")
+    c = rfx.compare(env="pendulum", strategies=["random", "hucrl"], seeds=1, processes=1,
+                    **settings)
+    assert [(r.strategy, r.config["exploration_task"]) for r in c.results] == [
+        ("random", None),
+        ("hucrl", "keep-down"),
+    ]
+
+
 def test_gymnasium_pendulum_through_the_adapter(tmp_path):
     log = tmp_path / "gym.mcap"
     r = rfx.explore(env="Pendulum-v1", strategy="opax", log=log, **QUICK)

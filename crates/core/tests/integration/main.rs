@@ -11,6 +11,7 @@ mod common;
 
 mod config_messages;
 mod determinism;
+mod explore_hucrl;
 mod memory_limits;
 mod model_calibrated;
 mod model_calibration;

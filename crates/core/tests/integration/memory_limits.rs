@@ -271,3 +271,22 @@ fn an_lbfgs_memory_beyond_its_iterations_allocates_nothing() {
     huge.fit(Samples::new(&x, &y, 1, 1).unwrap()).unwrap();
     assert!(huge.predict(&x).unwrap().mean.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn hucrl_is_counted_as_a_planner_over_actions_and_eta() {
+    // H-UCRL optimises η beside the actions, as OpAX does: its exploration planner is OpAX's
+    // size, larger than the mean model's over actions alone.
+    let total = |strategy, task: Option<&str>| {
+        let c = ExplorerConfig {
+            strategy,
+            exploration_task: task.map(String::from),
+            zero_shot_every: 0,
+            ..Default::default()
+        };
+        c.validate().unwrap();
+        c.footprint(3, 1, 1000, 2).total().unwrap()
+    };
+    let hucrl = total(rfx_core::plan::Strategy::Hucrl, Some("keep-down"));
+    assert_eq!(hucrl, total(rfx_core::plan::Strategy::Opax, None));
+    assert!(hucrl > total(rfx_core::plan::Strategy::Mean, None));
+}
