@@ -85,7 +85,8 @@ pub enum Command {
     /// Run several strategies over several seeds, write their metrics and print a summary.
     ///
     /// Every run uses the same settings (preset, then `--config`, then flags) except its
-    /// strategy and seed. The metrics file is rewritten after every run, so an interrupted
+    /// strategy and seed; the exploration task goes to the task-planning strategies (hucrl)
+    /// only. The metrics file is rewritten after every run, so an interrupted
     /// comparison keeps the runs it finished.
     #[command(allow_negative_numbers = true)]
     Compare {
