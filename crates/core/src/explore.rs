@@ -8,8 +8,9 @@
 //!   held-out set, against the residuals alone (a learned aleatoric std would absorb them);
 //! - the epistemic uncertainty is measured on each evaluation set: `Σ_j σ_ep,j` per point, its
 //!   maximum and mean (uncalibrated, in the units of `Δs`);
-//! - each zero-shot task is solved with the model alone (MPC on the mean model with the task's
-//!   reward) on a fresh copy of the true system, and its return is recorded.
+//! - each zero-shot task is solved with the model alone (MPC with the task's reward on the mean
+//!   model, or max-min over η: [`ZeroShotPlanner`]) on a fresh copy of the true system, and its
+//!   return is recorded.
 
 use std::time::Instant;
 
@@ -23,6 +24,7 @@ use crate::plan::{Decision, Mpc, MpcConfig, Objective, PessimisticMpc, SafetyFil
 use crate::seed;
 use crate::system::System;
 use crate::task::Task;
+use crate::value_check::{ValueCheck, window_returns};
 
 use crate::model::ModelSpec;
 
@@ -723,7 +725,7 @@ impl Explorer {
                     &self.alpha,
                     &c.zero_shot_mpc,
                     c.zero_shot_steps,
-                    seed::derive(c.seed, 5000 + k as u64),
+                    zero_shot_seed(c.seed, k),
                 )?;
                 let name = z.task.name().to_string();
                 // The states the task's controller reached, with what really followed them.
@@ -775,6 +777,12 @@ pub fn column_std(values: &[f64], d: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The seed the explorer solves zero-shot task `k` with, for a run of seed `run_seed`: the same
+/// for every episode, so that the returns of two episodes differ by their models alone.
+pub fn zero_shot_seed(run_seed: u64, k: usize) -> u64 {
+    seed::derive(run_seed, 5000 + k as u64)
+}
+
 /// A zero-shot episode on the true system.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ZeroShotRun {
@@ -784,11 +792,34 @@ pub struct ZeroShotRun {
     pub inputs: Vec<f64>,
     /// What followed each: the true `Δs = s' − s` (`steps × observation_dim`).
     pub targets: Vec<f64>,
+    /// The task's reward at each step, `r(s_t, a_t)`; they sum to `value`.
+    pub rewards: Vec<f64>,
+    /// The value the planner predicted at each step for its plan over the next `horizon`
+    /// steps ([`Decision::value`]: the mean model's return, or the pessimistic one).
+    pub predicted: Vec<f64>,
+    /// Each step's plan: `steps × horizon × action_dim` actions, row-major, from the state of
+    /// that step (its first action is the one executed).
+    pub plans: Vec<f64>,
+    /// The planner's horizon.
+    pub horizon: usize,
+    /// Whether the episode ended by termination rather than by its step limit.
+    pub terminated: bool,
+}
+
+impl ZeroShotRun {
+    /// Each step's predicted value against the true return of the `horizon` steps that
+    /// followed it in the episode ([`crate::value_check::window_returns`]: full windows only,
+    /// or every step's when the episode terminated).
+    pub fn window_check(&self) -> Result<ValueCheck> {
+        let truth = window_returns(&self.rewards, self.horizon, self.terminated)?;
+        ValueCheck::compare(&self.predicted[..truth.len()], &truth)
+    }
 }
 
 /// Plans a task's reward with the learned model alone (`planner`; `scale` is the calibration
 /// α used by the pessimistic planner) and runs it on the true system for `steps` steps (or
-/// until the episode terminates); returns the return and the transitions visited.
+/// until the episode terminates); returns the return, the transitions visited and what the
+/// planner predicted at each step.
 pub fn solve_zero_shot(
     model: &dyn Model,
     z: &mut ZeroShot,
@@ -826,13 +857,22 @@ pub fn solve_zero_shot(
         value: 0.0,
         inputs: Vec::new(),
         targets: Vec::new(),
+        rewards: Vec::new(),
+        predicted: Vec::new(),
+        plans: Vec::new(),
+        horizon: config.icem.horizon,
+        terminated: false,
     };
     for _ in 0..steps {
         let d = match &mut plan {
             Planner::Mean(m) => m.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?,
             Planner::Pessimistic(p) => p.act(model, scale, &obs, z.task.as_ref())?,
         };
-        run.value += z.task.reward(&obs, &d.action)?;
+        let reward = z.task.reward(&obs, &d.action)?;
+        run.value += reward;
+        run.rewards.push(reward);
+        run.predicted.push(d.value);
+        run.plans.extend(&d.plan);
         let next = z.system.step(&d.action)?;
         run.inputs.extend(&obs);
         run.inputs.extend(&d.action);
@@ -840,6 +880,7 @@ pub fn solve_zero_shot(
             .extend(next.observation.iter().zip(&obs).map(|(n, o)| n - o));
         obs = next.observation;
         if next.terminated {
+            run.terminated = true;
             break;
         }
     }

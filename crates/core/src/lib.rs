@@ -55,6 +55,7 @@ pub mod robust;
 pub mod seed;
 pub mod system;
 pub mod task;
+pub mod value_check;
 
 pub use batch::{Batch, BatchStep};
 pub use data::{Dataset, Standardizer};

@@ -143,7 +143,13 @@ pub struct Decision {
     pub action: Vec<f64>,
     /// The first step's η of the best sequence (optimised strategies), else empty.
     pub eta: Vec<f64>,
-    /// The best sequence's objective (0 for `random`).
+    /// The actions of the sequence `value` was scored on, `horizon × action_dim` row-major
+    /// (its first step is `action`): what the planner expects to do from here. Empty for
+    /// `random`.
+    pub plan: Vec<f64>,
+    /// The best sequence's objective (0 for `random`): the sum over the horizon of the
+    /// per-step objective, undiscounted, with no terminal term (and minus the safety
+    /// penalties, when the configuration has constraints).
     pub value: f64,
     /// iCEM iterations.
     pub iterations: usize,
@@ -245,6 +251,7 @@ impl Mpc {
             return Ok(Decision {
                 action,
                 eta: Vec::new(),
+                plan: Vec::new(),
                 value: 0.0,
                 iterations: 0,
                 evaluated: 0,
@@ -282,10 +289,17 @@ impl Mpc {
         } else {
             Vec::new()
         };
+        let actions = plan
+            .best
+            .chunks_exact(step)
+            .flat_map(|c| &c[..da])
+            .copied()
+            .collect();
         self.icem.shift();
         Ok(Decision {
             action,
             eta,
+            plan: actions,
             value: plan.value,
             iterations: plan.iterations,
             evaluated: plan.evaluated,
@@ -418,6 +432,7 @@ impl PessimisticMpc {
         Ok(Decision {
             action: actions[..da].to_vec(),
             eta,
+            plan: actions,
             value,
             iterations,
             evaluated,

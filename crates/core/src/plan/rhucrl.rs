@@ -421,6 +421,11 @@ impl RobustMpc {
         Ok(Decision {
             action: plan[..da].to_vec(),
             eta: Vec::new(),
+            plan: plan
+                .chunks_exact(agent_w)
+                .flat_map(|c| &c[..da])
+                .copied()
+                .collect(),
             value,
             iterations,
             evaluated,
