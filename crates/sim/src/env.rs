@@ -10,6 +10,7 @@ use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::error::Result;
 use crate::pendulum::{Pendulum, PendulumConfig};
 use crate::tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
+use crate::truth::SystemConfig;
 
 rfx_core::name_enum! {
     /// A built-in system.
@@ -137,28 +138,28 @@ impl EnvKind {
     /// hanging down; the cart-pole's balance starts upright (Gymnasium's start, terminating)
     /// and its swing-up hanging.
     pub fn zero_shot(self) -> Result<Vec<ZeroShot>> {
-        Ok(match self {
-            EnvKind::Pendulum => vec![
-                ZeroShot {
-                    task: Box::new(PendulumSwingUp::default()),
-                    system: Box::new(Pendulum::new(PendulumConfig::default())?),
-                },
-                ZeroShot {
-                    task: Box::new(PendulumKeepDown::default()),
-                    system: Box::new(Pendulum::new(PendulumConfig::default())?),
-                },
-            ],
+        self.tasks()
+            .into_iter()
+            .zip(self.zero_shot_systems())
+            .map(|(task, config)| {
+                Ok(ZeroShot {
+                    task,
+                    system: config.build()?,
+                })
+            })
+            .collect()
+    }
+
+    /// The configuration of each task's system in [`EnvKind::zero_shot`], in its order (to
+    /// step the task's true system from any state: [`SystemConfig::open_loop_returns`]).
+    pub fn zero_shot_systems(self) -> Vec<SystemConfig> {
+        match self {
+            EnvKind::Pendulum => vec![SystemConfig::Pendulum(PendulumConfig::default()); 2],
             EnvKind::CartPole => vec![
-                ZeroShot {
-                    task: Box::new(CartPoleBalance::default()),
-                    system: Box::new(CartPole::new(CartPoleConfig::balance())?),
-                },
-                ZeroShot {
-                    task: Box::new(CartPoleSwingUp::default()),
-                    system: Box::new(CartPole::new(CartPoleConfig::swing_up())?),
-                },
+                SystemConfig::CartPole(CartPoleConfig::balance()),
+                SystemConfig::CartPole(CartPoleConfig::swing_up()),
             ],
-        })
+        }
     }
 }
 

@@ -6,8 +6,8 @@
 //! per-episode randomisation off), so that it is one function of `(s, a)`.
 
 use rayon::prelude::*;
-use rfx_core::System;
 use rfx_core::explore::EvaluationSet;
+use rfx_core::{Step, System, Task};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::env::EnvKind;
@@ -88,37 +88,113 @@ impl SystemConfig {
         Ok(out)
     }
 
+    /// The true return of each plan run open loop from its start: plan `i` (`horizon` actions,
+    /// rows `i·horizon … (i+1)·horizon` of `plans`, row-major) is applied from observation `i`
+    /// of `starts` on the noise-free system with nominal parameters, and
+    /// `Σ_k task.reward(s_k, a_k)` is summed over its steps, `s_0` the start. A plan whose
+    /// episode terminates (the balance task's cart-pole off the track or past 12°) collects
+    /// nothing after that step, as a real episode would not.
+    pub fn open_loop_returns(
+        &self,
+        task: &dyn Task,
+        starts: &[f64],
+        plans: &[f64],
+        horizon: usize,
+    ) -> Result<Vec<f64>> {
+        let system = self.build()?;
+        let (ds, da) = (system.observation_dim(), system.action_dim());
+        if task.observation_dim() != ds || task.action_dim() != da {
+            return Err(Error::Core(rfx_core::Error::Dimension {
+                what: "open-loop task (observation + action)",
+                expected: ds + da,
+                got: task.observation_dim() + task.action_dim(),
+            }));
+        }
+        if horizon == 0 || !starts.len().is_multiple_of(ds) {
+            return Err(Error::Core(rfx_core::Error::invalid(
+                "open-loop plans",
+                format!("horizon {horizon}, {} start values", starts.len()),
+                format!("a horizon of at least 1 and starts of {ds} values each"),
+            )));
+        }
+        let n = starts.len() / ds;
+        if plans.len() != n * horizon * da {
+            return Err(Error::Core(rfx_core::Error::Dimension {
+                what: "open-loop plans (starts × horizon × action_dim)",
+                expected: n * horizon * da,
+                got: plans.len(),
+            }));
+        }
+        // One fresh system per plan: each return depends on its own start and actions only,
+        // whatever the thread count.
+        starts
+            .par_chunks_exact(ds)
+            .zip(plans.par_chunks_exact(horizon * da))
+            .map(|(start, plan)| {
+                let mut truth = Truth::new(self)?;
+                truth.set(start)?;
+                let mut obs = start.to_vec();
+                let mut total = 0.0;
+                for action in plan.chunks_exact(da) {
+                    total += task.reward(&obs, action)?;
+                    let step = truth.step(action)?;
+                    if step.terminated {
+                        break;
+                    }
+                    obs = step.observation;
+                }
+                Ok(total)
+            })
+            .collect()
+    }
+
     fn step_each(&self, rows: &[f64], ds: usize, da: usize) -> Result<Vec<f64>> {
         let mut out = Vec::with_capacity(rows.len() / (ds + da) * ds);
-        let mut stepped = |obs: &[f64], next: Vec<f64>| {
+        let mut truth = Truth::new(self)?;
+        for row in rows.chunks_exact(ds + da) {
+            let (obs, action) = row.split_at(ds);
+            truth.set(obs)?;
+            let next = truth.step(action)?.observation;
             out.extend(next.iter().zip(obs).map(|(n, o)| n - o));
-        };
-        match self {
-            SystemConfig::Pendulum(c) => {
-                let mut p = Pendulum::new(PendulumConfig {
-                    noise: None,
-                    randomization: Randomization::default(),
-                    ..c.clone()
-                })?;
-                for row in rows.chunks_exact(ds + da) {
-                    let (obs, action) = row.split_at(ds);
-                    p.set_state(obs[1].atan2(obs[0]), obs[2])?;
-                    stepped(obs, p.step(action)?.observation);
-                }
-            }
-            SystemConfig::CartPole(c) => {
-                let mut cp = CartPole::new(CartPoleConfig {
-                    noise: None,
-                    randomization: Randomization::default(),
-                    ..c.clone()
-                })?;
-                for row in rows.chunks_exact(ds + da) {
-                    let (obs, action) = row.split_at(ds);
-                    cp.set_state([obs[0], obs[1], obs[3].atan2(obs[2]), obs[4]])?;
-                    stepped(obs, cp.step(action)?.observation);
-                }
-            }
         }
         Ok(out)
+    }
+}
+
+/// A system as its truth: noise-free, nominal parameters, put in any observed state.
+enum Truth {
+    Pendulum(Pendulum),
+    CartPole(CartPole),
+}
+
+impl Truth {
+    fn new(config: &SystemConfig) -> Result<Self> {
+        Ok(match config {
+            SystemConfig::Pendulum(c) => Truth::Pendulum(Pendulum::new(PendulumConfig {
+                noise: None,
+                randomization: Randomization::default(),
+                ..c.clone()
+            })?),
+            SystemConfig::CartPole(c) => Truth::CartPole(CartPole::new(CartPoleConfig {
+                noise: None,
+                randomization: Randomization::default(),
+                ..c.clone()
+            })?),
+        })
+    }
+
+    /// Puts the system at an observation (θ from its cosine and sine).
+    fn set(&mut self, obs: &[f64]) -> Result<()> {
+        match self {
+            Truth::Pendulum(p) => p.set_state(obs[1].atan2(obs[0]), obs[2]),
+            Truth::CartPole(c) => c.set_state([obs[0], obs[1], obs[3].atan2(obs[2]), obs[4]]),
+        }
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Step> {
+        Ok(match self {
+            Truth::Pendulum(p) => p.step(action)?,
+            Truth::CartPole(c) => c.step(action)?,
+        })
     }
 }

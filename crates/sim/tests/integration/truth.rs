@@ -96,3 +96,62 @@ fn the_true_dynamics_as_a_model_have_no_error_and_full_coverage() {
         }
     }
 }
+
+#[test]
+fn the_executed_actions_run_open_loop_return_the_episodes_windows() {
+    use rfx_core::value_check::window_returns;
+    const H: usize = 5;
+    for env in EnvKind::ALL.iter().copied() {
+        let systems = env.zero_shot_systems();
+        for (z, config) in env.zero_shot().unwrap().into_iter().zip(systems) {
+            let (mut system, task) = (z.system, z.task);
+            let name = format!("{env} {}", task.name());
+            let mut rng = StdRng::seed_from_u64(4);
+            let mut obs = system.reset(2).unwrap();
+            let (mut starts, mut actions, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
+            let mut terminated = false;
+            for _ in 0..60 {
+                let a = [rng.random_range(-1.0..=1.0)];
+                rewards.push(task.reward(&obs, &a).unwrap());
+                starts.extend(&obs);
+                actions.push(a[0]);
+                let step = system.step(&a).unwrap();
+                obs = step.observation;
+                if step.terminated {
+                    terminated = true;
+                    break;
+                }
+            }
+            // The balance task's random actions drop the pole; the others run to the limit.
+            assert_eq!(terminated, task.name() == "balance", "{name}");
+            let windows = window_returns(&rewards, H, terminated).unwrap();
+            let n = windows.len();
+            // The plan at step t is what was executed from t on (zeros past the episode's end,
+            // never reached: the truth terminates where the episode did).
+            let plans: Vec<f64> = (0..n)
+                .flat_map(|t| (t..t + H).map(|k| actions.get(k).copied().unwrap_or(0.0)))
+                .collect();
+            let ds = system.observation_dim();
+            let open = config
+                .open_loop_returns(task.as_ref(), &starts[..n * ds], &plans, H)
+                .unwrap();
+            assert_eq!(open.len(), n, "{name}");
+            assert!(n >= 5, "{name}: {n} windows");
+            for (t, (o, w)) in open.iter().zip(&windows).enumerate() {
+                // Setting the f32 state from an observation rounds it.
+                assert!(
+                    (o - w).abs() < 1e-3 * (1.0 + w.abs()),
+                    "{name} t={t}: {o} vs {w}"
+                );
+            }
+        }
+    }
+    // A plan of the wrong length is refused.
+    let config = SystemConfig::default_for(EnvKind::Pendulum);
+    let task = &EnvKind::Pendulum.tasks()[0];
+    assert!(
+        config
+            .open_loop_returns(task.as_ref(), &[1.0, 0.0, 0.0], &[0.0; 3], 2)
+            .is_err()
+    );
+}
