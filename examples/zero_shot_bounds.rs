@@ -18,7 +18,7 @@
 //!   visited (its own truth).
 //!
 //! `cargo run --release --example zero_shot_bounds [-- --seed N --systems pendulum,cartpole
-//! --pendulum-episodes 8 --cartpole-episodes 10]` (the defaults; about 12 minutes on 2 cores,
+//! --pendulum-episodes 8 --cartpole-episodes 10]` (the defaults; about 10 minutes on 2 cores,
 //! 3 of them the pendulum's). Ends with `ok` when the claim holds: the mean planner's true
 //! returns here equal, bit for bit, the explorer's own zero-shot returns after its last
 //! episode (the same model, seeds and settings), and every run recorded one predicted value
