@@ -53,7 +53,8 @@ pub struct EvaluationSet {
 }
 
 /// A grid over two state coordinates where a picture of the uncertainty is drawn (the run
-/// log's `/sigma_map`): `Σ_j σ_ep,j` at every `(x, y)`, the other inputs fixed.
+/// log's `/sigma_map`): `Σ_j σ_ep,j` at every `(x, y)`, the other inputs fixed, and, when the
+/// grid's true transitions are known, the model's error `Σ_j |μ_j − Δs_j|` beside it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SigmaMap {
     /// The horizontal coordinate's name (`"theta"`).
@@ -66,6 +67,8 @@ pub struct SigmaMap {
     pub y: Vec<f64>,
     /// Model inputs, row-major, `y` outer and `x` inner: `x.len() · y.len()` rows.
     pub inputs: Vec<f64>,
+    /// The true `Δs` of every row of `inputs` (`rows × observation_dim`), when known.
+    pub targets: Option<Vec<f64>>,
 }
 
 /// A downstream task and the true system it is solved on.

@@ -27,13 +27,13 @@ pub struct Target {
 
 impl Target {
     /// A built-in system with its evaluation sets (drawn from `seed`, with their true
-    /// transitions), tasks and σ map.
+    /// transitions), tasks and σ map (with its true transitions too).
     pub fn builtin(env: EnvKind, seed: u64) -> Result<Self> {
         Self::configured(&SystemConfig::default_for(env), seed)
     }
 
     /// [`Target::builtin`] for the system of `config` (the same kind, other settings): its
-    /// evaluation sets' true transitions are those of this system.
+    /// evaluation sets' and σ map's true transitions are those of this system.
     pub fn configured(config: &SystemConfig, seed: u64) -> Result<Self> {
         let env = config.kind();
         let sets = config.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77))?;
@@ -42,7 +42,7 @@ impl Target {
             system: config.build()?,
             sets,
             zero_shot: env.zero_shot()?,
-            sigma_map: Some(env.sigma_map()),
+            sigma_map: Some(config.sigma_map()?),
         })
     }
 }

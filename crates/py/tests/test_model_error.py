@@ -1,6 +1,6 @@
 """The model against the truth from Python: ``ExploreResult.model_error``/``coverage``, the same
 from a run log, the columns of ``to_pandas``, ``eval_targets`` for a Gymnasium environment and
-the ``model_error.png`` figure."""
+the ``model_error.png`` figure; the error map beside the σ map."""
 
 import gymnasium as gym
 import numpy as np
@@ -195,3 +195,35 @@ def test_sigma_in_the_reference_units_is_sigma_over_the_target_spread():
     std = np.array([m["target_std"] for m in r.episodes])
     assert std.shape == (QUICK["episodes"], 3) and np.all(std > 0)
     assert not np.allclose(raw, paper)
+
+
+def test_the_log_maps_the_error_beside_sigma_and_the_figure_draws_both(builtin, tmp_path):
+    pytest.importorskip("matplotlib")
+    _, run = builtin
+    assert run.has_error_map()
+    for episode in range(QUICK["episodes"]):
+        x, y, sigma, _ = run.sigma_map(episode)
+        ex, ey, error, _ = run.error_map(episode)
+        np.testing.assert_array_equal(ex, x)
+        np.testing.assert_array_equal(ey, y)
+        assert error.shape == sigma.shape == (len(y), len(x)) == (41, 61)
+        assert np.all(np.isfinite(error)) and np.all(error >= 0) and error.mean() > 0
+        assert not np.array_equal(error, sigma)
+    # The figure: σ maps on top, the error maps below, each row with its own colour bar.
+    fig = rfx.plot.sigma_map(run, out=tmp_path / "maps.png")
+    assert (tmp_path / "maps.png").stat().st_size > 10_000
+    bars = [ax.get_ylabel() for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert bars == ["Σσ_ep", "Σ|μ − Δs|"]
+    titles = [ax.get_title() for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert titles[3:] == [f"error against the truth after episode {e}" for e in (0, 1, 2)]
+    # A log written before the error grid: σ alone, and the accessor says why.
+    old = rfx.logs.Run(path=run.path, header=run.header, channels=dict(run.channels))
+    old.channels["/sigma_map"] = [{k: v for k, v in m.items() if k != "error"}
+                                  for m in run.messages("/sigma_map")]
+    assert not old.has_error_map()
+    with pytest.raises(KeyError, match="no error grid"):
+        old.error_map(2)
+    np.testing.assert_array_equal(old.sigma_map(2)[2], run.sigma_map(2)[2])
+    fig = rfx.plot.sigma_map(old)
+    assert [ax.get_ylabel() for ax in fig.axes if ax.get_label() == "<colorbar>"] == ["Σσ_ep"]
+    assert len(fig.axes) == 4

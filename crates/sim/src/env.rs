@@ -48,7 +48,8 @@ impl EnvKind {
 
 impl EnvKind {
     /// The (θ, θ̇) grid of the uncertainty picture: θ ∈ [−π, π] in 61 steps, θ̇ ∈ [−8, 8] in
-    /// 41, zero action (and, for the cart-pole, the cart at rest at the centre).
+    /// 41, zero action (and, for the cart-pole, the cart at rest at the centre). Without its
+    /// true transitions: [`SystemConfig::sigma_map`](crate::SystemConfig::sigma_map) adds them.
     pub fn sigma_map(self) -> SigmaMap {
         let pi = std::f64::consts::PI;
         let x: Vec<f64> = (0..61).map(|i| -pi + 2.0 * pi * i as f64 / 60.0).collect();
@@ -68,6 +69,7 @@ impl EnvKind {
             x,
             y,
             inputs,
+            targets: None,
         }
     }
 

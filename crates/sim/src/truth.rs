@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 use rfx_core::System;
-use rfx_core::explore::EvaluationSet;
+use rfx_core::explore::{EvaluationSet, SigmaMap};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::env::EnvKind;
@@ -62,6 +62,14 @@ impl SystemConfig {
             set.targets = Some(self.true_transitions(&set.inputs)?);
         }
         Ok(sets)
+    }
+
+    /// The kind's σ-map grid ([`EnvKind::sigma_map`]) with its true transitions on this
+    /// system, so that the run log shows the model's error beside σ.
+    pub fn sigma_map(&self) -> Result<SigmaMap> {
+        let mut map = self.kind().sigma_map();
+        map.targets = Some(self.true_transitions(&map.inputs)?);
+        Ok(map)
     }
 
     /// The true `Δs` of every row `(s, a)` of `inputs` (row-major, observation then action):

@@ -332,6 +332,9 @@ pub struct ZeroShotReturn {
 pub struct SigmaMap {
     /// Episode index.
     pub episode: usize,
+    /// The model's error `Σ_j |μ_j − Δs_j|` against the true transitions on the same grid, laid
+    /// out as `sigma` (`null` for a grid without its truth; absent in older logs).
+    pub error: Option<Vec<Vec<f64>>>,
     /// `Σσ_ep` on the grid: one row per `y`, one column per `x`.
     pub sigma: Vec<Vec<f64>>,
     /// Simulated seconds of the episode's last step.

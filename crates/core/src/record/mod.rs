@@ -13,7 +13,7 @@
 //! | `/plan` | every MPC step | best objective, iCEM iterations, candidates, seconds, the chosen η (opax) |
 //! | `/model` | every episode | dataset sizes, fit loss, calibration α and coverage, fit seconds |
 //! | `/metrics` | every episode | max and mean `Σσ_ep` per evaluation set, zero-shot returns, timings |
-//! | `/sigma_map` | every episode, with [`Recorder::with_sigma_map`] | `Σσ_ep` on a grid of two state coordinates |
+//! | `/sigma_map` | every episode, with [`Recorder::with_sigma_map`] | `Σσ_ep` on a grid of two state coordinates and, where the grid's truth is known, the model's error `Σ_j \|μ_j − Δs_j\|` on it |
 //! | `/tf`, `/scene` | every step | `foxglove.FrameTransforms` and `foxglove.SceneUpdate` of the system's bodies (Foxglove's 3D panel) |
 //! | `/results` | after the exploration, with [`Recorder::record_result`] | one result of an analysis of the explored model (`kind` names it; `rfx robust model` writes one per strategy) |
 //! | `/run/end` | once, last | `completed` or `failed` with the error |
@@ -358,7 +358,8 @@ impl Recorder {
         Ok(recorder)
     }
 
-    /// Also logs `Σσ_ep` over `map`'s grid after every fit (`/sigma_map`), for heat maps.
+    /// Also logs `Σσ_ep` over `map`'s grid after every fit (`/sigma_map`), for heat maps, and
+    /// the model's error there when `map` has its true transitions.
     pub fn with_sigma_map(mut self, map: SigmaMap) -> Self {
         self.map = Some(map);
         self
@@ -556,22 +557,40 @@ impl Recorder {
 
     fn write_map(&mut self, episode: usize, model: &dyn Model, map: &SigmaMap) -> Result<()> {
         model.predict_into(&map.inputs, &mut self.prediction)?;
-        let d = self.prediction.dim().max(1);
-        let sums: Vec<f64> = self
-            .prediction
+        let p = &self.prediction;
+        let d = p.dim().max(1);
+        let width = map.x.len().max(1);
+        let grid = |values: Vec<f64>| values.chunks(width).map(<[f64]>::to_vec).collect();
+        let sums: Vec<f64> = p
             .epistemic_std
             .chunks_exact(d)
             .map(|r| r.iter().sum())
             .collect();
-        let sigma = sums
-            .chunks(map.x.len().max(1))
-            .map(<[f64]>::to_vec)
-            .collect();
+        // The error from the same prediction: the grid costs one mean prediction either way.
+        let error = match &map.targets {
+            Some(truth) if truth.len() != p.mean.len() => {
+                return Err(Error::Dimension {
+                    what: "true transitions of the sigma map's grid",
+                    expected: p.mean.len(),
+                    got: truth.len(),
+                });
+            }
+            Some(truth) => Some(grid(
+                p.mean
+                    .chunks_exact(d)
+                    .zip(truth.chunks_exact(d))
+                    .map(|(mu, ds)| mu.iter().zip(ds).map(|(m, t)| (m - t).abs()).sum())
+                    .collect(),
+            )),
+            None => None,
+        };
+        let sigma = grid(sums);
         let time = self.time;
         self.write(
             time,
             &message::SigmaMap {
                 episode,
+                error,
                 sigma,
                 time,
                 x: map.x.clone(),

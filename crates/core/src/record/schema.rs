@@ -169,6 +169,7 @@ mod tests {
             }),
             sample(SigmaMap {
                 episode: 1,
+                error: Some(vec![vec![0.05, 0.5], vec![0.02, 1.5]]),
                 sigma: vec![vec![0.1, 0.2], vec![0.3, 0.4]],
                 time: 3.0,
                 x: vec![0.0, 1.0],
@@ -350,6 +351,28 @@ mod tests {
         for path in OPTIONAL {
             assert!(seen.contains(*path), "{path} is in no sample");
         }
+    }
+
+    #[test]
+    fn record_a_sigma_map_from_before_the_error_grid_still_decodes() {
+        // A `/sigma_map` message as logs written before the error grid hold it.
+        let old = r#"{"episode":2,"sigma":[[0.1,0.2]],"time":3.0,"x":[0.0,1.0],"x_name":"theta","y":[0.5],"y_name":"theta_dot"}"#;
+        let m: SigmaMap = serde_json::from_str(old).unwrap();
+        assert_eq!(m.error, None);
+        assert_eq!(m.sigma, vec![vec![0.1, 0.2]]);
+        // Its schema does not require the field, and a grid without truth writes `null`.
+        let spec = channels()
+            .into_iter()
+            .find(|c| c.topic == SigmaMap::TOPIC)
+            .unwrap();
+        let required = spec.schema["required"].as_array().unwrap();
+        assert!(!required.contains(&json!("error")), "{required:?}");
+        assert!(required.contains(&json!("sigma")), "{required:?}");
+        let text = serde_json::to_string(&m).unwrap();
+        assert!(
+            text.starts_with(r#"{"episode":2,"error":null,"sigma""#),
+            "{text}"
+        );
     }
 
     #[test]

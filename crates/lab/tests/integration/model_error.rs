@@ -1,9 +1,10 @@
 //! The model against the truth in a run: every evaluation set of a built-in system carries its
 //! true transitions, so each episode reports the error and the calibrated interval's coverage
-//! beside σ, on the sets and on the states the zero-shot controllers visited.
+//! beside σ, on the sets and on the states the zero-shot controllers visited; the run log's
+//! `/sigma_map` carries the error on its grid beside σ.
 
 use rfx_lab::report;
-use rfx_sim::EnvKind;
+use rfx_sim::{EnvKind, SystemConfig};
 
 use crate::common::tiny;
 
@@ -46,4 +47,53 @@ fn each_episode_measures_the_model_against_the_truth() {
         let cell = row.split(',').nth(column).unwrap();
         assert!(cell.parse::<f64>().unwrap() > 0.0, "{row}");
     }
+}
+
+#[test]
+fn the_log_maps_the_models_error_beside_sigma_on_the_grid() {
+    let d = crate::common::log_dir("error-map");
+    let path = d.join("run.mcap");
+    let r = rfx_lab::run(
+        EnvKind::Pendulum,
+        tiny(2),
+        Some(&rfx_lab::LogTarget::file(&path)),
+        |_| {},
+    )
+    .unwrap();
+    let log = rfx_core::record::RunLog::open(&path).unwrap();
+    let maps = log.messages("/sigma_map");
+    assert_eq!(maps.len(), 2);
+    // The last map is the final model's: its error is Σ_j |μ_j − Δs_j| on the grid's truth.
+    let grid = SystemConfig::default_for(EnvKind::Pendulum)
+        .sigma_map()
+        .unwrap();
+    let truth = grid.targets.as_deref().unwrap();
+    let p = r.model.as_model().predict(&grid.inputs).unwrap();
+    let logged = &maps[1].1;
+    let rows = logged["error"].as_array().unwrap();
+    assert_eq!(rows.len(), grid.y.len());
+    for (j, row) in rows.iter().enumerate() {
+        let row = row.as_array().unwrap();
+        assert_eq!(row.len(), grid.x.len());
+        for (i, value) in row.iter().enumerate() {
+            let k = (j * grid.x.len() + i) * 3;
+            let expect: f64 = (k..k + 3).map(|k| (p.mean[k] - truth[k]).abs()).sum();
+            let got = value.as_f64().unwrap();
+            assert!(
+                (got - expect).abs() <= 1e-12 * (1.0 + expect),
+                "({i}, {j}): {got} against {expect}"
+            );
+        }
+    }
+    // The two grids are different measurements, each episode's its own model's, and the error
+    // is not zero in bulk.
+    assert_ne!(logged["error"], logged["sigma"]);
+    assert_ne!(logged["error"], maps[0].1["error"]);
+    let total: f64 = rows
+        .iter()
+        .flat_map(|r| r.as_array().unwrap())
+        .map(|v| v.as_f64().unwrap())
+        .sum();
+    assert!(total > 1e-3, "{total}");
+    std::fs::remove_dir_all(&d).ok();
 }

@@ -5,6 +5,7 @@
     run.returns("swing-up")         # (episodes, returns) where the task was evaluated
     run.model_error("reference")    # mean error of the model against the true transitions
     run.coverage("reference")       # how often the calibrated interval holds the truth
+    run.sigma_map(9), run.error_map(9)   # (x, y, grid[y, x], message) after episode 9
     run.messages("/trajectory")     # list of dicts, in file order
     run.arrays("/trajectory")       # the same as numpy columns: {"observation": (n, d), ...}
 
@@ -119,9 +120,29 @@ class Run:
 
     def sigma_map(self, episode: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """``(x, y, sigma[y, x], message)`` of the ``/sigma_map`` after ``episode``."""
+        m = self._map(episode)
+        return (np.array(m["x"]), np.array(m["y"]), np.array(m["sigma"], dtype=float), m)
+
+    def has_error_map(self) -> bool:
+        """Whether the ``/sigma_map`` messages hold the model's error beside σ (a grid with
+        its true transitions, logged by an rfx that measured it)."""
+        return any(m.get("error") is not None for m in self.messages("/sigma_map"))
+
+    def error_map(self, episode: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """``(x, y, error[y, x], message)``: the model's error ``sum_j |mu_j - ds_j|`` against
+        the true transitions on the ``/sigma_map`` grid after ``episode``, the grid of
+        :meth:`sigma_map`."""
+        m = self._map(episode)
+        if m.get("error") is None:
+            raise KeyError(f"the /sigma_map of episode {episode} in {self.path} has no error "
+                           "grid (a grid without its truth, or a log written before rfx "
+                           "measured it)")
+        return (np.array(m["x"]), np.array(m["y"]), np.array(m["error"], dtype=float), m)
+
+    def _map(self, episode: int) -> dict:
         for m in self.messages("/sigma_map"):
             if m["episode"] == episode:
-                return (np.array(m["x"]), np.array(m["y"]), np.array(m["sigma"]), m)
+                return m
         raise KeyError(f"no /sigma_map for episode {episode} in {self.path}")
 
 

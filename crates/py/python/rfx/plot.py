@@ -9,7 +9,8 @@ mean and a +/- one standard deviation band over seeds):
 
 writes ``uncertainty.png``, ``returns.png``, ``model_error.png`` (the model's mean error
 against the true transitions, when the logs measured it) and, per run,
-``sigma_map_<run>.png``. The JSON
+``sigma_map_<run>.png`` (the σ maps, and below them the model's error on the same grid when
+the log has it). The JSON
 files ``rfx robust ... --out FILE.json`` writes can be given as well (alone or with logs):
 
     python -m rfx.plot results/robust/*.json --out figures
@@ -175,9 +176,22 @@ def _visited(run: Run, up_to: int) -> tuple[np.ndarray, np.ndarray] | None:
     return np.arctan2(obs[:, s], obs[:, c]), obs[:, w]
 
 
+def _log_range(grids: list[np.ndarray]) -> tuple[float, float]:
+    """A log colour scale shared by ``grids``: from their smallest positive finite value (at
+    least 1e-6) to their largest."""
+    values = np.concatenate([g[np.isfinite(g)].ravel() for g in grids])
+    positive = values[values > 0]
+    low = max(positive.min(), 1e-6) if positive.size else 1e-6
+    high = values.max() if values.size else low
+    return low, high if high > low else 10 * low
+
+
 def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
     """Heat maps of ``sum_j sigma_ep`` over the logged grid after chosen episodes (default:
-    the first, middle and last), with the states visited so far."""
+    the first, middle and last), with the states visited so far; below them, when the log
+    has it (a built-in system's grid, with its true transitions), the model's error
+    ``sum_j |mu_j - ds_j|`` on the same grid after the same episodes: where the model is
+    wrong beside where it believes it is uncertain. One log colour scale per row."""
     from matplotlib.colors import LogNorm
 
     plt = _pyplot()
@@ -188,18 +202,25 @@ def sigma_map(run, *, episodes: Sequence[int] | None = None, out=None):
     if episodes is None:
         episodes = sorted({available[0], available[len(available) // 2], available[-1]})
     maps = [run.sigma_map(e) for e in episodes]
-    low = max(min(m[2][m[2] > 0].min() for m in maps), 1e-6)
-    high = max(m[2].max() for m in maps)
-    fig, axes = plt.subplots(1, len(maps), figsize=(4.6 * len(maps), 4.0), squeeze=False)
-    for ax, e, (x, y, sigma, msg) in zip(axes[0], episodes, maps):
-        image = ax.pcolormesh(x, y, np.maximum(sigma, low), norm=LogNorm(low, high), shading="auto")
-        visited = _visited(run, e)
-        if visited is not None:
-            ax.plot(visited[0], visited[1], ".", color="white", markersize=1, alpha=0.5)
-        ax.set_xlabel(msg["x_name"])
-        ax.set_ylabel(msg["y_name"])
-        ax.set_title(f"{run.strategy} seed {run.seed}, after episode {e}")
-    fig.colorbar(image, ax=axes[0].tolist(), label="Σσ_ep")
+    rows = [("Σσ_ep", f"{run.strategy} seed {run.seed}: σ after episode {{}}", maps)]
+    # Logs written before the error grid, and grids without their truth, have σ alone.
+    if all(m[3].get("error") is not None for m in maps):
+        rows.append(("Σ|μ − Δs|", "error against the truth after episode {}",
+                     [run.error_map(e) for e in episodes]))
+    fig, axes = plt.subplots(len(rows), len(maps), figsize=(4.6 * len(maps), 4.0 * len(rows)),
+                             squeeze=False, constrained_layout=True)
+    for row, (label, title, grids) in zip(axes, rows):
+        low, high = _log_range([g[2] for g in grids])
+        for ax, e, (x, y, values, msg) in zip(row, episodes, grids):
+            image = ax.pcolormesh(x, y, np.maximum(values, low), norm=LogNorm(low, high),
+                                  shading="auto")
+            visited = _visited(run, e)
+            if visited is not None:
+                ax.plot(visited[0], visited[1], ".", color="white", markersize=1, alpha=0.5)
+            ax.set_xlabel(msg["x_name"])
+            ax.set_ylabel(msg["y_name"])
+            ax.set_title(title.format(e), fontsize="medium")
+        fig.colorbar(image, ax=row.tolist(), label=label)
     return _finish(fig, out)
 
 

@@ -96,3 +96,34 @@ fn the_true_dynamics_as_a_model_have_no_error_and_full_coverage() {
         }
     }
 }
+
+#[test]
+fn the_sigma_map_carries_the_truth_of_its_grid() {
+    for env in EnvKind::ALL.iter().copied() {
+        let config = SystemConfig::default_for(env);
+        let map = config.sigma_map().unwrap();
+        assert_eq!(
+            env.sigma_map().targets,
+            None,
+            "{env}: the kind alone has no truth"
+        );
+        let truth = map.targets.as_deref().unwrap();
+        let expected = config.true_transitions(&map.inputs).unwrap();
+        assert_eq!(truth, expected.as_slice(), "{env}");
+        let rows = map.x.len() * map.y.len();
+        let d = truth.len() / rows;
+        assert_eq!(truth.len(), rows * d, "{env}: one Δs per grid point");
+        assert_eq!(d, env.make().unwrap().observation_dim(), "{env}");
+        // Hanging at rest (θ = π, θ̇ = 0, no action) stays put; horizontal at rest falls.
+        let at = |i: usize, j: usize| &truth[(j * map.x.len() + i) * d..][..d];
+        let (hanging, horizontal, still) = (map.x.len() - 1, 3 * (map.x.len() - 1) / 4, 20);
+        assert!((map.x[horizontal] - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert_eq!(map.y[still], 0.0);
+        let worst = at(hanging, still)
+            .iter()
+            .fold(0.0_f64, |m, v| m.max(v.abs()));
+        assert!(worst < 1e-4, "{env}: {:?}", at(hanging, still));
+        let speed = at(horizontal, still)[d - 1];
+        assert!(speed.abs() > 0.1, "{env}: {:?}", at(horizontal, still));
+    }
+}
