@@ -8,12 +8,19 @@ use rfx_lab::report::episode_line;
 pub struct Progress {
     bar: indicatif::ProgressBar,
     steps: u64,
+    label: String,
 }
 
 impl Progress {
     /// A bar over the run's `episodes × steps` steps; a product past `u64::MAX` is an error
     /// (a saturated total would show a wrong length).
     pub fn new(config: &ExplorerConfig) -> rfx_core::Result<Self> {
+        Self::labelled(config, "")
+    }
+
+    /// [`Progress::new`] with `label` before the bar and every episode line (`compare`'s
+    /// `opax seed 1`, which tells its runs apart).
+    pub fn labelled(config: &ExplorerConfig, label: &str) -> rfx_core::Result<Self> {
         let total = (config.episodes as u64)
             .checked_mul(config.steps as u64)
             .ok_or_else(|| {
@@ -26,13 +33,20 @@ impl Progress {
         let bar = indicatif::ProgressBar::new(total);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
+                "{prefix}{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
+        let label = if label.is_empty() {
+            String::new()
+        } else {
+            format!("{label}: ")
+        };
+        bar.set_prefix(label.clone());
         Ok(Progress {
             bar,
             steps: config.steps as u64,
+            label,
         })
     }
 
@@ -48,10 +62,11 @@ impl Progress {
                 if let Some((_, max, _)) = m.uncertainty.first() {
                     self.bar.set_message(format!("max σ {max:.4}"));
                 }
+                let line = format!("{}{}", self.label, episode_line(m));
                 if self.bar.is_hidden() {
-                    eprintln!("{}", episode_line(m));
+                    eprintln!("{line}");
                 } else {
-                    self.bar.println(episode_line(m));
+                    self.bar.println(line);
                 }
             }
             Event::Fitted { .. } => {}

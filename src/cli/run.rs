@@ -119,12 +119,18 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                     };
                     // A stopped run keeps its finished episodes in its log; the table keeps
                     // the runs that finished.
-                    let r = session::run_target(
+                    let progress = Progress::labelled(&config, &format!("{strategy} seed {seed}"))?;
+                    let outcome = session::run_target(
                         rfx::lab::Target::builtin(env, seed)?,
                         config,
                         log.as_ref(),
-                        |_| interrupt.check(),
-                    )?;
+                        |event| {
+                            progress.show(event);
+                            interrupt.check()
+                        },
+                    );
+                    progress.finish();
+                    let r = outcome?;
                     let last = r.episodes.last();
                     eprintln!(
                         "{strategy} seed {seed}: {} ({:.1} s)",

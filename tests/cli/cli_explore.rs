@@ -128,6 +128,14 @@ fn hucrl_explores_on_the_task_it_is_given() {
     );
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(summary.contains("| hucrl / ensemble | 1 |"), "{summary}");
+    // Every episode of every run is shown as it ends, labelled with its run.
+    let progress = String::from_utf8_lossy(&out.stderr);
+    for run in ["random seed 0", "hucrl seed 0"] {
+        for episode in 0..2 {
+            let line = format!("{run}: episode   {episode}  data");
+            assert!(progress.contains(&line), "{line} in {progress}");
+        }
+    }
     let runs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(runs[0]["config"]["strategy"], "random");

@@ -17,7 +17,7 @@ const LEADING: [&str; 9] = [
     "max_sigma",
     "mean_sigma",
 ];
-const TRAILING: [&str; 10] = [
+const TRAILING: [&str; 11] = [
     "information_gain",
     "plan_seconds",
     "fit_seconds",
@@ -28,6 +28,7 @@ const TRAILING: [&str; 10] = [
     "coverage",
     "max_sigma_normalized",
     "mean_sigma_normalized",
+    "exploration_task",
 ];
 
 /// Every zero-shot task of `results`, in order of first appearance.
@@ -115,6 +116,8 @@ pub fn csv(results: &[RunResult]) -> Result<String> {
                     [normalized.map(|u| u.1), normalized.map(|u| u.2)]
                         .map(|v| v.map(|v| v.to_string()).unwrap_or_default()),
                 );
+                // The task a task-planning strategy explored on; empty for reward-free ones.
+                row.push(r.config.exploration_task.clone().unwrap_or_default());
                 rows.push(row);
             }
         }

@@ -10,7 +10,7 @@ use crate::common::tiny;
 
 #[test]
 fn each_episode_measures_the_model_against_the_truth() {
-    let r = rfx_lab::run(EnvKind::Pendulum, tiny(3), None, |_| {}).unwrap();
+    let mut r = rfx_lab::run(EnvKind::Pendulum, tiny(3), None, |_| {}).unwrap();
     for m in &r.episodes {
         let sets: Vec<&str> = m.model_error.iter().map(|e| e.set.as_str()).collect();
         // Zero-shot tasks are evaluated every second episode and after the last.
@@ -47,6 +47,20 @@ fn each_episode_measures_the_model_against_the_truth() {
         let cell = row.split(',').nth(column).unwrap();
         assert!(cell.parse::<f64>().unwrap() > 0.0, "{row}");
     }
+    // The last column names the task a task-planning strategy explored on, empty otherwise.
+    let task_of = |csv: &str| -> Vec<String> {
+        csv.lines()
+            .skip(1)
+            .map(|l| l.rsplit(',').next().unwrap_or("?").to_string())
+            .collect()
+    };
+    assert_eq!(header.last(), Some(&"exploration_task"));
+    assert!(task_of(&csv).iter().all(String::is_empty), "{csv}");
+    r.config.strategy = rfx_core::plan::Strategy::Hucrl;
+    r.config.exploration_task = Some("keep-down".into());
+    let csv = report::csv(std::slice::from_ref(&r)).unwrap();
+    let tasks = task_of(&csv);
+    assert!(!tasks.is_empty() && tasks.iter().all(|t| t == "keep-down"), "{csv}");
 }
 
 #[test]
