@@ -60,7 +60,10 @@ fn each_episode_measures_the_model_against_the_truth() {
     r.config.exploration_task = Some("keep-down".into());
     let csv = report::csv(std::slice::from_ref(&r)).unwrap();
     let tasks = task_of(&csv);
-    assert!(!tasks.is_empty() && tasks.iter().all(|t| t == "keep-down"), "{csv}");
+    assert!(
+        !tasks.is_empty() && tasks.iter().all(|t| t == "keep-down"),
+        "{csv}"
+    );
 }
 
 #[test]
