@@ -8,7 +8,6 @@ use rfx_lab::report::episode_line;
 pub struct Progress {
     bar: indicatif::ProgressBar,
     steps: u64,
-    label: String,
 }
 
 impl Progress {
@@ -37,16 +36,12 @@ impl Progress {
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        let label = if label.is_empty() {
-            String::new()
-        } else {
-            format!("{label}: ")
-        };
-        bar.set_prefix(label.clone());
+        if !label.is_empty() {
+            bar.set_prefix(format!("{label}: "));
+        }
         Ok(Progress {
             bar,
             steps: config.steps as u64,
-            label,
         })
     }
 
@@ -62,7 +57,7 @@ impl Progress {
                 if let Some((_, max, _)) = m.uncertainty.first() {
                     self.bar.set_message(format!("max σ {max:.4}"));
                 }
-                let line = format!("{}{}", self.label, episode_line(m));
+                let line = format!("{}{}", self.bar.prefix(), episode_line(m));
                 if self.bar.is_hidden() {
                     eprintln!("{line}");
                 } else {
