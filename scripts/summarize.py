@@ -5,7 +5,9 @@
 Arguments: the CSV, the max-sigma threshold of the "first episode" column, and the two tasks'
 names: the CSV's columns of that name (CSVs written before tasks named their columns have
 `swing_or_balance` and `second_task` instead, read in that order). Mean ± sample sd over seeds;
-the last column sums plan, fit and zero-shot seconds per run.
+the last column sums plan, fit and zero-shot seconds per run. CSVs that measured the model
+against the truth (`mean_error`, `coverage` columns) add the last episode's mean error and
+coverage on the reference set after the σ columns.
 """
 import csv, sys, statistics as st
 from collections import defaultdict
@@ -26,14 +28,20 @@ for (s,_) in runs:
     if s not in strategies: strategies.append(s)
 last=max(int(r['episode']) for r in rows)
 cks=[e for e in (1,5,10) if e<last]+[last]
-print("| strategy | " + " | ".join(f"ref max σ ep {e}" for e in cks) + f" | wide max σ ep {last} | first ep ref max σ ≤ {thr} | {t1} final | {t1} best | {t2} final | plan+fit+zero-shot s |")
-print("|---"*(len(cks)+7)+"|")
+truth='mean_error' in rows[0] and 'coverage' in rows[0]
+tcols=f" | ref mean err ep {last} | ref coverage ep {last}" if truth else ""
+print("| strategy | " + " | ".join(f"ref max σ ep {e}" for e in cks) + f" | wide max σ ep {last}{tcols} | first ep ref max σ ≤ {thr} | {t1} final | {t1} best | {t2} final | plan+fit+zero-shot s |")
+print("|---"*(len(cks)+7+2*truth)+"|")
 for s in strategies:
     seeds=[k for k in runs if k[0]==s]
     cols=[]
     for e in cks:
         cols.append(ms([float(r['max_sigma']) for k in seeds for r in runs[k] if r['set']=='reference' and int(r['episode'])==e],4))
     wide=ms([float(r['max_sigma']) for k in seeds for r in runs[k] if r['set']=='wide' and int(r['episode'])==last],4)
+    tvals=""
+    if truth:
+        at=[r for k in seeds for r in runs[k] if r['set']=='reference' and int(r['episode'])==last]
+        tvals=f" | {ms([float(r['mean_error']) for r in at],4)} | {ms([float(r['coverage']) for r in at],3)}"
     firsts=[]
     for k in seeds:
         f=[int(r['episode']) for r in runs[k] if r['set']=='reference' and float(r['max_sigma'])<=thr]
@@ -46,4 +54,4 @@ for s in strategies:
         if z: fin.append(z[-1]); best.append(max(z))
         if z2: fin2.append(z2[-1])
         secs.append(sum(float(r['plan_seconds'])+float(r['fit_seconds'])+float(r['zero_shot_seconds']) for r in ref))
-    print(f"| {s} | " + " | ".join(cols) + f" | {wide} | {', '.join(firsts)} | {ms(fin,1)} | {ms(best,1)} | {ms(fin2,1)} | {ms(secs,0)} |")
+    print(f"| {s} | " + " | ".join(cols) + f" | {wide}{tvals} | {', '.join(firsts)} | {ms(fin,1)} | {ms(best,1)} | {ms(fin2,1)} | {ms(secs,0)} |")
