@@ -2,7 +2,7 @@
 
     python3 scripts/summarize.py results/pendulum_ensemble_25ep.csv 0.03 swing-up keep-down
 
-Arguments: the CSV, the max-sigma threshold of the "first episode" column, and the two tasks'
+Arguments: the CSV (or several, joined by commas, read as one table), the max-sigma threshold of the "first episode" column, and the two tasks'
 names: the CSV's columns of that name (CSVs written before tasks named their columns have
 `swing_or_balance` and `second_task` instead, read in that order). Mean ± sample sd over seeds;
 the last column sums plan, fit and zero-shot seconds per run. CSVs that measured the model
@@ -11,7 +11,7 @@ coverage on the reference set after the σ columns.
 """
 import csv, sys, statistics as st
 from collections import defaultdict
-rows=list(csv.DictReader(open(sys.argv[1])))
+rows=[r for f in sys.argv[1].split(',') for r in csv.DictReader(open(f))]
 thr=float(sys.argv[2]) if len(sys.argv)>2 else 0.03
 t1=sys.argv[3] if len(sys.argv)>3 else "task 1"
 t2=sys.argv[4] if len(sys.argv)>4 else "task 2"
