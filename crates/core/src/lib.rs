@@ -51,6 +51,7 @@ pub mod names;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
+pub mod rl;
 pub mod robust;
 pub mod seed;
 pub mod system;

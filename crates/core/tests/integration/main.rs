@@ -27,5 +27,6 @@ mod plan_rhucrl;
 mod plan_safety;
 mod plan_strategies;
 mod record_damage;
+mod rl_basics;
 mod robust_search;
 mod zero_shot;

@@ -1,0 +1,263 @@
+//! GAE(λ) against its closed forms, and the running observation statistics against two-pass
+//! statistics of the same rows.
+
+use rfx_core::Error;
+use rfx_core::rl::gae::{End, Gae};
+use rfx_core::rl::normalize::RunningStats;
+
+fn gae(gamma: f64, lambda: f64, r: &[f64], v: &[f64], ends: &[End]) -> (Vec<f64>, Vec<f64>) {
+    let (mut adv, mut ret) = (vec![f64::NAN; r.len()], vec![f64::NAN; r.len()]);
+    Gae::new(gamma, lambda)
+        .unwrap()
+        .compute(r, v, ends, &mut adv, &mut ret)
+        .unwrap();
+    (adv, ret)
+}
+
+fn ends_terminating(n: usize) -> Vec<End> {
+    let mut ends = vec![End::Continue; n];
+    ends[n - 1] = End::Terminated;
+    ends
+}
+
+const REWARDS: [f64; 5] = [1.0, -0.5, 2.0, 0.25, 3.0];
+const VALUES: [f64; 5] = [0.3, 1.2, -0.7, 2.0, 0.9];
+
+#[test]
+fn lambda_one_gives_discounted_returns_minus_values() {
+    let gamma = 0.9;
+    let (adv, ret) = gae(gamma, 1.0, &REWARDS, &VALUES, &ends_terminating(5));
+    for t in 0..5 {
+        let mc: f64 = (t..5)
+            .map(|k| gamma.powi((k - t) as i32) * REWARDS[k])
+            .sum();
+        assert!(
+            (ret[t] - mc).abs() < 1e-12,
+            "return {t}: {} vs {mc}",
+            ret[t]
+        );
+        assert!((adv[t] - (mc - VALUES[t])).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn lambda_zero_gives_one_step_td_residuals() {
+    let gamma = 0.8;
+    let (adv, _) = gae(gamma, 0.0, &REWARDS, &VALUES, &ends_terminating(5));
+    for t in 0..5 {
+        let next = if t + 1 < 5 { VALUES[t + 1] } else { 0.0 };
+        let delta = REWARDS[t] + gamma * next - VALUES[t];
+        assert!((adv[t] - delta).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn truncation_bootstraps_and_termination_does_not() {
+    let (g, l) = (0.95, 0.9);
+    let mut truncated = vec![End::Continue; 5];
+    truncated[4] = End::Truncated(4.0);
+    let (adv_trunc, _) = gae(g, l, &REWARDS, &VALUES, &truncated);
+    let (adv_term, _) = gae(g, l, &REWARDS, &VALUES, &ends_terminating(5));
+    // The last step's residual differs by γ·4; earlier steps by that, discounted by (γλ)^k.
+    for t in 0..5 {
+        let expected = (g * l).powi((4 - t) as i32) * g * 4.0;
+        assert!((adv_trunc[t] - adv_term[t] - expected).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn an_episode_boundary_cuts_the_recursion() {
+    let (g, l) = (0.99, 0.95);
+    let mut ends = vec![End::Continue; 5];
+    ends[1] = End::Terminated;
+    ends[4] = End::Truncated(-1.5);
+    let (adv, ret) = gae(g, l, &REWARDS, &VALUES, &ends);
+    let (first, first_ret) = gae(
+        g,
+        l,
+        &REWARDS[..2],
+        &VALUES[..2],
+        &[End::Continue, End::Terminated],
+    );
+    let (second, second_ret) = gae(
+        g,
+        l,
+        &REWARDS[2..],
+        &VALUES[2..],
+        &[End::Continue, End::Continue, End::Truncated(-1.5)],
+    );
+    assert_eq!(adv, [first, second].concat());
+    assert_eq!(ret, [first_ret, second_ret].concat());
+}
+
+#[test]
+fn bad_gae_inputs_are_typed_errors() {
+    for (gamma, lambda) in [(-0.1, 0.9), (1.1, 0.9), (0.9, -0.5), (0.9, f64::NAN)] {
+        assert!(matches!(
+            Gae::new(gamma, lambda),
+            Err(Error::InvalidOption { .. })
+        ));
+    }
+    let gae = Gae::new(0.99, 0.95).unwrap();
+    let (mut a, mut r) = (vec![0.0; 2], vec![0.0; 2]);
+    let two = [End::Continue, End::Terminated];
+    assert!(matches!(
+        gae.compute(&[1.0, 2.0], &[0.0], &two, &mut a, &mut r),
+        Err(Error::Dimension {
+            expected: 2,
+            got: 1,
+            ..
+        })
+    ));
+    assert!(matches!(
+        gae.compute(&[1.0, f64::NAN], &[0.0, 0.0], &two, &mut a, &mut r),
+        Err(Error::NonFinite { index: 1, .. })
+    ));
+    assert!(matches!(
+        gae.compute(
+            &[1.0, 2.0],
+            &[0.0, 0.0],
+            &[End::Continue, End::Truncated(f64::INFINITY)],
+            &mut a,
+            &mut r
+        ),
+        Err(Error::NonFinite { index: 1, .. })
+    ));
+    // A segment cannot stop on `Continue`: its bootstrap value would be missing.
+    let err = gae
+        .compute(
+            &[1.0, 2.0],
+            &[0.0, 0.0],
+            &[End::Continue, End::Continue],
+            &mut a,
+            &mut r,
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("Truncated"), "{err}");
+    // Empty segments are fine and write nothing.
+    gae.compute(&[], &[], &[], &mut [], &mut []).unwrap();
+}
+
+/// Rows of a 3-dimensional observation on very different scales.
+fn rows(n: usize, seed: u64) -> Vec<f64> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .flat_map(|_| [next() * 8.0 - 4.0, 1000.0 + next(), next() * 0.1])
+        .collect::<Vec<_>>()
+}
+
+#[test]
+fn batched_statistics_match_two_pass_statistics() {
+    let data = rows(1000, 3);
+    let mut stats = RunningStats::new(3, f64::INFINITY).unwrap();
+    // Batches of uneven sizes, including an empty one.
+    let mut start = 0;
+    for size in [1, 0, 17, 300, 2, 680] {
+        stats
+            .update(&data[start * 3..(start + size) * 3], size)
+            .unwrap();
+        start += size;
+    }
+    assert_eq!(stats.count(), 1000.0);
+    let variance = stats.variance();
+    for (j, (running_mean, running_var)) in stats.mean().iter().zip(&variance).enumerate() {
+        let column: Vec<f64> = data.iter().skip(j).step_by(3).copied().collect();
+        let mean = column.iter().sum::<f64>() / 1000.0;
+        let var = column.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 1000.0;
+        assert!(
+            (running_mean - mean).abs() <= 1e-12 * mean.abs().max(1.0),
+            "mean {j}"
+        );
+        assert!(
+            (running_var - var).abs() <= 1e-9 * var,
+            "variance {j}: {running_var} vs {var}"
+        );
+    }
+    // Normalised, each column has mean ≈ 0 and variance ≈ 1.
+    let mut z = vec![0.0; data.len()];
+    stats.normalize(&data, &mut z).unwrap();
+    for j in 0..3 {
+        let column: Vec<f64> = z.iter().skip(j).step_by(3).copied().collect();
+        let mean = column.iter().sum::<f64>() / 1000.0;
+        let var = column.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 1000.0;
+        assert!(
+            mean.abs() < 1e-6 && (var - 1.0).abs() < 1e-3,
+            "column {j}: {mean}, {var}"
+        );
+    }
+}
+
+#[test]
+fn the_same_batches_in_the_same_order_give_the_same_bits() {
+    let data = rows(200, 8);
+    let run = || {
+        let mut stats = RunningStats::new(3, 5.0).unwrap();
+        for chunk in data.chunks(3 * 40) {
+            stats.update(chunk, chunk.len() / 3).unwrap();
+        }
+        stats
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn normalised_values_are_clipped_and_constant_inputs_map_to_zero() {
+    let mut stats = RunningStats::new(2, 3.0).unwrap();
+    stats.update(&[0.0, 7.0, 2.0, 7.0], 2).unwrap(); // column 0: mean 1, variance 1; column 1 constant
+    let mut out = [0.0; 4];
+    stats
+        .normalize(&[100.0, 7.0, -100.0, 7.0], &mut out)
+        .unwrap();
+    assert_eq!(out, [3.0, 0.0, -3.0, 0.0]);
+}
+
+#[test]
+fn bad_statistics_inputs_are_typed_errors() {
+    assert!(matches!(
+        RunningStats::new(0, 5.0),
+        Err(Error::InvalidOption { .. })
+    ));
+    assert!(matches!(
+        RunningStats::new(2, 0.0),
+        Err(Error::InvalidOption { .. })
+    ));
+    assert!(matches!(
+        RunningStats::new(2, f64::NAN),
+        Err(Error::InvalidOption { .. })
+    ));
+    let mut stats = RunningStats::new(2, 5.0).unwrap();
+    assert!(matches!(
+        stats.update(&[1.0, 2.0, 3.0], 2),
+        Err(Error::Dimension {
+            expected: 4,
+            got: 3,
+            ..
+        })
+    ));
+    assert!(matches!(
+        stats.update(&[1.0, f64::NAN], 1),
+        Err(Error::NonFinite { index: 1, .. })
+    ));
+    assert!(matches!(
+        stats.update(&[], usize::MAX),
+        Err(Error::InvalidOption { .. })
+    ));
+    let mut out = [0.0; 3];
+    assert!(matches!(
+        stats.normalize(&[1.0, 2.0, 3.0], &mut out),
+        Err(Error::Dimension { .. })
+    ));
+    let mut out = [0.0; 2];
+    assert!(matches!(
+        stats.normalize(&[1.0, f64::INFINITY], &mut out),
+        Err(Error::NonFinite { .. })
+    ));
+    // A failed update leaves the statistics as they were.
+    assert_eq!(stats.count(), 0.0);
+}
