@@ -2,7 +2,10 @@
 //!
 //! - [`gae`]: advantages and critic targets by GAE(λ), with terminations and time limits told
 //!   apart;
+//! - [`net`]: a small MLP whose backward pass gives the gradient with respect to both the
+//!   parameters and the inputs;
 //! - [`normalize`]: running observation statistics, merged batch by batch in a fixed order.
 
 pub mod gae;
+pub mod net;
 pub mod normalize;

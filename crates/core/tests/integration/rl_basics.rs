@@ -261,3 +261,145 @@ fn bad_statistics_inputs_are_typed_errors() {
     // A failed update leaves the statistics as they were.
     assert_eq!(stats.count(), 0.0);
 }
+
+use rfx_core::rl::net::{Activation, Net, Tape};
+
+/// L = Σ_i c_i · y_i with fixed coefficients, so that ∂L/∂y = c.
+fn weighted_loss(net: &Net, x: &[f64], rows: usize, c: &[f64]) -> f64 {
+    let mut tape = Tape::default();
+    let y = net.forward(x, rows, &mut tape).unwrap();
+    y.iter().zip(c).map(|(y, c)| y * c).sum()
+}
+
+fn check_gradients(activation: Activation) {
+    let rows = 3;
+    let mut net = Net::new(&[4, 7, 5, 2], activation, 11).unwrap();
+    // Move off the initialisation (tiny last layer, zero biases) so every term matters.
+    for (i, p) in net.params_mut().iter_mut().enumerate() {
+        *p += 0.1 * ((i as f64) * 0.7).sin();
+    }
+    let x: Vec<f64> = (0..rows * 4).map(|i| ((i as f64) * 1.3).cos()).collect();
+    let c: Vec<f64> = (0..rows * 2).map(|i| 1.0 - 0.4 * i as f64).collect();
+    let mut tape = Tape::default();
+    net.forward(&x, rows, &mut tape).unwrap();
+    let mut grad_params = vec![0.0; net.param_count()];
+    let mut grad_input = vec![0.0; x.len()];
+    net.backward(&tape, &c, &mut grad_params, Some(&mut grad_input))
+        .unwrap();
+    let h = 1e-6;
+    for (k, analytic) in grad_params.iter().enumerate() {
+        let (mut plus, mut minus) = (net.clone(), net.clone());
+        plus.params_mut()[k] += h;
+        minus.params_mut()[k] -= h;
+        let fd =
+            (weighted_loss(&plus, &x, rows, &c) - weighted_loss(&minus, &x, rows, &c)) / (2.0 * h);
+        assert!(
+            (fd - analytic).abs() < 1e-7,
+            "{activation:?} parameter {k}: {fd} vs {analytic}"
+        );
+    }
+    for (k, analytic) in grad_input.iter().enumerate() {
+        let (mut plus, mut minus) = (x.clone(), x.clone());
+        plus[k] += h;
+        minus[k] -= h;
+        let fd = (weighted_loss(&net, &plus, rows, &c) - weighted_loss(&net, &minus, rows, &c))
+            / (2.0 * h);
+        assert!(
+            (fd - analytic).abs() < 1e-7,
+            "{activation:?} input {k}: {fd} vs {analytic}"
+        );
+    }
+    // Without an input gradient the parameter gradient is the same, and it accumulates.
+    let mut again = grad_params.clone();
+    net.backward(&tape, &c, &mut again, None).unwrap();
+    for (a, g) in again.iter().zip(&grad_params) {
+        assert!(
+            (a - 2.0 * g).abs() <= 1e-14 * g.abs().max(1e-300),
+            "{a} vs 2 × {g}"
+        );
+    }
+}
+
+#[test]
+fn net_gradients_match_finite_differences() {
+    check_gradients(Activation::Tanh);
+    // x is far from the kinks, so ReLU's derivative is defined at every pre-activation here.
+    check_gradients(Activation::Relu);
+}
+
+#[test]
+fn net_initialisation_repeats_for_a_seed_and_starts_near_zero() {
+    let a = Net::new(&[5, 64, 64, 1], Activation::Tanh, 3).unwrap();
+    assert_eq!(a, Net::new(&[5, 64, 64, 1], Activation::Tanh, 3).unwrap());
+    assert_ne!(a, Net::new(&[5, 64, 64, 1], Activation::Tanh, 4).unwrap());
+    assert_eq!(a.param_count(), 5 * 64 + 64 + 64 * 64 + 64 + 64 + 1);
+    let mut tape = Tape::default();
+    let y = a
+        .forward(&[1.0, -1.0, 0.5, 2.0, -2.0], 1, &mut tape)
+        .unwrap();
+    assert!(y[0].abs() < 0.05, "a new network's output {}", y[0]);
+}
+
+#[test]
+fn bad_net_inputs_are_typed_errors() {
+    for sizes in [&[][..], &[3][..], &[3, 0, 1][..], &[0, 4][..]] {
+        assert!(
+            matches!(
+                Net::new(sizes, Activation::Tanh, 0),
+                Err(Error::InvalidOption { .. })
+            ),
+            "{sizes:?}"
+        );
+    }
+    let err = Net::new(&[usize::MAX, 2], Activation::Tanh, 0).unwrap_err();
+    assert!(
+        matches!(err, Error::InvalidOption { .. } | Error::Memory { .. }),
+        "{err}"
+    );
+    let net = Net::new(&[2, 3, 1], Activation::Relu, 0).unwrap();
+    let mut tape = Tape::default();
+    assert!(matches!(
+        net.forward(&[1.0, 2.0, 3.0], 2, &mut tape),
+        Err(Error::Dimension {
+            expected: 4,
+            got: 3,
+            ..
+        })
+    ));
+    assert!(matches!(
+        net.forward(&[1.0, f64::NAN], 1, &mut tape),
+        Err(Error::NonFinite { .. })
+    ));
+    assert!(matches!(
+        net.forward(&[], usize::MAX, &mut tape),
+        Err(Error::InvalidOption { .. })
+    ));
+    // A backward pass needs a forward pass of this network, and buffers of the right sizes.
+    let mut grads = vec![0.0; net.param_count()];
+    assert!(matches!(
+        net.backward(&Tape::default(), &[1.0], &mut grads, None),
+        Err(Error::InvalidOption { .. })
+    ));
+    net.forward(&[1.0, 2.0], 1, &mut tape).unwrap();
+    assert!(matches!(
+        net.backward(&tape, &[1.0, 1.0], &mut grads, None),
+        Err(Error::Dimension { .. })
+    ));
+    assert!(matches!(
+        net.backward(&tape, &[1.0], &mut grads[1..], None),
+        Err(Error::Dimension { .. })
+    ));
+    assert!(matches!(
+        net.backward(&tape, &[1.0], &mut grads, Some(&mut [0.0; 3])),
+        Err(Error::Dimension { .. })
+    ));
+    assert!(matches!(
+        net.backward(&tape, &[f64::NAN], &mut grads, None),
+        Err(Error::NonFinite { .. })
+    ));
+    let other = Net::new(&[3, 3, 1], Activation::Relu, 0).unwrap();
+    assert!(matches!(
+        other.backward(&tape, &[1.0], &mut grads, None),
+        Err(Error::InvalidOption { .. } | Error::Dimension { .. })
+    ));
+}
