@@ -403,3 +403,180 @@ fn bad_net_inputs_are_typed_errors() {
         Err(Error::InvalidOption { .. } | Error::Dimension { .. })
     ));
 }
+
+use rfx_core::rl::dist::{Categorical, Gaussian};
+
+fn fd(f: impl Fn(&[f64]) -> f64, at: &[f64]) -> Vec<f64> {
+    let h = 1e-6;
+    (0..at.len())
+        .map(|k| {
+            let (mut plus, mut minus) = (at.to_vec(), at.to_vec());
+            plus[k] += h;
+            minus[k] -= h;
+            (f(&plus) - f(&minus)) / (2.0 * h)
+        })
+        .collect()
+}
+
+fn close(a: &[f64], b: &[f64], what: &str) {
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert!((x - y).abs() < 1e-7, "{what}[{k}]: {x} vs {y}");
+    }
+}
+
+const MEAN: [f64; 3] = [0.3, -1.2, 2.0];
+const LOG_STD: [f64; 3] = [-0.5, 0.2, 0.0];
+const OLD_MEAN: [f64; 3] = [0.1, -1.0, 2.5];
+const OLD_LOG_STD: [f64; 3] = [-0.3, 0.1, -0.2];
+
+#[test]
+fn gaussian_gradients_match_finite_differences() {
+    let action = [0.5, -0.4, 1.1];
+    let g = Gaussian {
+        mean: &MEAN,
+        log_std: &LOG_STD,
+    };
+    let (mut dm, mut ds) = ([0.0; 3], [0.0; 3]);
+    g.log_prob_grad(&action, 2.0, &mut dm, &mut ds);
+    let fd_m = fd(
+        |m| {
+            2.0 * Gaussian {
+                mean: m,
+                log_std: &LOG_STD,
+            }
+            .log_prob(&action)
+        },
+        &MEAN,
+    );
+    let fd_s = fd(
+        |s| {
+            2.0 * Gaussian {
+                mean: &MEAN,
+                log_std: s,
+            }
+            .log_prob(&action)
+        },
+        &LOG_STD,
+    );
+    close(&dm, &fd_m, "d log p / d mean");
+    close(&ds, &fd_s, "d log p / d log_std");
+
+    let old = Gaussian {
+        mean: &OLD_MEAN,
+        log_std: &OLD_LOG_STD,
+    };
+    let (mut dm, mut ds) = ([0.0; 3], [0.0; 3]);
+    old.kl_grad_other(&g, 1.0, &mut dm, &mut ds);
+    let fd_m = fd(
+        |m| {
+            old.kl(&Gaussian {
+                mean: m,
+                log_std: &LOG_STD,
+            })
+        },
+        &MEAN,
+    );
+    let fd_s = fd(
+        |s| {
+            old.kl(&Gaussian {
+                mean: &MEAN,
+                log_std: s,
+            })
+        },
+        &LOG_STD,
+    );
+    close(&dm, &fd_m, "d KL / d mean");
+    close(&ds, &fd_s, "d KL / d log_std");
+    let fd_entropy = fd(
+        |s| {
+            Gaussian {
+                mean: &MEAN,
+                log_std: s,
+            }
+            .entropy()
+        },
+        &LOG_STD,
+    );
+    close(&fd_entropy, &[1.0; 3], "d entropy / d log_std");
+}
+
+#[test]
+fn gaussian_kl_is_zero_for_equal_and_the_mean_term_alone_for_equal_stds() {
+    let g = Gaussian {
+        mean: &MEAN,
+        log_std: &LOG_STD,
+    };
+    assert_eq!(g.kl(&g), 0.0);
+    let old = Gaussian {
+        mean: &OLD_MEAN,
+        log_std: &OLD_LOG_STD,
+    };
+    assert!(old.kl(&g) > 0.0 && g.kl(&old) > 0.0);
+    // With the same std (a state-independent log-std, as the SA regulariser compares π at s̄
+    // and at s), the KL is Σ (μ(s̄) − μ(s))² / 2σ².
+    let shifted = Gaussian {
+        mean: &OLD_MEAN,
+        log_std: &LOG_STD,
+    };
+    let expected: f64 = (0..3)
+        .map(|j| (MEAN[j] - OLD_MEAN[j]).powi(2) / (2.0 * (2.0 * LOG_STD[j]).exp()))
+        .sum();
+    assert!((g.kl(&shifted) - expected).abs() < 1e-12);
+    // Entropy of a standard normal per dimension: ½ log 2πe.
+    let standard = Gaussian {
+        mean: &[0.0],
+        log_std: &[0.0],
+    };
+    assert!(
+        (standard.entropy() - 0.5 * (2.0 * std::f64::consts::PI * std::f64::consts::E).ln()).abs()
+            < 1e-12
+    );
+}
+
+#[test]
+fn categorical_gradients_match_finite_differences() {
+    let logits = [0.5, -1.0, 2.0, 0.0];
+    let old_logits = [0.0, 0.3, 1.0, -0.5];
+    let c = Categorical::new(&logits);
+    let mut d = [0.0; 4];
+    c.log_prob_grad(2, 1.5, &mut d);
+    close(
+        &d,
+        &fd(|l| 1.5 * Categorical::new(l).log_prob(2), &logits),
+        "d log p / d logits",
+    );
+    let mut d = [0.0; 4];
+    c.entropy_grad(1.0, &mut d);
+    close(
+        &d,
+        &fd(|l| Categorical::new(l).entropy(), &logits),
+        "d entropy / d logits",
+    );
+    let old = Categorical::new(&old_logits);
+    let mut d = [0.0; 4];
+    old.kl_grad_other(&c, 1.0, &mut d);
+    close(
+        &d,
+        &fd(|l| old.kl(&Categorical::new(l)), &logits),
+        "d KL / d logits",
+    );
+}
+
+#[test]
+fn categorical_is_normalised_and_stable_for_large_logits() {
+    let c = Categorical::new(&[1000.0, 999.0, -1000.0]);
+    let p = c.probs();
+    assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!(p.iter().all(|p| p.is_finite()));
+    assert_eq!(c.mode(), 0);
+    assert_eq!(c.len(), 3);
+    assert_eq!(c.log_prob(3), f64::NEG_INFINITY);
+    assert_eq!(c.kl(&c), 0.0);
+    let uniform = Categorical::new(&[0.0; 4]);
+    assert!((uniform.entropy() - 4f64.ln()).abs() < 1e-12);
+    assert!(Categorical::new(&[2.0, 0.0]).kl(&uniform_two()) > 0.0);
+}
+
+fn uniform_two() -> Categorical {
+    Categorical::new(&[0.0, 0.0])
+}
