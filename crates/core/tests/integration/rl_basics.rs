@@ -580,3 +580,78 @@ fn categorical_is_normalised_and_stable_for_large_logits() {
 fn uniform_two() -> Categorical {
     Categorical::new(&[0.0, 0.0])
 }
+
+use rfx_core::rl::adam::{Adam, clip_global_norm};
+
+#[test]
+fn adam_first_step_moves_each_parameter_by_the_learning_rate() {
+    // Bias correction makes the first step lr · g / (|g| + ε) per parameter.
+    let mut p = [1.0, -2.0, 0.5];
+    let mut adam = Adam::new(3, 0.01).unwrap();
+    adam.step(&mut p, &[4.0, -0.001, 0.0]).unwrap();
+    assert!((p[0] - (1.0 - 0.01)).abs() < 1e-9);
+    assert!((p[1] - (-2.0 + 0.01 * 0.001 / (0.001 + 1e-8))).abs() < 1e-12);
+    assert_eq!(p[2], 0.5);
+    assert_eq!(adam.steps(), 1);
+}
+
+#[test]
+fn adam_minimises_an_ill_conditioned_quadratic() {
+    // f = ½ Σ k_i (p_i − t_i)², curvatures 1000× apart.
+    let (k, t) = ([100.0, 1.0, 0.1], [1.0, -2.0, 3.0]);
+    let mut p = [0.0; 3];
+    let mut adam = Adam::new(3, 0.05).unwrap();
+    for _ in 0..3000 {
+        let g: Vec<f64> = (0..3).map(|i| k[i] * (p[i] - t[i])).collect();
+        adam.step(&mut p, &g).unwrap();
+    }
+    for (p, t) in p.iter().zip(t) {
+        assert!((p - t).abs() < 1e-4, "{p} vs {t}");
+    }
+}
+
+#[test]
+fn clipping_scales_to_the_norm_and_leaves_small_gradients() {
+    let mut g = [3.0, 4.0];
+    assert_eq!(clip_global_norm(&mut g, 1.0), 5.0);
+    assert!((g[0] - 0.6).abs() < 1e-15 && (g[1] - 0.8).abs() < 1e-15);
+    let mut small = [0.3, 0.4];
+    assert_eq!(clip_global_norm(&mut small, 1.0), 0.5);
+    assert_eq!(small, [0.3, 0.4]);
+    let mut any = [1e300, 1e300];
+    clip_global_norm(&mut any, f64::INFINITY);
+    assert_eq!(any, [1e300, 1e300]);
+}
+
+#[test]
+fn bad_adam_inputs_are_typed_errors() {
+    for lr in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            matches!(Adam::new(2, lr), Err(Error::InvalidOption { .. })),
+            "{lr}"
+        );
+    }
+    assert!(matches!(
+        Adam::with_epsilon(2, 0.1, 0.0),
+        Err(Error::InvalidOption { .. })
+    ));
+    assert!(Adam::new(usize::MAX, 0.1).is_err());
+    let mut adam = Adam::new(2, 0.1).unwrap();
+    assert!(matches!(
+        adam.step(&mut [0.0; 3], &[0.0; 2]),
+        Err(Error::Dimension { .. })
+    ));
+    assert!(matches!(
+        adam.step(&mut [0.0; 2], &[0.0; 1]),
+        Err(Error::Dimension { .. })
+    ));
+    assert!(matches!(
+        adam.step(&mut [0.0; 2], &[f64::NAN, 0.0]),
+        Err(Error::NonFinite { .. })
+    ));
+    assert!(matches!(
+        adam.set_lr(-0.1),
+        Err(Error::InvalidOption { .. })
+    ));
+    assert_eq!(adam.steps(), 0);
+}
