@@ -30,7 +30,7 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_finite};
 use crate::model::check_all_finite;
 
 /// The hidden layers' nonlinearity.
@@ -176,14 +176,7 @@ impl Net {
                 value: rows.to_string(),
                 expected: "a batch whose size fits in memory".into(),
             })?;
-        if x.len() != expected {
-            return Err(Error::Dimension {
-                what: "network input (rows × input size)",
-                expected,
-                got: x.len(),
-            });
-        }
-        check_all_finite("network input", x)?;
+        check_finite("network input (rows × input size)", x, expected)?;
         let layers = self.sizes.len();
         tape.rows = rows;
         tape.layers.resize_with(layers, Vec::new);

@@ -20,7 +20,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_finite};
 use crate::model::check_all_finite;
 
 /// Added to the variance before dividing, so that a constant input maps to 0, not NaN.
@@ -91,14 +91,7 @@ impl RunningStats {
             value: rows.to_string(),
             expected: "a batch whose size fits in memory".into(),
         })?;
-        if batch.len() != expected {
-            return Err(Error::Dimension {
-                what: "observation batch (rows × dimension)",
-                expected,
-                got: batch.len(),
-            });
-        }
-        check_all_finite("observation batch", batch)?;
+        check_finite("observation batch (rows × dimension)", batch, expected)?;
         if rows == 0 {
             return Ok(());
         }
