@@ -78,6 +78,22 @@ impl<S: System> Batch<S> {
         &mut self.systems
     }
 
+    /// Runs `f(i, world_i)` on every world in parallel and returns the results in world
+    /// order: for per-world work the fixed-shape [`Batch::step`] does not cover (stepping and
+    /// resetting in one pass, say). The first error in world order is returned.
+    pub fn map_each<T: Send>(
+        &mut self,
+        f: impl Fn(usize, &mut S) -> Result<T> + Sync + Send,
+    ) -> Result<Vec<T>> {
+        self.systems
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, s)| f(i, s))
+            .collect::<Vec<Result<T>>>()
+            .into_iter()
+            .collect()
+    }
+
     /// Resets world `i` with `seeds[i]`; returns the observations row-major.
     pub fn reset(&mut self, seeds: &[u64]) -> Result<Vec<f64>> {
         if seeds.len() != self.systems.len() {

@@ -135,4 +135,26 @@ impl RunningStats {
         }
         Ok(())
     }
+
+    /// The gradient with respect to the raw inputs `x` of a loss whose gradient with respect
+    /// to `normalize(x)` is `grad_z`: `grad_z / √(variance + 10⁻⁸)`, and 0 where the clip
+    /// holds the normalised value.
+    pub fn backprop(&self, x: &[f64], grad_z: &[f64], grad_x: &mut [f64]) -> Result<()> {
+        let dim = self.dim();
+        if grad_z.len() != x.len() || grad_x.len() != x.len() || !x.len().is_multiple_of(dim) {
+            return Err(Error::Dimension {
+                what: "normaliser gradient buffers (rows × dimension)",
+                expected: x.len(),
+                got: grad_z.len().min(grad_x.len()),
+            });
+        }
+        let variance = self.variance();
+        for (i, ((g, gz), v)) in grad_x.iter_mut().zip(grad_z).zip(x).enumerate() {
+            let j = i % dim;
+            let inv = 1.0 / (variance[j] + VARIANCE_FLOOR).sqrt();
+            let z = (v - self.mean[j]) * inv;
+            *g = if z.abs() < self.clip { gz * inv } else { 0.0 };
+        }
+        Ok(())
+    }
 }

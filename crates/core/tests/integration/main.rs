@@ -28,5 +28,6 @@ mod plan_safety;
 mod plan_strategies;
 mod record_damage;
 mod rl_basics;
+mod rl_ppo;
 mod robust_search;
 mod zero_shot;
