@@ -3,6 +3,8 @@
 //! - [`adam`]: Adam over `f64` parameters and global-norm gradient clipping;
 //! - [`env`]: vectorised episodes on [`crate::Batch`] with a task's reward and a time limit,
 //!   and [`env::Environment`], what a learner acts in;
+//! - [`attack`]: observation attacks (random, critic, policy divergence, a learned
+//!   adversary), evaluation under attack, and the adversary's training;
 //! - [`dist`]: the policies' action distributions (diagonal Gaussian, categorical), with the
 //!   gradients of their log-probabilities, entropies and KL divergences;
 //! - [`gae`]: advantages and critic targets by GAE(λ), with terminations and time limits told
@@ -14,6 +16,7 @@
 //! - [`ppo`]: PPO (clipped or adaptive-KL) and A-PPO's state-adversarial regulariser.
 
 pub mod adam;
+pub mod attack;
 pub mod dist;
 pub mod env;
 pub mod gae;

@@ -38,7 +38,7 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    fn from_returns(returns: Vec<f64>) -> Self {
+    pub(crate) fn from_returns(returns: Vec<f64>) -> Self {
         let (mean, std) = mean_std(&returns);
         Evaluation { mean, std, returns }
     }
