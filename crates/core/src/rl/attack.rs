@@ -124,7 +124,10 @@ fn check_probability(p: f64) -> Result<()> {
 
 fn check_adversary(adversary: &Policy, observation_dim: usize) -> Result<()> {
     if adversary.observation_dim() != observation_dim
-        || *adversary.space() != (ActionSpace::Continuous { dim: observation_dim })
+        || *adversary.space()
+            != (ActionSpace::Continuous {
+                dim: observation_dim,
+            })
     {
         return Err(Error::invalid(
             "adversary",
@@ -415,11 +418,13 @@ impl Environment for AdversaryEnv<'_, '_> {
     }
 }
 
-/// The adversary's PPO defaults: a Gaussian policy starting at std e^−0.5 ≈ 0.6 of the ball.
+/// The adversary's PPO defaults: a Gaussian policy starting at std 1, so that its first
+/// perturbations often reach the ball's faces (at std 0.6 it learned less in the same steps
+/// against the test agent of `rl_ppo`).
 pub fn adversary_config(envs: usize) -> PpoConfig {
     PpoConfig {
         envs,
-        init_log_std: -0.5,
+        init_log_std: 0.0,
         entropy_coef: 0.0,
         ..PpoConfig::default()
     }

@@ -1,6 +1,7 @@
 //! Model-free reinforcement learning: the pieces PPO and its robust variants are built from.
 //!
 //! - [`adam`]: Adam over `f64` parameters and global-norm gradient clipping;
+//! - [`dqn`]: DQN and Double DQN (replay, soft target updates, ε-greedy);
 //! - [`env`]: vectorised episodes on [`crate::Batch`] with a task's reward and a time limit,
 //!   and [`env::Environment`], what a learner acts in;
 //! - [`attack`]: observation attacks (random, critic, policy divergence, a learned
@@ -18,6 +19,7 @@
 pub mod adam;
 pub mod attack;
 pub mod dist;
+pub mod dqn;
 pub mod env;
 pub mod gae;
 pub mod net;

@@ -28,6 +28,7 @@ mod plan_safety;
 mod plan_strategies;
 mod record_damage;
 mod rl_basics;
+mod rl_dqn;
 mod rl_ppo;
 mod robust_search;
 mod zero_shot;

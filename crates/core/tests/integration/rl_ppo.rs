@@ -1,82 +1,337 @@
-//! PPO and A-PPO on the built-in systems: learning, determinism, the regulariser.
+//! PPO and A-PPO on the built-in cart-pole: learning within a stated budget, the
+//! state-adversarial regulariser against finite differences, determinism across thread
+//! counts, typed errors for bad settings, and the learned adversary.
 
-use rfx_core::System;
+use rfx_core::rl::attack::{self, Attack, AttackKind};
 use rfx_core::rl::env::{ActionSpace, TaskEnv, VecEnv};
-use rfx_core::rl::ppo::{self, PpoConfig};
+use rfx_core::rl::net::Activation;
+use rfx_core::rl::policy::{Policy, PpoAgent};
+use rfx_core::rl::ppo::{self, Objective, PpoConfig, Regularizer};
+use rfx_core::{Error, System};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig};
 
-fn balance_worlds(n: usize) -> Vec<Box<dyn System>> {
+use crate::common::with_threads;
+
+pub fn balance_worlds(n: usize) -> Vec<Box<dyn System>> {
     (0..n)
         .map(|_| Box::new(CartPole::new(CartPoleConfig::balance()).unwrap()) as Box<dyn System>)
         .collect()
 }
 
-#[test]
-fn ppo_balances_the_discrete_cartpole() {
-    let config = PpoConfig::default();
-    let task = CartPoleBalance::default();
-    let env = VecEnv::new(balance_worlds(config.envs), 500, 0).unwrap();
-    let mut env = TaskEnv::new(env, &task, ActionSpace::left_right()).unwrap();
-    let t0 = std::time::Instant::now();
-    let (_agent, history) = ppo::train(
-        config,
-        &mut env,
-        ActionSpace::left_right(),
-        100_000,
-        0,
-        |it, _| {
-            println!(
-                "it {} steps {} return {:?} kl {:.4} ent {:.3} vloss {:.3} clip {:.3} t {:.1}",
-                it.iteration,
-                it.steps,
-                it.mean_return(),
-                it.kl,
-                it.entropy,
-                it.value_loss,
-                it.clip_fraction,
-                t0.elapsed().as_secs_f64()
-            );
-            Ok(())
-        },
-    )
-    .unwrap();
-    assert!(!history.is_empty());
-}
-
-fn random_std() -> Vec<f64> {
+/// The std of each observation of the balance cart-pole under a random policy: the unit of ε.
+pub fn random_std() -> Vec<f64> {
     let make = || -> rfx_core::Result<Box<dyn System>> {
-        Ok(Box::new(CartPole::new(CartPoleConfig::balance()).map_err(|e| rfx_core::Error::invalid("cartpole", e, "valid"))?))
+        Ok(Box::new(CartPole::new(CartPoleConfig::balance()).map_err(
+            |e| Error::invalid("cart-pole", e, "a valid configuration"),
+        )?))
     };
     rfx_core::robust::random_policy_std(&make, 100, 500, 0).unwrap()
 }
 
-#[test]
-#[ignore]
-fn study_attacks() {
-    use rfx_core::rl::attack::{self, Attack, AttackKind};
-    use rfx_core::rl::ppo::Regularizer;
-    let sigma = random_std();
-    println!("sigma {sigma:?}");
+fn train(config: PpoConfig, space: ActionSpace, steps: u64, seed: u64) -> PpoAgent {
     let task = CartPoleBalance::default();
-    for eps in [0.1, 0.3] {
+    let env = VecEnv::new(balance_worlds(config.envs), 500, seed).unwrap();
+    let mut env = TaskEnv::new(env, &task, space.clone()).unwrap();
+    ppo::train(config, &mut env, space, steps, seed, |_, _| Ok(()))
+        .unwrap()
+        .0
+}
+
+fn greedy_return(agent: &PpoAgent, attack: &Attack<'_>) -> f64 {
+    attack::evaluate(
+        agent,
+        balance_worlds(20),
+        &CartPoleBalance::default(),
+        500,
+        99,
+        attack,
+    )
+    .unwrap()
+    .mean
+}
+
+/// Budget: 100 000 steps (49 iterations of 8 × 256) with SB3's default settings.
+#[test]
+fn ppo_balances_the_discrete_cartpole() {
+    let agent = train(PpoConfig::default(), ActionSpace::left_right(), 100_000, 0);
+    let r = greedy_return(&agent, &Attack::none(5));
+    assert!(r >= 475.0, "mean return {r} of 20 greedy episodes");
+}
+
+/// Budget: 150 000 steps with SB3's default settings and a Gaussian policy.
+#[test]
+fn ppo_balances_the_continuous_cartpole() {
+    let space = ActionSpace::continuous(1).unwrap();
+    let agent = train(PpoConfig::default(), space, 150_000, 0);
+    let r = greedy_return(&agent, &Attack::none(5));
+    assert!(r >= 475.0, "mean return {r} of 20 greedy episodes");
+}
+
+fn test_policy(space: ActionSpace) -> Policy {
+    let mut p = Policy::new(space, 5, &[16, 16], Activation::Tanh, false, -0.3, 3).unwrap();
+    // Larger last-layer weights than a fresh policy's, so that the KL is far from flat.
+    for (i, w) in p.actor_mut().params_mut().iter_mut().enumerate() {
+        *w *= 1.0 + 20.0 * ((i % 7) as f64 / 7.0);
+    }
+    p
+}
+
+fn rows() -> Vec<f64> {
+    (0..4 * 5)
+        .map(|i| ((i * 37 % 11) as f64 - 5.0) / 4.0)
+        .collect()
+}
+
+#[test]
+fn the_regularizer_is_zero_at_epsilon_zero() {
+    for space in [
+        ActionSpace::left_right(),
+        ActionSpace::continuous(2).unwrap(),
+    ] {
+        let p = test_policy(space);
+        let z = rows();
+        let clean = p.outputs(&z, 4, &mut Default::default()).unwrap();
+        let noise: Vec<f64> = (0..z.len()).map(|i| ((i % 5) as f64 - 2.0) / 2.0).collect();
+        let mut grad = vec![0.0; p.actor().param_count()];
+        let (value, zbar) =
+            ppo::regularizer_grad(&p, &z, &clean, &[0.0; 5], &noise, 10, 1.0, &mut grad).unwrap();
+        assert_eq!(value, 0.0);
+        assert_eq!(zbar, z);
+        assert!(grad.iter().all(|g| *g == 0.0));
+    }
+}
+
+#[test]
+fn the_regularizer_gradient_matches_finite_differences() {
+    for space in [
+        ActionSpace::left_right(),
+        ActionSpace::continuous(2).unwrap(),
+    ] {
+        let p = test_policy(space);
+        let z = rows();
+        let k = p.space().net_outputs();
+        let clean = p.outputs(&z, 4, &mut Default::default()).unwrap();
+        let noise: Vec<f64> = (0..z.len()).map(|i| ((i % 5) as f64 - 2.0) / 2.0).collect();
+        let radius = [0.3, 0.2, 0.1, 0.4, 0.25];
+        let mut grad = vec![0.0; p.actor().param_count()];
+        let (value, zbar) =
+            ppo::regularizer_grad(&p, &z, &clean, &radius, &noise, 10, 1.0, &mut grad).unwrap();
+        assert!(value > 1e-4, "the maximised KL {value} should be positive");
+        // The maximiser stays in the ball.
+        for (i, (a, b)) in zbar.iter().zip(&z).enumerate() {
+            assert!((a - b).abs() <= radius[i % 5] + 1e-12);
+        }
+        // The KL at the s̄ found, as a function of the parameters (π(·|s) held fixed).
+        let kl_at = |q: &Policy| -> f64 {
+            let out = q.outputs(&zbar, 4, &mut Default::default()).unwrap();
+            let mut unused = vec![0.0; k];
+            clean
+                .chunks_exact(k)
+                .zip(out.chunks_exact(k))
+                .map(|(c, o)| q.divergence_row(c, o, 0.0, &mut unused))
+                .sum()
+        };
+        let h = 1e-5;
+        let mut worst: f64 = 0.0;
+        for i in (0..grad.len()).step_by(7) {
+            let (mut plus, mut minus) = (p.clone(), p.clone());
+            plus.actor_mut().params_mut()[i] += h;
+            minus.actor_mut().params_mut()[i] -= h;
+            let fd = (kl_at(&plus) - kl_at(&minus)) / (2.0 * h);
+            worst = worst.max((fd - grad[i]).abs() / (1e-6 + fd.abs().max(grad[i].abs())));
+        }
+        assert!(worst < 1e-4, "largest relative error {worst}");
+    }
+}
+
+fn small(regularizer: Option<Regularizer>, objective: Objective) -> PpoConfig {
+    PpoConfig {
+        envs: 4,
+        steps_per_env: 64,
+        epochs: 3,
+        minibatch: 64,
+        hidden: vec![16],
+        objective,
+        regularizer,
+        ..PpoConfig::default()
+    }
+}
+
+#[test]
+fn same_seed_same_agent_at_one_and_two_threads() {
+    let sigma = random_std();
+    let radius: Vec<f64> = sigma.iter().map(|s| 0.3 * s).collect();
+    let reg = Some(Regularizer {
+        radius: radius.clone(),
+        weight: 1.0,
+        steps: 3,
+    });
+    let kl = Objective::AdaptiveKl {
+        target: 0.01,
+        initial_beta: 1.0,
+    };
+    for space in [
+        ActionSpace::left_right(),
+        ActionSpace::continuous(1).unwrap(),
+    ] {
+        let run = || {
+            let agent = train(small(reg.clone(), kl), space.clone(), 768, 5);
+            let task = CartPoleBalance::default();
+            let (adversary, _) = attack::train_adversary(
+                &agent,
+                balance_worlds(4),
+                &task,
+                500,
+                radius.clone(),
+                0.5,
+                small(None, Objective::Clip { range: 0.2 }),
+                512,
+                6,
+                |_, _| Ok(()),
+            )
+            .unwrap();
+            (agent, adversary)
+        };
+        let one = with_threads(1, run);
+        let two = with_threads(2, run);
+        assert_eq!(one, two);
+    }
+}
+
+#[test]
+fn bad_settings_are_typed_errors_naming_the_setting() {
+    let check = |config: PpoConfig, needle: &str| {
+        let err = ppo::Ppo::new(config, 5, ActionSpace::left_right(), 0)
+            .err()
+            .expect("an invalid configuration");
+        let text = err.to_string();
+        assert!(text.contains(needle), "`{text}` should name `{needle}`");
+    };
+    let base = PpoConfig::default();
+    check(
+        PpoConfig {
+            gamma: 1.5,
+            ..base.clone()
+        },
+        "gamma",
+    );
+    check(
+        PpoConfig {
+            lambda: -0.1,
+            ..base.clone()
+        },
+        "lambda",
+    );
+    check(
+        PpoConfig {
+            hidden: vec![64, 0],
+            ..base.clone()
+        },
+        "hidden",
+    );
+    check(
+        PpoConfig {
+            minibatch: 4096,
+            ..base.clone()
+        },
+        "minibatch",
+    );
+    check(
+        PpoConfig {
+            regularizer: Some(Regularizer {
+                radius: vec![0.1, 0.1, -0.1, 0.1, 0.1],
+                weight: 1.0,
+                steps: 5,
+            }),
+            ..base.clone()
+        },
+        "radius[2]",
+    );
+    check(
+        PpoConfig {
+            envs: 0,
+            ..base.clone()
+        },
+        "envs",
+    );
+    let agent = train(
+        small(None, Objective::Clip { range: 0.2 }),
+        ActionSpace::left_right(),
+        256,
+        0,
+    );
+    let negative = Attack {
+        kind: AttackKind::Random,
+        radius: vec![-0.1; 5],
+        steps: 1,
+        p_attack: 1.0,
+        adversary: None,
+    };
+    let err = attack::evaluate(
+        &agent,
+        balance_worlds(2),
+        &CartPoleBalance::default(),
+        10,
+        0,
+        &negative,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("radius[0]"), "{err}");
+    let often = Attack {
+        radius: vec![0.1; 5],
+        p_attack: 1.5,
+        ..negative
+    };
+    let err = attack::evaluate(
+        &agent,
+        balance_worlds(2),
+        &CartPoleBalance::default(),
+        10,
+        0,
+        &often,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("p_attack"), "{err}");
+}
+
+/// An adversary trained for 50 000 steps at ε = 1 against an agent trained for 30 000 lowers
+/// its return; at ε = 0 an adversary changes nothing.
+#[test]
+fn a_learned_adversary_lowers_a_frozen_agents_return_and_is_harmless_at_epsilon_zero() {
+    let agent = train(PpoConfig::default(), ActionSpace::left_right(), 30_000, 0);
+    let sigma = random_std();
+    let task = CartPoleBalance::default();
+    let nominal = greedy_return(&agent, &Attack::none(5));
+    for (eps, harmless) in [(0.0, true), (1.0, false)] {
         let radius: Vec<f64> = sigma.iter().map(|s| eps * s).collect();
-        for reg in [None, Some(Regularizer { radius: radius.clone(), weight: 1.0, steps: 10 })] {
-            let config = PpoConfig { regularizer: reg.clone(), ..PpoConfig::default() };
-            let env = VecEnv::new(balance_worlds(config.envs), 500, 0).unwrap();
-            let mut env = TaskEnv::new(env, &task, ActionSpace::left_right()).unwrap();
-            let t0 = std::time::Instant::now();
-            let (agent, h) = ppo::train(config, &mut env, ActionSpace::left_right(), 100_000, 0, |_, _| Ok(())).unwrap();
-            println!("eps {eps} reg {} train {:.1}s last {:?} R {:.4}", reg.is_some(), t0.elapsed().as_secs_f64(), h.last().unwrap().mean_return(), h.last().unwrap().regularizer);
-            for kind in [AttackKind::None, AttackKind::Random, AttackKind::Critic, AttackKind::Divergence] {
-                let a = Attack { kind, radius: radius.clone(), steps: 10, p_attack: 1.0, adversary: None };
-                let e = attack::evaluate(&agent, balance_worlds(20), &task, 500, 7, &a).unwrap();
-                println!("  {kind}: {:.1} ± {:.1}", e.mean, e.std);
-            }
-            let t0 = std::time::Instant::now();
-            let (adv, ah) = attack::train_adversary(&agent, balance_worlds(8), &task, 500, radius.clone(), 1.0, attack::adversary_config(8), 100_000, 1, |_, _| Ok(())).unwrap();
-            let a = Attack { kind: AttackKind::Learned, radius: radius.clone(), steps: 10, p_attack: 1.0, adversary: Some(&adv) };
-            let e = attack::evaluate(&agent, balance_worlds(20), &task, 500, 7, &a).unwrap();
-            println!("  learned: {:.1} ± {:.1} (adv train {:.1}s, last adv return {:?})", e.mean, e.std, t0.elapsed().as_secs_f64(), ah.last().unwrap().mean_return());
+        let (adversary, _) = attack::train_adversary(
+            &agent,
+            balance_worlds(8),
+            &task,
+            500,
+            radius.clone(),
+            1.0,
+            attack::adversary_config(8),
+            50_000,
+            1,
+            |_, _| Ok(()),
+        )
+        .unwrap();
+        let learned = Attack {
+            kind: AttackKind::Learned,
+            radius,
+            steps: 0,
+            p_attack: 1.0,
+            adversary: Some(&adversary),
+        };
+        let attacked = greedy_return(&agent, &learned);
+        if harmless {
+            assert_eq!(attacked, nominal);
+        } else {
+            assert!(
+                attacked < 0.8 * nominal,
+                "attacked {attacked} against nominal {nominal}"
+            );
         }
     }
 }
