@@ -384,6 +384,13 @@ impl<'t, 'a> AdversaryEnv<'t, 'a> {
     }
 }
 
+impl<'t> AdversaryEnv<'t, '_> {
+    /// The worlds back, to reuse them in the adversary's next phase.
+    pub fn into_inner(self) -> TaskEnv<'t> {
+        self.inner
+    }
+}
+
 impl Environment for AdversaryEnv<'_, '_> {
     fn len(&self) -> usize {
         self.inner.len()
@@ -461,4 +468,145 @@ pub fn train_adversary(
         on_iteration,
     )?;
     Ok((adversary.policy, history))
+}
+
+/// Black-box A-PPO's schedule: the protagonist and a learned adversary trained in turn.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Alternation {
+    /// Protagonist iterations per phase.
+    pub protagonist_iterations: usize,
+    /// Adversary iterations per phase.
+    pub adversary_iterations: usize,
+    /// Probability that an observation is attacked at a step, in both phases.
+    pub p_attack: f64,
+    /// The adversary's PPO settings (`envs` must equal the protagonist's).
+    pub adversary: PpoConfig,
+}
+
+impl Default for Alternation {
+    fn default() -> Self {
+        Alternation {
+            protagonist_iterations: 5,
+            adversary_iterations: 5,
+            p_attack: 1.0,
+            adversary: adversary_config(8),
+        }
+    }
+}
+
+/// Who an iteration of [`train_alternating`] trained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Learner {
+    /// The agent.
+    Protagonist,
+    /// The adversary.
+    Adversary,
+}
+
+/// Trains a protagonist (PPO, with A-PPO's regulariser if `protagonist` has one) against a
+/// learned observation adversary, alternating phases as in the source document's algorithm
+/// (and ATLA): the protagonist learns under the current adversary's attacks, then the
+/// adversary learns against the frozen protagonist, for at least `total_steps` protagonist
+/// steps. `make_worlds(n)` builds `n` fresh worlds (called twice: one set per learner).
+#[allow(clippy::too_many_arguments)]
+pub fn train_alternating(
+    protagonist: PpoConfig,
+    schedule: &Alternation,
+    make_worlds: &dyn Fn(usize) -> Result<Vec<Box<dyn System>>>,
+    task: &dyn Task,
+    space: ActionSpace,
+    horizon: usize,
+    radius: Vec<f64>,
+    total_steps: u64,
+    seed: u64,
+    mut on_iteration: impl FnMut(Learner, &Iteration) -> Result<()>,
+) -> Result<(PpoAgent, Policy, Vec<(Learner, Iteration)>)> {
+    let n = protagonist.envs;
+    if schedule.adversary.envs != n {
+        return Err(Error::invalid(
+            "adversary envs",
+            schedule.adversary.envs,
+            format!("the protagonist's {n} worlds"),
+        ));
+    }
+    if schedule.protagonist_iterations == 0 || schedule.adversary_iterations == 0 {
+        return Err(Error::invalid(
+            "alternation iterations",
+            format!(
+                "{}/{}",
+                schedule.protagonist_iterations, schedule.adversary_iterations
+            ),
+            "at least 1 of each per phase",
+        ));
+    }
+    check_probability(schedule.p_attack)?;
+    let first = make_worlds(n)?;
+    let d = first
+        .first()
+        .map(|s| s.observation_dim())
+        .ok_or_else(|| Error::invalid("worlds", 0, "at least one"))?;
+    check_radius(&radius, d)?;
+    protagonist.validate(d)?;
+    schedule.adversary.validate(d)?;
+    let mut hero = ppo::Ppo::new(protagonist, d, space.clone(), derive(seed, 1))?;
+    let mut villain = ppo::Ppo::new(
+        schedule.adversary.clone(),
+        d,
+        ActionSpace::continuous(d)?,
+        derive(seed, 2),
+    )?;
+    let env = TaskEnv::new(VecEnv::new(first, horizon, derive(seed, 3))?, task, space.clone())?;
+    let mut hero_env = AttackedEnv::new(
+        env,
+        villain.agent().policy.clone(),
+        radius.clone(),
+        schedule.p_attack,
+        derive(seed, 4),
+    )?;
+    let mut villain_inner = Some(TaskEnv::new(
+        VecEnv::new(make_worlds(n)?, horizon, derive(seed, 5))?,
+        task,
+        space,
+    )?);
+    let per = hero.config().rollout_len() as u64;
+    let iterations = total_steps.div_ceil(per).max(1);
+    let mut history = Vec::new();
+    let mut done = 0u64;
+    let mut phase = 0u64;
+    while done < iterations {
+        for _ in 0..schedule.protagonist_iterations {
+            if done >= iterations {
+                break;
+            }
+            let it = hero.iterate(&mut hero_env, 1.0 - done as f64 / iterations as f64)?;
+            on_iteration(Learner::Protagonist, &it)?;
+            history.push((Learner::Protagonist, it));
+            done += 1;
+        }
+        if done >= iterations {
+            break;
+        }
+        let frozen = hero.agent().clone();
+        let inner = villain_inner
+            .take()
+            .ok_or_else(|| Error::invalid("adversary worlds", "missing", "kept between phases"))?;
+        let mut villain_env = AdversaryEnv::new(
+            inner,
+            &frozen,
+            radius.clone(),
+            schedule.p_attack,
+            derive(seed, 100 + phase),
+        )?;
+        for _ in 0..schedule.adversary_iterations {
+            let it = villain.iterate(&mut villain_env, 1.0)?;
+            on_iteration(Learner::Adversary, &it)?;
+            history.push((Learner::Adversary, it));
+        }
+        villain_inner = Some(villain_env.into_inner());
+        hero_env.set_adversary(villain.agent().policy.clone())?;
+        phase += 1;
+    }
+    Ok((hero.agent().clone(), villain.agent().policy.clone(), history))
 }
