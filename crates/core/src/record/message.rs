@@ -42,6 +42,8 @@ channel_messages! {
     EpisodeMetrics => "/metrics", "rfx.EpisodeMetrics";
     SigmaMap => "/sigma_map", "rfx.SigmaMap";
     AnalysisResult => "/results", "rfx.Result";
+    RlIteration => "/rl/iteration", "rfx.RlIteration";
+    RlEvaluation => "/rl/evaluation", "rfx.RlEvaluation";
     RunEnd => "/run/end", "rfx.RunEnd";
     FrameTransforms => "/tf", "foxglove.FrameTransforms";
     SceneUpdate => "/scene", "foxglove.SceneUpdate";
@@ -360,6 +362,55 @@ pub struct AnalysisResult {
     pub result: Value,
     /// Simulated seconds of the last step.
     pub time: f64,
+}
+
+/// `/rl/iteration` (`rfx.RlIteration`): one iteration of model-free training (a PPO rollout
+/// and its update, or a DQN report period), of the agent or of its adversary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "rfx.RlIteration")]
+pub struct RlIteration {
+    /// PPO's KL coefficient (0 for the clipped objective and DQN).
+    pub beta: f64,
+    /// Share of PPO's samples whose ratio was clipped.
+    pub clip_fraction: f64,
+    /// Mean policy entropy (PPO), or DQN's ε.
+    pub entropy: f64,
+    /// Episodes that ended in the iteration.
+    pub episodes: usize,
+    /// Iterations of this learner so far.
+    pub iteration: u64,
+    /// Mean `KL(π_old ‖ π_new)` after PPO's update (0 for DQN).
+    pub kl: f64,
+    /// `agent`, `protagonist` or `adversary`.
+    pub learner: String,
+    /// PPO's surrogate loss, or DQN's Huber loss.
+    pub loss: f64,
+    /// Mean return of the episodes that ended (the adversary's is the negated reward);
+    /// `null` when none did.
+    pub mean_return: Option<f64>,
+    /// A-PPO's maximised KL (0 without the regulariser).
+    pub regularizer: f64,
+    /// This learner's environment steps so far.
+    pub steps: u64,
+    /// The critic's loss (PPO), or DQN's mean Q.
+    pub value_loss: f64,
+}
+
+/// `/rl/evaluation` (`rfx.RlEvaluation`): the per-episode returns of a trained agent under
+/// one attack (`none` for the unattacked returns).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[schemars(title = "rfx.RlEvaluation")]
+pub struct RlEvaluation {
+    /// The attack's name.
+    pub attack: String,
+    /// The ball's radius in units of each observation's std under a random policy.
+    pub epsilon: f64,
+    /// Mean return.
+    pub mean: f64,
+    /// Probability of an attack at each step.
+    pub p_attack: f64,
+    /// Every episode's return, in seed order.
+    pub returns: Vec<f64>,
 }
 
 /// `/run/end` (`rfx.RunEnd`): written once, last.

@@ -16,6 +16,8 @@
 //! | `/sigma_map` | every episode, with [`Recorder::with_sigma_map`] | `Σσ_ep` on a grid of two state coordinates and, where the grid's truth is known, the model's error `Σ_j \|μ_j − Δs_j\|` on it |
 //! | `/tf`, `/scene` | every step | `foxglove.FrameTransforms` and `foxglove.SceneUpdate` of the system's bodies (Foxglove's 3D panel) |
 //! | `/results` | after the exploration, with [`Recorder::record_result`] | one result of an analysis of the explored model (`kind` names it; `rfx robust model` writes one per strategy) |
+//! | `/rl/iteration` | every iteration of `rfx rl train` | learner (agent, protagonist or adversary), steps, mean return, losses, entropy, KL and its coefficient, A-PPO's regulariser |
+//! | `/rl/evaluation` | after `rfx rl` training or attacks | per-episode returns of the agent under one attack (`none`: unattacked), ε, p_attack |
 //! | `/run/end` | once, last | `completed` or `failed` with the error |
 //!
 //! Log time is simulated time: `steps × dt` since the start of the run (episode messages carry
@@ -225,10 +227,43 @@ fn publish(part: &Path, path: &Path) -> std::io::Result<PathBuf> {
     Err(last.unwrap_or_else(|| std::io::Error::other("no free name")))
 }
 
+/// The `/run/config` of an exploration run.
+fn explorer_header(explorer: &Explorer) -> Result<message::RunConfig> {
+    let config = explorer.config();
+    let system = explorer.system();
+    let bounds = system.action_bounds();
+    Ok(message::RunConfig {
+        config: serde_json::to_value(config).map_err(|e| {
+            Error::invalid("run configuration", e, "settings that serialise to JSON")
+        })?,
+        evaluation_sets: explorer.set_names(),
+        model: explorer.model().name().to_string(),
+        rfx_version: env!("CARGO_PKG_VERSION").to_string(),
+        schema_version: SCHEMA_VERSION,
+        seed: config.seed,
+        strategy: config.strategy.name().to_string(),
+        system: message::SystemInfo {
+            action_dim: system.action_dim(),
+            action_high: bounds.high().to_vec(),
+            action_low: bounds.low().to_vec(),
+            dt: system.dt(),
+            name: system.name().to_string(),
+            observation_dim: system.observation_dim(),
+        },
+        tasks: explorer.task_names(),
+    })
+}
+
 impl Recorder {
     /// Creates `PATH.part` and writes the run's configuration. Fails before any compute is
     /// spent when the file cannot be created or `path` (or its `.part`) already exists.
     pub fn create(path: &Path, explorer: &Explorer) -> Result<Self> {
+        Self::create_with(path, explorer_header(explorer)?)
+    }
+
+    /// [`Recorder::create`] for a run that is not an exploration (model-free training, say):
+    /// `/run/config` is `header`, whose `config` holds that run's own settings.
+    pub fn create_with(path: &Path, header: message::RunConfig) -> Result<Self> {
         let part = part_path(path);
         if path.is_dir() {
             return Err(log_error(
@@ -254,20 +289,25 @@ impl Recorder {
             };
             log_error(&part, LogProblem::Create, detail)
         })?;
-        Self::start(path, part, file, explorer)
+        Self::start(path, part, file, header)
     }
 
     /// Creates a log under the first free name of `PATH`, `STEM-1.EXT`, `STEM-2.EXT`, … (a
     /// name is taken when the file or its `.part` exists), reserved atomically by creating its
     /// `.part` exclusively, so that runs started at once get distinct names.
     pub fn create_unique(path: &Path, explorer: &Explorer) -> Result<Self> {
+        Self::create_unique_with(path, explorer_header(explorer)?)
+    }
+
+    /// [`Recorder::create_unique`] with the header of [`Recorder::create_with`].
+    pub fn create_unique_with(path: &Path, header: message::RunConfig) -> Result<Self> {
         for candidate in candidates(path) {
             if candidate.exists() {
                 continue;
             }
             let part = part_path(&candidate);
             match File::create_new(&part) {
-                Ok(file) => return Self::start(&candidate, part, file, explorer),
+                Ok(file) => return Self::start(&candidate, part, file, header),
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
                 Err(e) => return Err(log_error(&part, LogProblem::Create, e)),
             }
@@ -279,7 +319,7 @@ impl Recorder {
         ))
     }
 
-    fn start(path: &Path, part: PathBuf, file: File, explorer: &Explorer) -> Result<Self> {
+    fn start(path: &Path, part: PathBuf, file: File, header: message::RunConfig) -> Result<Self> {
         let first_error = Arc::new(OnceLock::new());
         let disk = Disk {
             inner: file,
@@ -290,7 +330,7 @@ impl Recorder {
             part,
             Box::new(BufWriter::new(disk)),
             first_error,
-            explorer,
+            header,
         )
     }
 
@@ -299,7 +339,7 @@ impl Recorder {
         part: PathBuf,
         sink: Box<dyn Sink>,
         first_error: Arc<OnceLock<String>>,
-        explorer: &Explorer,
+        header: message::RunConfig,
     ) -> Result<Self> {
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -308,28 +348,6 @@ impl Recorder {
             .library(format!("rfx {}", env!("CARGO_PKG_VERSION")))
             .create(sink)
             .map_err(|e| log_error(&part, LogProblem::Create, e))?;
-        let config = explorer.config();
-        let system = explorer.system();
-        let bounds = system.action_bounds();
-        let header = message::RunConfig {
-            config: serde_json::to_value(config)
-                .map_err(|e| log_error(&part, LogProblem::Write, e))?,
-            evaluation_sets: explorer.set_names(),
-            model: explorer.model().name().to_string(),
-            rfx_version: env!("CARGO_PKG_VERSION").to_string(),
-            schema_version: SCHEMA_VERSION,
-            seed: config.seed,
-            strategy: config.strategy.name().to_string(),
-            system: message::SystemInfo {
-                action_dim: system.action_dim(),
-                action_high: bounds.high().to_vec(),
-                action_low: bounds.low().to_vec(),
-                dt: system.dt(),
-                name: system.name().to_string(),
-                observation_dim: system.observation_dim(),
-            },
-            tasks: explorer.task_names(),
-        };
         let mut recorder = Recorder {
             writer: Some(writer),
             first_error,
@@ -338,10 +356,10 @@ impl Recorder {
             sequence: BTreeMap::new(),
             part,
             path: path.to_path_buf(),
-            strategy: config.strategy.name().to_string(),
+            strategy: header.strategy.clone(),
             time: 0.0,
             episodes: 0,
-            task_names: explorer.task_names(),
+            task_names: header.tasks.clone(),
             map: None,
             prediction: Prediction::default(),
         };
@@ -680,6 +698,28 @@ impl Recorder {
         self.flush()
     }
 
+    /// Appends one iteration of model-free training to `/rl/iteration` at log time `time`
+    /// (simulated seconds), flushed at once so that a crash keeps it; counted as an episode
+    /// of the run in `/run/end`.
+    pub fn record_rl_iteration(
+        &mut self,
+        time: f64,
+        iteration: &message::RlIteration,
+    ) -> Result<()> {
+        self.time = self.time.max(time);
+        self.episodes += 1;
+        let t = self.time;
+        self.write(t, iteration)?;
+        self.flush()
+    }
+
+    /// Appends the returns of a trained agent under one attack to `/rl/evaluation`, flushed.
+    pub fn record_rl_evaluation(&mut self, evaluation: &message::RlEvaluation) -> Result<()> {
+        let t = self.time;
+        self.write(t, evaluation)?;
+        self.flush()
+    }
+
     /// Writes `/run/end` (`completed` when `error` is `None`), the summary and index, and
     /// publishes `NAME.part` as `NAME` (or, when a file appeared there meanwhile, as the first
     /// free `NAME-k`, never replacing anything); returns the final path. After a failed
@@ -852,7 +892,7 @@ mod tests {
             part_path(&path),
             Box::new(BufWriter::new(disk)),
             first_error,
-            &explorer,
+            explorer_header(&explorer)?,
         )?;
         let mut errors = Vec::new();
         let outcome = explorer.run(|event| {

@@ -7,8 +7,8 @@ use schemars::schema_for;
 use serde_json::Value;
 
 use super::message::{
-    AnalysisResult, ChannelMessage, EpisodeMetrics, FrameTransforms, ModelFit, Plan, RunConfig,
-    RunEnd, SceneUpdate, SigmaMap, Transition, Uncertainty,
+    AnalysisResult, ChannelMessage, EpisodeMetrics, FrameTransforms, ModelFit, Plan, RlEvaluation,
+    RlIteration, RunConfig, RunEnd, SceneUpdate, SigmaMap, Transition, Uncertainty,
 };
 
 /// The version of the message layout; readers refuse files with a larger one.
@@ -41,6 +41,8 @@ pub(crate) fn channels() -> Vec<ChannelSpec> {
         channel::<EpisodeMetrics>(),
         channel::<SigmaMap>(),
         channel::<AnalysisResult>(),
+        channel::<RlIteration>(),
+        channel::<RlEvaluation>(),
         channel::<RunEnd>(),
         channel::<FrameTransforms>(),
         channel::<SceneUpdate>(),
@@ -182,6 +184,27 @@ mod tests {
                 result: json!({"strategy": "opax", "returns": [1.0, 2.0]}),
                 time: 3.0,
             }),
+            sample(RlIteration {
+                beta: 1.0,
+                clip_fraction: 0.1,
+                entropy: 0.6,
+                episodes: 3,
+                iteration: 2,
+                kl: 0.01,
+                learner: "protagonist".into(),
+                loss: -0.02,
+                mean_return: Some(120.0),
+                regularizer: 0.003,
+                steps: 4096,
+                value_loss: 3.5,
+            }),
+            sample(RlEvaluation {
+                attack: "divergence".into(),
+                epsilon: 0.3,
+                mean: 250.0,
+                p_attack: 1.0,
+                returns: vec![200.0, 300.0],
+            }),
             sample(RunEnd {
                 episodes: 2,
                 error: Some("stopped".into()),
@@ -233,6 +256,7 @@ mod tests {
     /// Fields that may be absent when a message is read (`Option`s and `#[serde(default)]`),
     /// as paths from the message's root.
     const OPTIONAL: &[&str] = &[
+        "/mean_return",
         "/system/action_high",
         "/system/action_low",
         "/interventions",

@@ -441,7 +441,7 @@ pub fn adversary_config(envs: usize) -> PpoConfig {
 /// `worlds` (one per adversary world, `config.envs` of them).
 #[allow(clippy::too_many_arguments)]
 pub fn train_adversary(
-    agent: &PpoAgent,
+    agent: &dyn Agent,
     worlds: Vec<Box<dyn System>>,
     task: &dyn Task,
     horizon: usize,
@@ -557,7 +557,11 @@ pub fn train_alternating(
         ActionSpace::continuous(d)?,
         derive(seed, 2),
     )?;
-    let env = TaskEnv::new(VecEnv::new(first, horizon, derive(seed, 3))?, task, space.clone())?;
+    let env = TaskEnv::new(
+        VecEnv::new(first, horizon, derive(seed, 3))?,
+        task,
+        space.clone(),
+    )?;
     let mut hero_env = AttackedEnv::new(
         env,
         villain.agent().policy.clone(),
@@ -608,5 +612,9 @@ pub fn train_alternating(
         hero_env.set_adversary(villain.agent().policy.clone())?;
         phase += 1;
     }
-    Ok((hero.agent().clone(), villain.agent().policy.clone(), history))
+    Ok((
+        hero.agent().clone(),
+        villain.agent().policy.clone(),
+        history,
+    ))
 }
