@@ -9,6 +9,7 @@
 //! - [`report`] and [`inspect`]: tables, CSV, JSON, and what `rfx inspect` prints;
 //! - [`output`]: output files checked before a run and written whole after it;
 //! - [`robust`]: the robustness experiments, one function and one typed report each;
+//! - [`rl`]: model-free robust RL (PPO, A-PPO, DQN, attacks, the SA-PPO protocol);
 //! - [`simulate`]: rollouts under a fixed policy.
 //!
 //! # Example
@@ -35,6 +36,7 @@ pub mod inspect;
 pub mod output;
 pub mod preset;
 pub mod report;
+pub mod rl;
 pub mod robust;
 pub mod session;
 pub mod settings;

@@ -40,9 +40,29 @@ impl LogTarget {
     }
 
     fn create(&self, system: &str, explorer: &Explorer) -> Result<Recorder> {
+        let config = explorer.config();
+        let path = self.path_for(system, config.strategy.name(), config.seed)?;
+        Ok(match self {
+            LogTarget::File(_) => Recorder::create(&path, explorer)?,
+            LogTarget::Dated(_) => Recorder::create_unique(&path, explorer)?,
+        })
+    }
+
+    /// A log of a run other than an exploration (`rfx rl`), whose `/run/config` is `header`;
+    /// a dated name uses the header's system, strategy and seed.
+    pub fn create_with(&self, header: rfx_core::record::message::RunConfig) -> Result<Recorder> {
+        let path = self.path_for(&header.system.name, &header.strategy, header.seed)?;
+        Ok(match self {
+            LogTarget::File(_) => Recorder::create_with(&path, header)?,
+            LogTarget::Dated(_) => Recorder::create_unique_with(&path, header)?,
+        })
+    }
+
+    /// The file of the log (its directory created).
+    fn path_for(&self, system: &str, strategy: &str, seed: u64) -> Result<PathBuf> {
         let path = match self {
             LogTarget::File(path) => path.clone(),
-            LogTarget::Dated(dir) => dated_name(dir, explorer.config(), system),
+            LogTarget::Dated(dir) => dated_name_for(dir, system, strategy, seed),
         };
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| rfx_core::Error::Log {
@@ -51,10 +71,7 @@ impl LogTarget {
                 detail: format!("cannot create the directory {}: {e}", dir.display()),
             })?;
         }
-        Ok(match self {
-            LogTarget::File(_) => Recorder::create(&path, explorer)?,
-            LogTarget::Dated(_) => Recorder::create_unique(&path, explorer)?,
-        })
+        Ok(path)
     }
 }
 
@@ -62,6 +79,11 @@ impl LogTarget {
 /// `system`; [`LogTarget::Dated`] appends `-1`, `-2`, … when it is taken. Characters a file
 /// name cannot hold portably (a Gymnasium id's `/`, say) become `-`.
 pub fn dated_name(dir: &Path, config: &ExplorerConfig, system: &str) -> PathBuf {
+    dated_name_for(dir, system, config.strategy.name(), config.seed)
+}
+
+/// [`dated_name`] from the parts of the name.
+pub fn dated_name_for(dir: &Path, system: &str, strategy: &str, seed: u64) -> PathBuf {
     let now = jiff::Timestamp::now().strftime("%Y%m%d-%H%M%S");
     let system: String = system
         .chars()
@@ -73,10 +95,7 @@ pub fn dated_name(dir: &Path, config: &ExplorerConfig, system: &str) -> PathBuf 
             }
         })
         .collect();
-    dir.join(format!(
-        "{now}_{system}_{}_s{}.mcap",
-        config.strategy, config.seed
-    ))
+    dir.join(format!("{now}_{system}_{strategy}_s{seed}.mcap"))
 }
 
 /// A finished run.

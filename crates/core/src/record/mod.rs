@@ -725,11 +725,18 @@ impl Recorder {
     /// free `NAME-k`, never replacing anything); returns the final path. After a failed
     /// write nothing more is written: the error says so, and the `.part` keeps what was
     /// flushed.
-    pub fn finish(mut self, error: Option<&Error>) -> Result<PathBuf> {
+    pub fn finish(self, error: Option<&Error>) -> Result<PathBuf> {
+        self.finish_message(error.map(|e| e.to_string()))
+    }
+
+    /// [`Recorder::finish`] with the error of a failed run as text (for front ends whose
+    /// errors are not this crate's).
+    pub fn finish_message(mut self, error: Option<String>) -> Result<PathBuf> {
+        let failed = error.is_some();
         let end = message::RunEnd {
             episodes: self.episodes,
-            error: error.map(|e| e.to_string()),
-            status: if error.is_none() {
+            error,
+            status: if !failed {
                 message::Status::Completed
             } else {
                 message::Status::Failed

@@ -505,6 +505,17 @@ pub enum Learner {
     Adversary,
 }
 
+/// What [`train_alternating`] returns.
+#[derive(Debug, Clone)]
+pub struct Alternated {
+    /// The protagonist.
+    pub agent: PpoAgent,
+    /// The last adversary.
+    pub adversary: Policy,
+    /// Every iteration of both, in order.
+    pub history: Vec<(Learner, Iteration)>,
+}
+
 /// Trains a protagonist (PPO, with A-PPO's regulariser if `protagonist` has one) against a
 /// learned observation adversary, alternating phases as in the source document's algorithm
 /// (and ATLA): the protagonist learns under the current adversary's attacks, then the
@@ -522,7 +533,7 @@ pub fn train_alternating(
     total_steps: u64,
     seed: u64,
     mut on_iteration: impl FnMut(Learner, &Iteration) -> Result<()>,
-) -> Result<(PpoAgent, Policy, Vec<(Learner, Iteration)>)> {
+) -> Result<Alternated> {
     let n = protagonist.envs;
     if schedule.adversary.envs != n {
         return Err(Error::invalid(
@@ -612,9 +623,9 @@ pub fn train_alternating(
         hero_env.set_adversary(villain.agent().policy.clone())?;
         phase += 1;
     }
-    Ok((
-        hero.agent().clone(),
-        villain.agent().policy.clone(),
+    Ok(Alternated {
+        agent: hero.agent().clone(),
+        adversary: villain.agent().policy.clone(),
         history,
-    ))
+    })
 }

@@ -1,0 +1,337 @@
+//! The SA-PPO protocol as one comparison: every algorithm trained with every seed (A-PPO
+//! once per ε, black-box A-PPO once per ε and training p_attack), each agent attacked by
+//! every attack, the strongest attack per agent taken, and medians over seeds reported.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rfx_core::rl::attack::AttackKind;
+
+use super::{Algorithm, AttackRow, RlConfig, run::train_attacked};
+use crate::error::Result;
+use crate::session::LogTarget;
+
+/// Every row of a comparison and its medians.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CompareReport {
+    /// The settings (algorithm, seed, ε and p_attack vary per run).
+    pub config: RlConfig,
+    /// One row per agent and attack (the unattacked one has ε 0 and attack `none`).
+    pub rows: Vec<AttackRow>,
+    /// Medians over seeds, one per algorithm, training setting and ε.
+    pub summaries: Vec<Summary>,
+    /// Wall-clock seconds of each training run with its attacks, in run order.
+    pub seconds: Vec<f64>,
+}
+
+/// The medians over seeds of one algorithm and training setting, at one ε.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Summary {
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// The radius it trained at (0 for the algorithms that do not).
+    pub train_epsilon: f64,
+    /// Black-box A-PPO's training p_attack (1 for the others).
+    pub train_p_attack: f64,
+    /// The attacks' radius.
+    pub epsilon: f64,
+    /// Seeds.
+    pub seeds: usize,
+    /// Median unattacked return.
+    pub nominal: f64,
+    /// Median over seeds of each agent's lowest return under any attack.
+    pub strongest: f64,
+    /// `strongest / nominal`.
+    pub kept: f64,
+    /// The median return under each attack.
+    pub per_attack: Vec<(AttackKind, f64)>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// Groups `rows` into [`Summary`]s.
+pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
+    let same_agent = |a: &AttackRow, b: &AttackRow| {
+        a.algorithm == b.algorithm
+            && a.seed == b.seed
+            && a.train_epsilon == b.train_epsilon
+            && a.train_p_attack == b.train_p_attack
+    };
+    let mut keys: Vec<(Algorithm, f64, f64, f64)> = Vec::new();
+    for r in rows.iter().filter(|r| r.attack != AttackKind::None) {
+        let k = (r.algorithm, r.train_epsilon, r.train_p_attack, r.epsilon);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(algorithm, te, tp, epsilon)| {
+            let attacked: Vec<&AttackRow> = rows
+                .iter()
+                .filter(|r| {
+                    r.algorithm == algorithm
+                        && r.train_epsilon == te
+                        && r.train_p_attack == tp
+                        && r.epsilon == epsilon
+                        && r.attack != AttackKind::None
+                })
+                .collect();
+            let mut seeds: Vec<u64> = attacked.iter().map(|r| r.seed).collect();
+            seeds.dedup();
+            let mut nominal = Vec::new();
+            let mut strongest = Vec::new();
+            for &seed in &seeds {
+                let of_seed: Vec<&&AttackRow> =
+                    attacked.iter().filter(|r| r.seed == seed).collect();
+                if let Some(first) = of_seed.first()
+                    && let Some(n) = rows
+                        .iter()
+                        .find(|r| r.attack == AttackKind::None && same_agent(r, first))
+                {
+                    nominal.push(n.mean);
+                }
+                strongest.push(of_seed.iter().map(|r| r.mean).fold(f64::INFINITY, f64::min));
+            }
+            let mut kinds: Vec<AttackKind> = attacked.iter().map(|r| r.attack).collect();
+            kinds.dedup();
+            let kinds = AttackKind::ALL
+                .iter()
+                .copied()
+                .filter(|k| kinds.contains(k))
+                .collect::<Vec<_>>();
+            let per_attack = kinds
+                .iter()
+                .map(|&k| {
+                    let v = attacked
+                        .iter()
+                        .filter(|r| r.attack == k)
+                        .map(|r| r.mean)
+                        .collect();
+                    (k, median(v))
+                })
+                .collect();
+            let nominal = median(nominal);
+            let strongest = median(strongest);
+            Summary {
+                algorithm,
+                train_epsilon: te,
+                train_p_attack: tp,
+                epsilon,
+                seeds: seeds.len(),
+                nominal,
+                strongest,
+                kept: strongest / nominal,
+                per_attack,
+            }
+        })
+        .collect()
+}
+
+/// Trains and attacks every (algorithm, seed) of the protocol; `progress` receives a line
+/// per finished agent. With `log_dir`, each training run writes a dated MCAP log there with
+/// its iterations and its attacked and unattacked returns.
+pub fn compare(
+    config: &RlConfig,
+    algorithms: &[Algorithm],
+    seeds: std::ops::Range<u64>,
+    p_attacks: &[f64],
+    log_dir: Option<&Path>,
+    mut progress: impl FnMut(String) -> rfx_core::Result<()>,
+) -> Result<CompareReport> {
+    config.validate()?;
+    if algorithms.is_empty() || seeds.is_empty() {
+        return Err(rfx_core::Error::invalid(
+            "rl compare algorithms/seeds",
+            format!(
+                "{}/{}",
+                algorithms.len(),
+                seeds.end.saturating_sub(seeds.start)
+            ),
+            "at least one of each",
+        )
+        .into());
+    }
+    if let Some(p) = p_attacks.iter().find(|p| !(0.0..=1.0).contains(*p)) {
+        return Err(
+            rfx_core::Error::invalid("rl compare p_attack", p, "probabilities in [0, 1]").into(),
+        );
+    }
+    let mut runs: Vec<RlConfig> = Vec::new();
+    for &algorithm in algorithms {
+        for seed in seeds.clone() {
+            let base = RlConfig {
+                algorithm,
+                seed,
+                ..config.clone()
+            };
+            match algorithm {
+                Algorithm::APpo => {
+                    for &epsilon in &config.evaluation.epsilons {
+                        runs.push(RlConfig {
+                            epsilon,
+                            ..base.clone()
+                        });
+                    }
+                }
+                Algorithm::APpoBlackBox => {
+                    let ps = if p_attacks.is_empty() {
+                        vec![config.alternation.p_attack]
+                    } else {
+                        p_attacks.to_vec()
+                    };
+                    for &epsilon in &config.evaluation.epsilons {
+                        for &p in &ps {
+                            let mut c = RlConfig {
+                                epsilon,
+                                ..base.clone()
+                            };
+                            c.alternation.p_attack = p;
+                            runs.push(c);
+                        }
+                    }
+                }
+                _ => runs.push(base),
+            }
+        }
+    }
+    // Every run's settings are checked before the first one trains.
+    for r in &runs {
+        r.validate()?;
+    }
+    let target = log_dir.map(LogTarget::dated);
+    let mut rows = Vec::new();
+    let mut seconds = Vec::new();
+    for (i, run) in runs.iter().enumerate() {
+        let epsilons = if run.algorithm.trains_at_epsilon() {
+            vec![run.epsilon]
+        } else {
+            config.evaluation.epsilons.clone()
+        };
+        let (trained, attacked) =
+            train_attacked(run, target.as_ref(), &epsilons, |_| Ok(()), |_| Ok(()))?;
+        let strongest = attacked
+            .iter()
+            .map(|r| r.mean)
+            .fold(f64::INFINITY, f64::min);
+        progress(format!(
+            "[{}/{}] {} seed {}{}: nominal {:.1}, strongest attack {:.1} ({:.0} s)",
+            i + 1,
+            runs.len(),
+            run.algorithm,
+            run.seed,
+            if run.algorithm.trains_at_epsilon() {
+                format!(
+                    " (trained at ε {}, p_attack {})",
+                    run.epsilon, run.alternation.p_attack
+                )
+            } else {
+                String::new()
+            },
+            trained.nominal.mean,
+            strongest,
+            trained.seconds,
+        ))?;
+        seconds.push(trained.seconds);
+        rows.push(trained.nominal);
+        rows.extend(
+            attacked
+                .into_iter()
+                .filter(|r| r.attack != AttackKind::None),
+        );
+    }
+    let summaries = summarize(&rows);
+    Ok(CompareReport {
+        config: config.clone(),
+        rows,
+        summaries,
+        seconds,
+    })
+}
+
+impl CompareReport {
+    /// The medians as a text table.
+    pub fn table(&self) -> String {
+        let mut out = String::new();
+        let kinds: Vec<AttackKind> = AttackKind::ALL
+            .iter()
+            .copied()
+            .filter(|k| {
+                self.summaries
+                    .iter()
+                    .any(|s| s.per_attack.iter().any(|(a, _)| a == k))
+            })
+            .collect();
+        let _ = write!(
+            out,
+            "{:<9} {:>8} {:>8} {:>6} {:>5} {:>9}",
+            "algorithm", "train ε", "train p", "ε", "seeds", "nominal"
+        );
+        for k in &kinds {
+            let _ = write!(out, " {:>10}", k.name());
+        }
+        let _ = writeln!(out, " {:>9} {:>6}", "strongest", "kept");
+        for s in &self.summaries {
+            let _ = write!(
+                out,
+                "{:<9} {:>8} {:>8} {:>6} {:>5} {:>9.1}",
+                s.algorithm.name(),
+                s.train_epsilon,
+                s.train_p_attack,
+                s.epsilon,
+                s.seeds,
+                s.nominal
+            );
+            for k in &kinds {
+                match s.per_attack.iter().find(|(a, _)| a == k) {
+                    Some((_, v)) => {
+                        let _ = write!(out, " {v:>10.1}");
+                    }
+                    None => {
+                        let _ = write!(out, " {:>10}", "-");
+                    }
+                }
+            }
+            let _ = writeln!(out, " {:>9.1} {:>5.0}%", s.strongest, 100.0 * s.kept);
+        }
+        out
+    }
+
+    /// Every row as CSV (the per-episode returns joined by `;`).
+    pub fn csv(&self) -> String {
+        rows_csv(&self.rows)
+    }
+}
+
+/// Attack rows as CSV.
+pub fn rows_csv(rows: &[AttackRow]) -> String {
+    let mut out = String::from(
+        "env,algorithm,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns\n",
+    );
+    for r in rows {
+        let returns: Vec<String> = r.returns.iter().map(|x| x.to_string()).collect();
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            r.env,
+            r.algorithm,
+            r.seed,
+            r.train_epsilon,
+            r.train_p_attack,
+            r.epsilon,
+            r.attack,
+            r.p_attack,
+            r.mean,
+            r.std,
+            returns.join(";")
+        );
+    }
+    out
+}

@@ -1,0 +1,394 @@
+//! Model-free robust RL behind `rfx rl` and `rfx.rl`: PPO, A-PPO (the state-adversarial
+//! regulariser), black-box A-PPO (alternating with a learned observation adversary), DQN and
+//! Double DQN on the built-in systems; attacks on trained agents; the SA-PPO protocol
+//! (many seeds, medians, the strongest attack) as one comparison.
+//!
+//! Settings are one [`RlConfig`], read from TOML over the defaults. ε is in units of each
+//! observation's std under a uniformly random policy (as in the observation-noise
+//! experiment of `rfx robust`), measured once per environment from the seed.
+//!
+//! # Example
+//! ```
+//! use rfx_lab::rl::{self, Algorithm, RlConfig};
+//! let mut config = RlConfig { steps: 2048, algorithm: Algorithm::Ppo, ..RlConfig::default() };
+//! config.evaluation.episodes = 2;
+//! config.evaluation.adversary_steps = 2048;
+//! let trained = rl::train(&config, None, |_| Ok(()))?;
+//! assert_eq!(trained.history.len(), 1);
+//! let rows = rl::attack(&trained.file, &config.evaluation, &[0.1], 0, None, |_| Ok(()))?;
+//! assert!(rows.iter().any(|r| r.attack == rfx_core::rl::attack::AttackKind::Random));
+//! # Ok::<(), rfx_lab::Error>(())
+//! ```
+
+mod agent;
+mod compare;
+mod run;
+
+use std::path::Path;
+
+use rfx_core::rl::attack::{Alternation, AttackKind};
+use rfx_core::rl::dqn::DqnConfig;
+use rfx_core::rl::env::ActionSpace;
+use rfx_core::rl::ppo::{Objective, PpoConfig};
+use rfx_core::{System, Task};
+use rfx_sim::{
+    CartPole, CartPoleBalance, CartPoleConfig, Pendulum, PendulumConfig, PendulumSwingUp,
+};
+
+pub use agent::{AGENT_FORMAT, AgentFile, SavedAgent};
+pub use compare::{CompareReport, Summary, compare, rows_csv, summarize};
+pub use run::{AttackRow, Trained, attack, train, train_attacked};
+
+use crate::error::Result;
+use crate::settings::{Layer, merge};
+
+rfx_core::name_enum! {
+    /// The environments of `rfx rl`.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub enum RlEnv as "rl environment" {
+        /// CartPole-v1: the balance cart-pole with two actions (±10 N), 500 steps.
+        #[default]
+        CartPole => "cartpole" | "cartpole-discrete",
+        /// The balance cart-pole with a continuous force in [−10, 10] N, 500 steps.
+        CartPoleContinuous => "cartpole-continuous",
+        /// The pendulum swing-up (Gymnasium's reward), 200 steps.
+        Pendulum => "pendulum",
+    }
+}
+
+impl RlEnv {
+    /// `n` fresh worlds.
+    pub fn worlds(self, n: usize) -> Result<Vec<Box<dyn System>>> {
+        (0..n)
+            .map(|_| -> Result<Box<dyn System>> {
+                Ok(match self {
+                    RlEnv::CartPole | RlEnv::CartPoleContinuous => {
+                        Box::new(CartPole::new(CartPoleConfig::balance())?)
+                    }
+                    RlEnv::Pendulum => Box::new(Pendulum::new(PendulumConfig::default())?),
+                })
+            })
+            .collect()
+    }
+
+    /// The reward.
+    pub fn task(self) -> Box<dyn Task> {
+        match self {
+            RlEnv::CartPole | RlEnv::CartPoleContinuous => Box::new(CartPoleBalance::default()),
+            RlEnv::Pendulum => Box::new(PendulumSwingUp::default()),
+        }
+    }
+
+    /// The agent's actions.
+    pub fn space(self) -> ActionSpace {
+        match self {
+            RlEnv::CartPole => ActionSpace::left_right(),
+            RlEnv::CartPoleContinuous | RlEnv::Pendulum => ActionSpace::Continuous { dim: 1 },
+        }
+    }
+
+    /// Steps per episode.
+    pub fn horizon(self) -> usize {
+        match self {
+            RlEnv::CartPole | RlEnv::CartPoleContinuous => 500,
+            RlEnv::Pendulum => 200,
+        }
+    }
+
+    /// The std of each observation over `episodes` episodes of a uniformly random policy
+    /// (the unit of ε).
+    pub fn random_std(self, episodes: usize, seed: u64) -> Result<Vec<f64>> {
+        let make = || -> rfx_core::Result<Box<dyn System>> {
+            self.worlds(1)
+                .map_err(|e| rfx_core::Error::invalid("rl environment", self, e.to_string()))?
+                .pop()
+                .ok_or_else(|| rfx_core::Error::invalid("rl environment", self, "one world"))
+        };
+        Ok(rfx_core::robust::random_policy_std(
+            &make,
+            episodes,
+            self.horizon(),
+            seed,
+        )?)
+    }
+}
+
+rfx_core::name_enum! {
+    /// The learning algorithms of `rfx rl`.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub enum Algorithm as "rl algorithm" {
+        /// PPO with the clipped surrogate.
+        #[default]
+        Ppo => "ppo",
+        /// A-PPO: PPO (adaptive KL by default) with the state-adversarial regulariser.
+        APpo => "a-ppo",
+        /// Black-box A-PPO: PPO trained against a learned observation adversary, in
+        /// alternating phases (ATLA).
+        APpoBlackBox => "a-ppo-bb" | "atla",
+        /// DQN.
+        Dqn => "dqn",
+        /// Double DQN.
+        Ddqn => "ddqn" | "double-dqn",
+    }
+}
+
+impl Algorithm {
+    /// Whether the algorithm trains against attacks of radius ε, so that it is trained once
+    /// per ε (the others once, and attacked at every ε).
+    pub fn trains_at_epsilon(self) -> bool {
+        matches!(self, Algorithm::APpo | Algorithm::APpoBlackBox)
+    }
+
+    /// Whether it learns a Q-network (discrete actions only).
+    pub fn is_q_learning(self) -> bool {
+        matches!(self, Algorithm::Dqn | Algorithm::Ddqn)
+    }
+}
+
+/// A-PPO's regulariser settings (its radius is the run's ε).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct APpoSettings {
+    /// The objective A-PPO optimises with its regulariser; the source document integrates
+    /// the adaptive KL penalty.
+    pub objective: Objective,
+    /// The regulariser's weight.
+    pub weight: f64,
+    /// Projected gradient steps of its inner maximisation.
+    pub steps: usize,
+}
+
+impl Default for APpoSettings {
+    fn default() -> Self {
+        APpoSettings {
+            objective: Objective::AdaptiveKl {
+                target: 0.01,
+                initial_beta: 1.0,
+            },
+            weight: 1.0,
+            steps: 10,
+        }
+    }
+}
+
+/// How trained agents are evaluated and attacked.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalSettings {
+    /// Deterministic episodes per evaluation.
+    pub episodes: usize,
+    /// The radii ε the agents are attacked at (and A-PPO trained at).
+    pub epsilons: Vec<f64>,
+    /// The attacks; the strongest is the one with the lowest mean return.
+    pub attacks: Vec<AttackKind>,
+    /// Gradient steps of the critic and divergence attacks.
+    pub attack_steps: usize,
+    /// Training steps of the learned adversary against each frozen agent.
+    pub adversary_steps: u64,
+    /// Probability of an attack at each step.
+    pub p_attack: f64,
+    /// Random-policy episodes that set the unit of ε.
+    pub std_episodes: usize,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        EvalSettings {
+            episodes: 20,
+            epsilons: vec![0.1, 0.2, 0.3],
+            attacks: vec![
+                AttackKind::Random,
+                AttackKind::Critic,
+                AttackKind::Divergence,
+                AttackKind::Learned,
+            ],
+            attack_steps: 10,
+            adversary_steps: 100_000,
+            p_attack: 1.0,
+            std_episodes: 100,
+        }
+    }
+}
+
+/// Everything `rfx rl` reads.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlConfig {
+    /// The environment.
+    pub env: RlEnv,
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// Environment steps of training (the protagonist's, for black-box A-PPO).
+    pub steps: u64,
+    /// The seed of everything random in the run.
+    pub seed: u64,
+    /// The radius A-PPO and black-box A-PPO train at.
+    pub epsilon: f64,
+    /// PPO's settings (also the protagonist's in A-PPO); its `regularizer` is set from
+    /// `a_ppo` and `epsilon`, so it must stay unset here.
+    pub ppo: PpoConfig,
+    /// A-PPO's regulariser.
+    pub a_ppo: APpoSettings,
+    /// Black-box A-PPO's phases and adversary.
+    pub alternation: Alternation,
+    /// DQN's and Double DQN's settings (`double` is set by the algorithm).
+    pub dqn: DqnConfig,
+    /// Evaluation and attacks.
+    pub evaluation: EvalSettings,
+}
+
+impl Default for RlConfig {
+    fn default() -> Self {
+        RlConfig {
+            env: RlEnv::CartPole,
+            algorithm: Algorithm::Ppo,
+            steps: 100_000,
+            seed: 0,
+            epsilon: 0.3,
+            ppo: PpoConfig::default(),
+            a_ppo: APpoSettings::default(),
+            alternation: Alternation::default(),
+            dqn: DqnConfig::default(),
+            evaluation: EvalSettings::default(),
+        }
+    }
+}
+
+fn invalid(name: &str, value: impl std::fmt::Display, expected: &str) -> crate::Error {
+    rfx_core::Error::invalid(name, value, expected).into()
+}
+
+impl RlConfig {
+    /// Checks every setting, before anything is allocated.
+    pub fn validate(&self) -> Result<()> {
+        if self.steps == 0 {
+            return Err(invalid("rl steps", 0, "at least 1"));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(invalid(
+                "rl epsilon",
+                self.epsilon,
+                "a finite number ≥ 0 (in units of each observation's std)",
+            ));
+        }
+        if self.ppo.regularizer.is_some() {
+            return Err(invalid(
+                "rl ppo.regularizer",
+                "set",
+                "unset: the algorithm a-ppo sets it from [a_ppo] and epsilon",
+            ));
+        }
+        let d = self.env.worlds(1)?[0].observation_dim();
+        self.ppo.validate(d)?;
+        self.alternation.adversary.validate(d)?;
+        self.dqn.validate(d)?;
+        if self.algorithm.is_q_learning() && !self.env.space().is_discrete() {
+            return Err(invalid(
+                "rl algorithm",
+                self.algorithm,
+                &format!(
+                    "a policy-gradient algorithm for the continuous {} (dqn and ddqn need \
+                     discrete actions: env = \"cartpole\")",
+                    self.env
+                ),
+            ));
+        }
+        if !(self.a_ppo.weight.is_finite() && self.a_ppo.weight >= 0.0) {
+            return Err(invalid(
+                "rl a_ppo.weight",
+                self.a_ppo.weight,
+                "finite and ≥ 0",
+            ));
+        }
+        if self.a_ppo.steps == 0 {
+            return Err(invalid("rl a_ppo.steps", 0, "at least 1"));
+        }
+        if self.algorithm == Algorithm::APpoBlackBox
+            && self.alternation.adversary.envs != self.ppo.envs
+        {
+            return Err(invalid(
+                "rl alternation.adversary.envs",
+                self.alternation.adversary.envs,
+                &format!("the protagonist's ppo.envs = {}", self.ppo.envs),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.alternation.p_attack) {
+            return Err(invalid(
+                "rl alternation.p_attack",
+                self.alternation.p_attack,
+                "a probability in [0, 1]",
+            ));
+        }
+        let e = &self.evaluation;
+        for (name, v) in [
+            ("rl evaluation.episodes", e.episodes),
+            ("rl evaluation.std_episodes", e.std_episodes),
+            ("rl evaluation.attack_steps", e.attack_steps),
+        ] {
+            if v == 0 {
+                return Err(invalid(name, 0, "at least 1"));
+            }
+        }
+        rfx_core::memory::Need::count(
+            "rl evaluation.episodes",
+            &[e.episodes, d * 8 + 16],
+            "values",
+            8,
+        )
+        .check()?;
+        if e.epsilons.is_empty() {
+            return Err(invalid(
+                "rl evaluation.epsilons",
+                "[]",
+                "at least one radius",
+            ));
+        }
+        if let Some(x) = e.epsilons.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+            return Err(invalid(
+                "rl evaluation.epsilons",
+                x,
+                "finite radii ≥ 0 (in units of each observation's std)",
+            ));
+        }
+        if !(0.0..=1.0).contains(&e.p_attack) {
+            return Err(invalid(
+                "rl evaluation.p_attack",
+                e.p_attack,
+                "a probability in [0, 1]",
+            ));
+        }
+        if e.attacks.contains(&AttackKind::Learned) && e.adversary_steps == 0 {
+            return Err(invalid(
+                "rl evaluation.adversary_steps",
+                0,
+                "at least 1 when the learned attack is run",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Reads an [`RlConfig`] from TOML over the defaults; unknown keys are an error.
+pub fn load(path: &Path) -> Result<RlConfig> {
+    configure([Layer::toml_file(path)?])
+}
+
+/// The defaults with `layers` merged over them, validated.
+pub fn configure(layers: impl IntoIterator<Item = Layer>) -> Result<RlConfig> {
+    let config: RlConfig = merge(&RlConfig::default(), layers)?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// The settings as TOML, the format `--config` reads.
+pub fn config_toml(config: &RlConfig) -> Result<String> {
+    crate::settings::to_toml(config)
+}
+
+/// The DQN settings of `algorithm`.
+fn dqn_config(config: &RlConfig) -> DqnConfig {
+    DqnConfig {
+        double: config.algorithm == Algorithm::Ddqn,
+        ..config.dqn.clone()
+    }
+}

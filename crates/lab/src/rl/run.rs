@@ -1,0 +1,412 @@
+//! One training run (`rfx rl train`) and the attacks on a trained agent (`rfx rl attack`).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use rfx_core::record::Recorder;
+use rfx_core::record::message::{RlEvaluation, RlIteration, RunConfig, SystemInfo};
+use rfx_core::rl::attack::{self, Attack, AttackKind, Learner};
+use rfx_core::rl::dqn::{self, DqnReport};
+use rfx_core::rl::env::{TaskEnv, VecEnv};
+use rfx_core::rl::ppo::{self, Iteration, PpoConfig, Regularizer};
+use rfx_core::seed::derive;
+
+use super::{AgentFile, Algorithm, EvalSettings, RlConfig, RlEnv, SavedAgent, dqn_config};
+use crate::error::{Error, Result};
+use crate::session::LogTarget;
+
+/// A finished training run.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    /// The agent with its settings, ready to save.
+    pub file: AgentFile,
+    /// Every iteration, as logged.
+    pub history: Vec<RlIteration>,
+    /// The agent's unattacked returns after training.
+    pub nominal: AttackRow,
+    /// Wall-clock seconds of training and the final evaluation.
+    pub seconds: f64,
+    /// The run log, when one was written.
+    pub log: Option<PathBuf>,
+}
+
+/// The returns of one agent under one attack.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AttackRow {
+    /// The environment.
+    pub env: RlEnv,
+    /// The agent's algorithm.
+    pub algorithm: Algorithm,
+    /// The training seed.
+    pub seed: u64,
+    /// The radius the agent was trained at (A-PPO and black-box A-PPO; 0 for the others).
+    pub train_epsilon: f64,
+    /// Black-box A-PPO's training attack probability (1 for the others).
+    pub train_p_attack: f64,
+    /// The attack's radius (0 for the unattacked returns).
+    pub epsilon: f64,
+    /// The attack.
+    pub attack: AttackKind,
+    /// Probability of an attack at each step.
+    pub p_attack: f64,
+    /// Mean return.
+    pub mean: f64,
+    /// Population std of the returns.
+    pub std: f64,
+    /// Every episode's return, in seed order.
+    pub returns: Vec<f64>,
+}
+
+impl AttackRow {
+    fn new(config: &RlConfig, epsilon: f64, attack: AttackKind, p: f64, returns: Vec<f64>) -> Self {
+        let n = returns.len().max(1) as f64;
+        let mean = returns.iter().sum::<f64>() / n;
+        let std = (returns.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>() / n).sqrt();
+        AttackRow {
+            env: config.env,
+            algorithm: config.algorithm,
+            seed: config.seed,
+            train_epsilon: if config.algorithm.trains_at_epsilon() {
+                config.epsilon
+            } else {
+                0.0
+            },
+            train_p_attack: if config.algorithm == Algorithm::APpoBlackBox {
+                config.alternation.p_attack
+            } else {
+                1.0
+            },
+            epsilon,
+            attack,
+            p_attack: p,
+            mean,
+            std,
+            returns,
+        }
+    }
+
+    fn message(&self) -> RlEvaluation {
+        RlEvaluation {
+            attack: self.attack.name().to_string(),
+            epsilon: self.epsilon,
+            mean: self.mean,
+            p_attack: self.p_attack,
+            returns: self.returns.clone(),
+        }
+    }
+}
+
+fn header(config: &RlConfig) -> Result<RunConfig> {
+    let world = config.env.worlds(1)?.remove(0);
+    let bounds = world.action_bounds();
+    Ok(RunConfig {
+        config: serde_json::to_value(config)
+            .map_err(|e| Error::Config(format!("rl settings: {e}")))?,
+        evaluation_sets: Vec::new(),
+        model: if config.algorithm.is_q_learning() {
+            "q-network".into()
+        } else {
+            "policy+critic".into()
+        },
+        rfx_version: env!("CARGO_PKG_VERSION").to_string(),
+        schema_version: rfx_core::record::SCHEMA_VERSION,
+        seed: config.seed,
+        strategy: config.algorithm.name().to_string(),
+        system: SystemInfo {
+            action_dim: world.action_dim(),
+            action_high: bounds.high().to_vec(),
+            action_low: bounds.low().to_vec(),
+            dt: world.dt(),
+            name: format!("{}", config.env),
+            observation_dim: world.observation_dim(),
+        },
+        tasks: vec![config.env.task().name().to_string()],
+    })
+}
+
+fn ppo_message(learner: &str, it: &Iteration) -> RlIteration {
+    RlIteration {
+        beta: it.beta,
+        clip_fraction: it.clip_fraction,
+        entropy: it.entropy,
+        episodes: it.episodes.len(),
+        iteration: it.iteration,
+        kl: it.kl,
+        learner: learner.into(),
+        loss: it.policy_loss,
+        mean_return: it.mean_return(),
+        regularizer: it.regularizer,
+        steps: it.steps,
+        value_loss: it.value_loss,
+    }
+}
+
+fn dqn_message(r: &DqnReport, iteration: u64) -> RlIteration {
+    RlIteration {
+        beta: 0.0,
+        clip_fraction: 0.0,
+        entropy: r.epsilon,
+        episodes: r.episodes.len(),
+        iteration,
+        kl: 0.0,
+        learner: "agent".into(),
+        loss: r.loss,
+        mean_return: r.mean_return(),
+        regularizer: 0.0,
+        steps: r.steps,
+        value_loss: r.mean_q,
+    }
+}
+
+/// Trains the agent `config` describes, logging every iteration to `log` (when given) and
+/// handing it to `progress` (whose error, a Ctrl-C say, stops training); then evaluates it
+/// unattacked. A run that fails still finishes its log, with the error.
+pub fn train(
+    config: &RlConfig,
+    log: Option<&LogTarget>,
+    progress: impl FnMut(&RlIteration) -> rfx_core::Result<()>,
+) -> Result<Trained> {
+    Ok(train_attacked(config, log, &[], progress, |_| Ok(()))?.0)
+}
+
+/// [`train`], then [`attack`] at `epsilons` (none: no attacks) with the run's evaluation
+/// settings, into the same log.
+pub fn train_attacked(
+    config: &RlConfig,
+    log: Option<&LogTarget>,
+    epsilons: &[f64],
+    mut progress: impl FnMut(&RlIteration) -> rfx_core::Result<()>,
+    mut on_row: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
+) -> Result<(Trained, Vec<AttackRow>)> {
+    config.validate()?;
+    let start = Instant::now();
+    let mut recorder = log.map(|l| l.create_with(header(config)?)).transpose()?;
+    let outcome = train_logged(config, recorder.as_mut(), &mut progress, start).and_then(|t| {
+        let rows = if epsilons.is_empty() {
+            Vec::new()
+        } else {
+            attack(
+                &t.file,
+                &config.evaluation,
+                epsilons,
+                config.seed,
+                recorder.as_mut(),
+                &mut on_row,
+            )?
+        };
+        Ok((t, rows))
+    });
+    match recorder {
+        Some(r) => {
+            let finished = r.finish_message(outcome.as_ref().err().map(|e| e.to_string()));
+            let (mut trained, rows) = outcome?;
+            trained.log = Some(finished?);
+            Ok((trained, rows))
+        }
+        None => outcome,
+    }
+}
+
+fn train_logged(
+    config: &RlConfig,
+    mut recorder: Option<&mut Recorder>,
+    progress: &mut dyn FnMut(&RlIteration) -> rfx_core::Result<()>,
+    start: Instant,
+) -> Result<Trained> {
+    let env = config.env;
+    let sigma = env.random_std(config.evaluation.std_episodes, config.seed)?;
+    let radius: Vec<f64> = sigma.iter().map(|s| config.epsilon * s).collect();
+    let task = env.task();
+    let space = env.space();
+    let dt = env.worlds(1)?[0].dt();
+    let mut history = Vec::new();
+    let mut emit = |m: RlIteration| -> rfx_core::Result<()> {
+        if let Some(r) = recorder.as_deref_mut() {
+            r.record_rl_iteration(m.steps as f64 * dt, &m)?;
+        }
+        progress(&m)?;
+        history.push(m);
+        Ok(())
+    };
+    let ppo_env = |n: usize| -> Result<TaskEnv<'_>> {
+        let worlds = VecEnv::new(env.worlds(n)?, env.horizon(), derive(config.seed, 11))?;
+        Ok(TaskEnv::new(worlds, task.as_ref(), space.clone())?)
+    };
+    let agent = match config.algorithm {
+        Algorithm::Ppo | Algorithm::APpo => {
+            let ppo_config = if config.algorithm == Algorithm::APpo {
+                PpoConfig {
+                    objective: config.a_ppo.objective,
+                    regularizer: Some(Regularizer {
+                        radius: radius.clone(),
+                        weight: config.a_ppo.weight,
+                        steps: config.a_ppo.steps,
+                    }),
+                    ..config.ppo.clone()
+                }
+            } else {
+                config.ppo.clone()
+            };
+            let mut tenv = ppo_env(ppo_config.envs)?;
+            let (agent, _) = ppo::train(
+                ppo_config,
+                &mut tenv,
+                space.clone(),
+                config.steps,
+                config.seed,
+                |it, _| emit(ppo_message("agent", it)),
+            )?;
+            SavedAgent::Ppo(agent)
+        }
+        Algorithm::APpoBlackBox => {
+            let make = |n: usize| -> rfx_core::Result<Vec<Box<dyn rfx_core::System>>> {
+                env.worlds(n)
+                    .map_err(|e| rfx_core::Error::invalid("rl environment", env, e.to_string()))
+            };
+            let trained = attack::train_alternating(
+                config.ppo.clone(),
+                &config.alternation,
+                &make,
+                task.as_ref(),
+                space.clone(),
+                env.horizon(),
+                radius.clone(),
+                config.steps,
+                config.seed,
+                |who, it| {
+                    let name = match who {
+                        Learner::Protagonist => "protagonist",
+                        Learner::Adversary => "adversary",
+                    };
+                    emit(ppo_message(name, it))
+                },
+            )?;
+            SavedAgent::Ppo(trained.agent)
+        }
+        Algorithm::Dqn | Algorithm::Ddqn => {
+            let dqn_config = dqn_config(config);
+            let mut tenv = ppo_env(dqn_config.envs)?;
+            let mut count = 0u64;
+            let (agent, _) = dqn::train(
+                dqn_config,
+                &mut tenv,
+                space.clone(),
+                config.steps,
+                2048,
+                config.seed,
+                |r, _| {
+                    count += 1;
+                    emit(dqn_message(r, count))
+                },
+            )?;
+            SavedAgent::Q(agent)
+        }
+    };
+    let file = AgentFile::new(config.clone(), sigma, agent);
+    let nominal = evaluate_one(
+        &file,
+        &config.evaluation,
+        &Attack::none(file.observation_std.len()),
+        0.0,
+        config.seed,
+    )?;
+    if let Some(r) = recorder {
+        r.record_rl_evaluation(&nominal.message())?;
+    }
+    Ok(Trained {
+        file,
+        history,
+        nominal,
+        seconds: start.elapsed().as_secs_f64(),
+        log: None,
+    })
+}
+
+fn evaluate_one(
+    file: &AgentFile,
+    eval: &EvalSettings,
+    attack: &Attack<'_>,
+    epsilon: f64,
+    seed: u64,
+) -> Result<AttackRow> {
+    let env = file.config.env;
+    let e = attack::evaluate(
+        file.agent.as_agent(),
+        env.worlds(eval.episodes)?,
+        env.task().as_ref(),
+        env.horizon(),
+        derive(seed, 0xE7A1),
+        attack,
+    )?;
+    Ok(AttackRow::new(
+        &file.config,
+        epsilon,
+        attack.kind,
+        attack.p_attack,
+        e.returns,
+    ))
+}
+
+/// The agent's unattacked returns and its returns under each of `eval.attacks` at each of
+/// `epsilons`, evaluated from `seed`; each row goes to `log` (when given) and to
+/// `progress`. The learned attack first trains an adversary against the frozen agent for
+/// `eval.adversary_steps` steps, with the agent's `alternation.adversary` settings.
+pub fn attack(
+    file: &AgentFile,
+    eval: &EvalSettings,
+    epsilons: &[f64],
+    seed: u64,
+    mut log: Option<&mut Recorder>,
+    mut progress: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
+) -> Result<Vec<AttackRow>> {
+    let mut checked = file.config.clone();
+    checked.evaluation = eval.clone();
+    checked.evaluation.epsilons = epsilons.to_vec();
+    checked.validate()?;
+    let d = file.observation_std.len();
+    let mut rows = Vec::new();
+    let mut emit = |row: AttackRow, rows: &mut Vec<AttackRow>| -> Result<()> {
+        if let Some(r) = log.as_deref_mut() {
+            r.record_rl_evaluation(&row.message())?;
+        }
+        progress(&row)?;
+        rows.push(row);
+        Ok(())
+    };
+    let nominal = evaluate_one(file, eval, &Attack::none(d), 0.0, seed)?;
+    emit(nominal, &mut rows)?;
+    let env = file.config.env;
+    for &epsilon in epsilons {
+        let radius: Vec<f64> = file.observation_std.iter().map(|s| epsilon * s).collect();
+        for &kind in &eval.attacks {
+            let adversary = if kind == AttackKind::Learned {
+                let adv_config = file.config.alternation.adversary.clone();
+                let (policy, _) = attack::train_adversary(
+                    file.agent.as_agent(),
+                    env.worlds(adv_config.envs)?,
+                    env.task().as_ref(),
+                    env.horizon(),
+                    radius.clone(),
+                    eval.p_attack,
+                    adv_config,
+                    eval.adversary_steps,
+                    derive(seed, 0xAD5),
+                    |_, _| Ok(()),
+                )?;
+                Some(policy)
+            } else {
+                None
+            };
+            let a = Attack {
+                kind,
+                radius: radius.clone(),
+                steps: eval.attack_steps,
+                p_attack: eval.p_attack,
+                adversary: adversary.as_ref(),
+            };
+            let row = evaluate_one(file, eval, &a, epsilon, seed)?;
+            emit(row, &mut rows)?;
+        }
+    }
+    Ok(rows)
+}
