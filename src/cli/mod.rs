@@ -20,7 +20,7 @@ use rfx_sim::EnvKind;
 use crate as rfx;
 
 pub use interrupt::Interrupt;
-pub use progress::Progress;
+pub use progress::{Progress, RlProgress};
 pub use run::run;
 
 /// rfx: reward-free exploration of dynamical systems.
@@ -141,6 +141,14 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         log: Option<PathBuf>,
     },
+    /// Model-free robust RL: PPO, A-PPO (the state-adversarial regulariser), black-box A-PPO
+    /// (against a learned observation adversary), DQN and Double DQN; observation attacks on
+    /// trained agents; the SA-PPO protocol over many seeds.
+    Rl {
+        /// train, attack or compare.
+        #[command(subcommand)]
+        command: RlCommand,
+    },
     /// Print a run log's outcome, settings, per-episode metrics, results and channel statistics.
     Inspect {
         /// The MCAP file (or, with --recover, a crashed run's NAME or NAME.part).
@@ -149,6 +157,139 @@ pub enum Command {
         #[arg(long)]
         recover: bool,
     },
+}
+
+/// The commands of `rfx rl`.
+#[derive(Subcommand)]
+pub enum RlCommand {
+    /// Train an agent, save it, and evaluate it unattacked (and under attack with
+    /// `--attack-epsilons`); the run log holds every iteration and the returns.
+    #[command(allow_negative_numbers = true)]
+    Train {
+        /// The settings.
+        #[command(flatten)]
+        settings: RlSettings,
+        /// Where to save the trained agent (.json), for `rfx rl attack` and `rfx.rl.load`.
+        #[arg(long, default_value = "agent.json")]
+        out: PathBuf,
+        /// Also attack the trained agent at these radii, into the same log.
+        #[arg(long, value_delimiter = ',')]
+        attack_epsilons: Vec<f64>,
+        /// Where to write the MCAP run log [default: runs/ with a dated name].
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Write no run log.
+        #[arg(long, conflicts_with = "log")]
+        no_log: bool,
+        /// Print the settings as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+    },
+    /// Attack a saved agent: its unattacked returns and its returns under each attack at each ε.
+    #[command(allow_negative_numbers = true)]
+    Attack {
+        /// The agent file `rfx rl train --out` wrote.
+        agent: PathBuf,
+        /// Radii, in units of each observation's std under a random policy
+        /// [default: the agent's evaluation settings].
+        #[arg(long, value_delimiter = ',')]
+        epsilons: Vec<f64>,
+        /// Comma-separated attacks: random, critic, divergence, learned [default: all four].
+        #[arg(long, value_delimiter = ',')]
+        attacks: Vec<rfx_core::rl::attack::AttackKind>,
+        /// Episodes per evaluation [default: the agent's evaluation settings].
+        #[arg(long, value_parser = unsigned::<usize>)]
+        episodes: Option<usize>,
+        /// Training steps of the learned adversary [default: the agent's settings].
+        #[arg(long, value_parser = unsigned::<u64>)]
+        adversary_steps: Option<u64>,
+        /// Probability of an attack at each step [default: the agent's settings].
+        #[arg(long)]
+        p_attack: Option<f64>,
+        /// The evaluation seed.
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
+        seed: u64,
+        /// Where to write the rows (.json or .csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Write the returns to this MCAP log.
+        #[arg(long)]
+        log: Option<PathBuf>,
+    },
+    /// The SA-PPO protocol: train every algorithm with every seed, attack each agent with
+    /// every attack, and report medians of the nominal and strongest-attack returns.
+    #[command(allow_negative_numbers = true)]
+    Compare {
+        /// The settings (the algorithm and seed are set per run).
+        #[command(flatten)]
+        settings: RlSettings,
+        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, dqn, ddqn.
+        #[arg(long, default_value = "ppo,a-ppo,dqn,ddqn", value_delimiter = ',')]
+        algorithms: Vec<rfx::lab::rl::Algorithm>,
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
+        #[arg(long, default_value_t = 11, value_parser = unsigned::<u64>)]
+        seeds: u64,
+        /// The first seed.
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
+        first_seed: u64,
+        /// Black-box A-PPO's training attack probabilities, one run each
+        /// [default: the settings' alternation.p_attack].
+        #[arg(long, value_delimiter = ',')]
+        p_attack: Vec<f64>,
+        /// Where to write every row (.json or .csv).
+        #[arg(long, default_value = "rl_compare.csv")]
+        out: PathBuf,
+        /// A directory for one dated MCAP log per training run.
+        #[arg(long)]
+        log: Option<PathBuf>,
+    },
+}
+
+/// The settings `rfx rl train` and `compare` share: the file, then the flags.
+#[derive(clap::Args)]
+pub struct RlSettings {
+    /// Settings (TOML, any subset of the fields `--print-config` shows).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// cartpole (CartPole-v1, two actions), cartpole-continuous or pendulum [default: cartpole].
+    #[arg(long)]
+    pub env: Option<rfx::lab::rl::RlEnv>,
+    /// ppo, a-ppo, a-ppo-bb, dqn or ddqn [default: ppo].
+    #[arg(long)]
+    pub algorithm: Option<rfx::lab::rl::Algorithm>,
+    /// Training steps [default: 100000].
+    #[arg(long, value_parser = unsigned::<u64>)]
+    pub steps: Option<u64>,
+    /// The seed [default: 0].
+    #[arg(long, value_parser = unsigned::<u64>)]
+    pub seed: Option<u64>,
+    /// The radius A-PPO trains at, in units of each observation's std under a random
+    /// policy [default: 0.3].
+    #[arg(long)]
+    pub epsilon: Option<f64>,
+}
+
+impl RlSettings {
+    /// The defaults, then the file, then the flags, validated.
+    pub fn resolve(&self) -> rfx::Result<rfx::lab::rl::RlConfig> {
+        let mut layers = Vec::new();
+        if let Some(path) = &self.config {
+            layers.push(Layer::toml_file(path)?);
+        }
+        let mut flags = serde_json::Map::new();
+        let mut set = |key: &str, v: Option<serde_json::Value>| {
+            if let Some(v) = v {
+                flags.insert(key.into(), v);
+            }
+        };
+        set("env", self.env.map(|e| e.name().into()));
+        set("algorithm", self.algorithm.map(|a| a.name().into()));
+        set("steps", self.steps.map(Into::into));
+        set("seed", self.seed.map(Into::into));
+        set("epsilon", self.epsilon.map(Into::into));
+        layers.push(Layer::new("flags", flags));
+        rfx::lab::rl::configure(layers)
+    }
 }
 
 /// The settings `explore` and `compare` share.

@@ -74,6 +74,79 @@ impl Progress {
     }
 }
 
+/// A progress bar over the training steps of `rfx rl train` (hidden when stderr is not a
+/// terminal), with a line per report period above it.
+pub struct RlProgress {
+    bar: indicatif::ProgressBar,
+    every: u64,
+    next: u64,
+}
+
+impl RlProgress {
+    /// A bar over `steps` agent steps; a line is printed every `every` steps.
+    pub fn new(steps: u64, label: &str) -> Self {
+        let bar = indicatif::ProgressBar::new(steps);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix}{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        if !label.is_empty() {
+            bar.set_prefix(format!("{label}: "));
+        }
+        let every = (steps / 10).max(1);
+        RlProgress {
+            bar,
+            every,
+            next: every,
+        }
+    }
+
+    /// Shows one iteration: the agent's (or protagonist's) steps move the bar; the adversary's
+    /// return goes in the message.
+    pub fn show(&mut self, it: &rfx_core::record::message::RlIteration) {
+        let ret = it
+            .mean_return
+            .map_or_else(|| "-".to_string(), |r| format!("{r:.1}"));
+        if it.learner == "adversary" {
+            self.bar.set_message(format!("adversary return {ret}"));
+            return;
+        }
+        self.bar
+            .set_position(it.steps.min(self.bar.length().unwrap_or(u64::MAX)));
+        self.bar.set_message(format!("return {ret}"));
+        if it.steps >= self.next {
+            self.next = it.steps + self.every;
+            let line = format!(
+                "{}steps {:>8}  return {:>8}  loss {:>9.4}  value {:>9.4}  entropy {:.3}  kl {:.4}{}",
+                self.bar.prefix(),
+                it.steps,
+                ret,
+                it.loss,
+                it.value_loss,
+                it.entropy,
+                it.kl,
+                if it.regularizer > 0.0 {
+                    format!("  regulariser {:.4}", it.regularizer)
+                } else {
+                    String::new()
+                }
+            );
+            if self.bar.is_hidden() {
+                eprintln!("{line}");
+            } else {
+                self.bar.println(line);
+            }
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,7 +9,7 @@ use rfx_lab::robust::{self, RobustConfig};
 use rfx_lab::simulate::{StepRecord, rollout};
 use rfx_lab::{report, session};
 
-use super::{Cli, Command, Interrupt, Progress, seed_range};
+use super::{Cli, Command, Interrupt, Progress, RlCommand, RlProgress, seed_range};
 use crate as rfx;
 
 /// Runs the parsed command line.
@@ -189,6 +189,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             }
             Ok(())
         }
+        Command::Rl { command } => run_rl(command),
         Command::Inspect { path, recover } => {
             let log = if recover {
                 RunLog::recover(&path)?
@@ -258,6 +259,168 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 return Err(rfx::Error::file("standard output", e));
             }
             writeln!(out, "{summary}").map_err(|e| rfx::Error::file("standard output", e))?;
+            Ok(())
+        }
+    }
+}
+
+fn run_rl(command: RlCommand) -> rfx::Result<()> {
+    use rfx::lab::rl;
+    match command {
+        RlCommand::Train {
+            settings,
+            out,
+            attack_epsilons,
+            log,
+            no_log,
+            print_config,
+        } => {
+            let config = settings.resolve()?;
+            if print_config {
+                print!("{}", rl::config_toml(&config)?);
+                return Ok(());
+            }
+            // The agent file is checked before the first step.
+            OutputFile::new("--out", &out)?;
+            let interrupt = Interrupt::install()?;
+            let target = match (&log, no_log) {
+                (_, true) => None,
+                (Some(path), false) => Some(session::LogTarget::file(path)),
+                (None, false) => Some(session::LogTarget::dated("runs")),
+            };
+            eprintln!(
+                "training {} on {} for {} steps, seed {}",
+                config.algorithm, config.env, config.steps, config.seed
+            );
+            let mut progress = RlProgress::new(config.steps, "");
+            let outcome = rl::train_attacked(
+                &config,
+                target.as_ref(),
+                &attack_epsilons,
+                |it| {
+                    progress.show(it);
+                    interrupt.check()
+                },
+                |row| {
+                    eprintln!(
+                        "ε {:<5} {:<10} mean {:>8.1} ± {:.1}",
+                        row.epsilon, row.attack, row.mean, row.std
+                    );
+                    interrupt.check()
+                },
+            );
+            progress.finish();
+            let (trained, _) = outcome?;
+            trained.file.save(&out)?;
+            println!(
+                "trained {} in {:.1} s: unattacked return {:.1} ± {:.1} over {} episodes",
+                config.algorithm,
+                trained.seconds,
+                trained.nominal.mean,
+                trained.nominal.std,
+                trained.nominal.returns.len()
+            );
+            println!("agent written to {}", out.display());
+            if let Some(path) = &trained.log {
+                println!("run log written to {}", path.display());
+            }
+            Ok(())
+        }
+        RlCommand::Attack {
+            agent,
+            epsilons,
+            attacks,
+            episodes,
+            adversary_steps,
+            p_attack,
+            seed,
+            out,
+            log,
+        } => {
+            let file = rl::AgentFile::load(&agent)?;
+            let mut eval = file.config.evaluation.clone();
+            if !attacks.is_empty() {
+                eval.attacks = attacks;
+            }
+            if let Some(n) = episodes {
+                eval.episodes = n;
+            }
+            if let Some(n) = adversary_steps {
+                eval.adversary_steps = n;
+            }
+            if let Some(p) = p_attack {
+                eval.p_attack = p;
+            }
+            let epsilons = if epsilons.is_empty() {
+                eval.epsilons.clone()
+            } else {
+                epsilons
+            };
+            let out = out.map(|p| OutputFile::new("--out", &p)).transpose()?;
+            let interrupt = Interrupt::install()?;
+            let mut recorder = match &log {
+                Some(path) => Some(rfx::core::record::Recorder::create_with(
+                    path,
+                    rl::log_header(&file.config)?,
+                )?),
+                None => None,
+            };
+            let outcome = rl::attack(&file, &eval, &epsilons, seed, recorder.as_mut(), |row| {
+                eprintln!(
+                    "ε {:<5} {:<10} mean {:>8.1} ± {:.1}",
+                    row.epsilon, row.attack, row.mean, row.std
+                );
+                interrupt.check()
+            });
+            if let Some(r) = recorder {
+                let path = r.finish_message(outcome.as_ref().err().map(|e| e.to_string()))?;
+                eprintln!("run log written to {}", path.display());
+            }
+            let rows = outcome?;
+            print!("{}", rl::attack_table(&rows));
+            if let Some(out) = out {
+                let text = match out.format() {
+                    Format::Csv => rl::rows_csv(&rows),
+                    Format::Json => serde_json::to_string_pretty(&rows)
+                        .map_err(|e| rfx::Error::Config(e.to_string()))?,
+                };
+                out.write(&text)?;
+                eprintln!("results written to {}", out.path().display());
+            }
+            Ok(())
+        }
+        RlCommand::Compare {
+            settings,
+            algorithms,
+            seeds,
+            first_seed,
+            p_attack,
+            out,
+            log,
+        } => {
+            let config = settings.resolve()?;
+            let out = OutputFile::new("--out", &out)?;
+            let interrupt = Interrupt::install()?;
+            let report = rl::compare(
+                &config,
+                &algorithms,
+                seed_range(first_seed, seeds)?,
+                &p_attack,
+                log.as_deref(),
+                |line| {
+                    eprintln!("{line}");
+                    interrupt.check()
+                },
+                || interrupt.check(),
+            )?;
+            print!("{}", report.table());
+            let text = match out.format() {
+                Format::Csv => report.csv(),
+                Format::Json => serde_json::to_string_pretty(&report)
+                    .map_err(|e| rfx::Error::Config(e.to_string()))?,
+            };
+            out.write(&text)?;
+            eprintln!("results written to {}", out.path().display());
             Ok(())
         }
     }

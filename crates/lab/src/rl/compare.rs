@@ -136,7 +136,8 @@ pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
 }
 
 /// Trains and attacks every (algorithm, seed) of the protocol; `progress` receives a line
-/// per finished agent. With `log_dir`, each training run writes a dated MCAP log there with
+/// per finished agent, and `check` runs at every iteration (its error, a Ctrl-C say, stops
+/// the comparison; the run in progress finishes its log with it). With `log_dir`, each training run writes a dated MCAP log there with
 /// its iterations and its attacked and unattacked returns.
 pub fn compare(
     config: &RlConfig,
@@ -145,6 +146,7 @@ pub fn compare(
     p_attacks: &[f64],
     log_dir: Option<&Path>,
     mut progress: impl FnMut(String) -> rfx_core::Result<()>,
+    check: impl Fn() -> rfx_core::Result<()>,
 ) -> Result<CompareReport> {
     config.validate()?;
     if algorithms.is_empty() || seeds.is_empty() {
@@ -216,7 +218,7 @@ pub fn compare(
             config.evaluation.epsilons.clone()
         };
         let (trained, attacked) =
-            train_attacked(run, target.as_ref(), &epsilons, |_| Ok(()), |_| Ok(()))?;
+            train_attacked(run, target.as_ref(), &epsilons, |_| check(), |_| check())?;
         let strongest = attacked
             .iter()
             .map(|r| r.mean)

@@ -37,7 +37,7 @@ use rfx_sim::{
 
 pub use agent::{AGENT_FORMAT, AgentFile, SavedAgent};
 pub use compare::{CompareReport, Summary, compare, rows_csv, summarize};
-pub use run::{AttackRow, Trained, attack, train, train_attacked};
+pub use run::{AttackRow, Trained, attack, attack_table, log_header, train, train_attacked};
 
 use crate::error::Result;
 use crate::settings::{Layer, merge};

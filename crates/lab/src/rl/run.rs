@@ -96,7 +96,9 @@ impl AttackRow {
     }
 }
 
-fn header(config: &RlConfig) -> Result<RunConfig> {
+/// The `/run/config` of an `rfx rl` log: the settings, the system, the algorithm as the
+/// strategy.
+pub fn log_header(config: &RlConfig) -> Result<RunConfig> {
     let world = config.env.worlds(1)?.remove(0);
     let bounds = world.action_bounds();
     Ok(RunConfig {
@@ -180,7 +182,9 @@ pub fn train_attacked(
 ) -> Result<(Trained, Vec<AttackRow>)> {
     config.validate()?;
     let start = Instant::now();
-    let mut recorder = log.map(|l| l.create_with(header(config)?)).transpose()?;
+    let mut recorder = log
+        .map(|l| l.create_with(log_header(config)?))
+        .transpose()?;
     let outcome = train_logged(config, recorder.as_mut(), &mut progress, start).and_then(|t| {
         let rows = if epsilons.is_empty() {
             Vec::new()
@@ -409,4 +413,27 @@ pub fn attack(
         }
     }
     Ok(rows)
+}
+
+/// Attack rows as a text table.
+pub fn attack_table(rows: &[AttackRow]) -> String {
+    use std::fmt::Write as _;
+    let mut out = format!(
+        "{:<9} {:>5} {:>6} {:<10} {:>8} {:>9} {:>8}\n",
+        "algorithm", "seed", "ε", "attack", "p_attack", "mean", "std"
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{:<9} {:>5} {:>6} {:<10} {:>8} {:>9.1} {:>8.1}",
+            r.algorithm.name(),
+            r.seed,
+            r.epsilon,
+            r.attack.name(),
+            r.p_attack,
+            r.mean,
+            r.std
+        );
+    }
+    out
 }
