@@ -19,3 +19,4 @@ mod memory_limits;
 mod messages;
 mod outputs;
 mod record_log;
+mod rl;

@@ -35,10 +35,14 @@ pub fn inspect(log: &rfx_core::record::RunLog) -> Result<String> {
         h["schema_version"]
     );
     let _ = writeln!(out, "\n[settings]");
-    out.push_str(&crate::settings::to_toml(&log.config()?)?);
-    let _ = writeln!(out, "\n[episodes] {} complete", log.episodes.len());
-    out.push_str(&episode_table(&log.episodes));
-    out.push_str(&crate::robust::results_table(log));
+    if crate::rl::is_rl_log(log) {
+        out.push_str(&crate::rl::log_tables(log)?);
+    } else {
+        out.push_str(&crate::settings::to_toml(&log.config()?)?);
+        let _ = writeln!(out, "\n[episodes] {} complete", log.episodes.len());
+        out.push_str(&episode_table(&log.episodes));
+        out.push_str(&crate::robust::results_table(log));
+    }
     let _ = writeln!(out, "\n[channels]");
     let _ = writeln!(
         out,

@@ -392,3 +392,65 @@ fn dqn_config(config: &RlConfig) -> DqnConfig {
         ..config.dqn.clone()
     }
 }
+
+/// Whether `log` is a run log of `rfx rl` (its `/run/config` names an `rfx rl` algorithm).
+pub fn is_rl_log(log: &rfx_core::record::RunLog) -> bool {
+    log.header["strategy"]
+        .as_str()
+        .is_some_and(|s| s.parse::<Algorithm>().is_ok())
+        && log.header["config"].get("algorithm").is_some()
+}
+
+/// What `rfx inspect` prints of an `rfx rl` log after its status line: the settings as
+/// TOML, the iterations (every tenth, and the last, of each learner) and the returns under
+/// each attack.
+pub fn log_tables(log: &rfx_core::record::RunLog) -> Result<String> {
+    use std::fmt::Write as _;
+    let config: RlConfig = serde_json::from_value(log.header["config"].clone())
+        .map_err(|e| crate::Error::Config(format!("{}: /run/config: {e}", log.path.display())))?;
+    let mut out = config_toml(&config)?;
+    let iterations = log.messages("/rl/iteration");
+    let _ = writeln!(out, "\n[iterations] {}", iterations.len());
+    let _ = writeln!(
+        out,
+        "{:<12} {:>9} {:>9} {:>10} {:>10} {:>8} {:>8} {:>10}",
+        "learner", "iteration", "steps", "return", "loss", "entropy", "kl", "regulariser"
+    );
+    let n = iterations.len();
+    for (i, (_, m)) in iterations.iter().enumerate() {
+        let it: rfx_core::record::message::RlIteration = serde_json::from_value(m.clone())
+            .map_err(|e| crate::Error::Config(format!("/rl/iteration: {e}")))?;
+        if !it.iteration.is_multiple_of(10) && i + 1 != n && it.iteration != 1 {
+            continue;
+        }
+        let ret = it
+            .mean_return
+            .map_or_else(|| "-".to_string(), |r| format!("{r:.1}"));
+        let _ = writeln!(
+            out,
+            "{:<12} {:>9} {:>9} {:>10} {:>10.4} {:>8.3} {:>8.4} {:>10.4}",
+            it.learner, it.iteration, it.steps, ret, it.loss, it.entropy, it.kl, it.regularizer
+        );
+    }
+    let evaluations = log.messages("/rl/evaluation");
+    let _ = writeln!(out, "\n[returns] {} evaluations", evaluations.len());
+    let _ = writeln!(
+        out,
+        "{:<10} {:>6} {:>8} {:>9} {:>9}",
+        "attack", "ε", "p_attack", "episodes", "mean"
+    );
+    for (_, m) in evaluations {
+        let e: rfx_core::record::message::RlEvaluation = serde_json::from_value(m.clone())
+            .map_err(|e| crate::Error::Config(format!("/rl/evaluation: {e}")))?;
+        let _ = writeln!(
+            out,
+            "{:<10} {:>6} {:>8} {:>9} {:>9.1}",
+            e.attack,
+            e.epsilon,
+            e.p_attack,
+            e.returns.len(),
+            e.mean
+        );
+    }
+    Ok(out)
+}

@@ -15,6 +15,7 @@ mod explore_pendulum;
 mod model_error;
 mod outputs;
 mod record_log;
+mod rl_runs;
 mod robust_eval;
 mod robust_joint;
 mod robust_model;

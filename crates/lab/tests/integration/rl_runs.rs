@@ -1,0 +1,207 @@
+//! `rfx rl`'s application layer: agent files, run logs, interrupted runs, settings errors and
+//! the protocol's medians.
+
+use rfx_core::record::RunLog;
+use rfx_core::rl::attack::AttackKind;
+use rfx_lab::rl::{self, AgentFile, Algorithm, AttackRow, RlConfig, RlEnv};
+use rfx_lab::session::LogTarget;
+use rfx_lab::settings::Layer;
+
+use crate::common::log_dir;
+
+fn smoke(algorithm: Algorithm) -> RlConfig {
+    let mut c = RlConfig {
+        algorithm,
+        steps: 2048,
+        ..RlConfig::default()
+    };
+    c.evaluation.episodes = 2;
+    c.evaluation.epsilons = vec![0.3];
+    c.evaluation.adversary_steps = 2048;
+    c.evaluation.std_episodes = 5;
+    c.dqn.learning_starts = 500;
+    c
+}
+
+#[test]
+fn an_agent_file_round_trips_and_acts_the_same() {
+    let dir = log_dir("rl-agent");
+    for algorithm in [Algorithm::Ppo, Algorithm::Dqn] {
+        let trained = rl::train(&smoke(algorithm), None, |_| Ok(())).unwrap();
+        let path = dir.join(format!("{algorithm}.json"));
+        trained.file.save(&path).unwrap();
+        let back = AgentFile::load(&path).unwrap();
+        assert_eq!(back, trained.file);
+        let obs: Vec<f64> = (0..5 * 7)
+            .map(|i| ((i * 13 % 9) as f64 - 4.0) / 20.0)
+            .collect();
+        let a = trained.file.agent.as_agent().act(&obs, 7).unwrap();
+        let b = back.agent.as_agent().act(&obs, 7).unwrap();
+        assert_eq!(a, b);
+        // The same evaluation from the loaded file gives the same returns.
+        let eval = trained.file.config.evaluation.clone();
+        let rows = rl::attack(&back, &eval, &[0.3], 0, None, |_| Ok(())).unwrap();
+        assert_eq!(rows[0].returns, trained.nominal.returns, "{algorithm}");
+    }
+}
+
+#[test]
+fn a_file_that_is_not_an_agent_is_refused_with_what_it_is() {
+    let dir = log_dir("rl-not-agent");
+    let path = dir.join("settings.json");
+    std::fs::write(&path, r#"{"format": "something-else", "steps": 3}"#).unwrap();
+    let err = AgentFile::load(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("not an agent file") && err.contains("rfx-rl-agent"),
+        "{err}"
+    );
+    std::fs::write(&path, "not json").unwrap();
+    let err = AgentFile::load(&path).unwrap_err().to_string();
+    assert!(err.contains("not an agent file"), "{err}");
+}
+
+#[test]
+fn the_run_log_holds_every_iteration_and_the_attacked_and_unattacked_returns() {
+    let dir = log_dir("rl-log");
+    let path = dir.join("run.mcap");
+    let config = RlConfig {
+        steps: 4096,
+        ..smoke(Algorithm::Ppo)
+    };
+    let (trained, rows) = rl::train_attacked(
+        &config,
+        Some(&LogTarget::file(&path)),
+        &[0.3],
+        |_| Ok(()),
+        |_| Ok(()),
+    )
+    .unwrap();
+    assert_eq!(trained.log.as_deref(), Some(path.as_path()));
+    let log = RunLog::open(&path).unwrap();
+    assert!(rl::is_rl_log(&log));
+    assert_eq!(log.count("/rl/iteration"), trained.history.len());
+    assert_eq!(trained.history.len(), 2);
+    // The unattacked returns after training, then the attack table (its own unattacked row
+    // and one row per attack).
+    assert_eq!(log.count("/rl/evaluation"), 1 + rows.len());
+    assert_eq!(rows.len(), 1 + config.evaluation.attacks.len());
+    let text = rfx_lab::inspect::inspect(&log).unwrap();
+    assert!(
+        text.contains("[iterations] 2") && text.contains("divergence"),
+        "{text}"
+    );
+}
+
+#[test]
+fn an_interrupted_run_finishes_its_log_as_failed_with_the_iterations_before() {
+    let dir = log_dir("rl-interrupt");
+    let path = dir.join("run.mcap");
+    let config = RlConfig {
+        steps: 8192,
+        ..smoke(Algorithm::Ppo)
+    };
+    let mut seen = 0;
+    let err = rl::train(&config, Some(&LogTarget::file(&path)), |_| {
+        seen += 1;
+        if seen == 2 {
+            Err(rfx_core::Error::Interrupted {
+                reason: "test".into(),
+            })
+        } else {
+            Ok(())
+        }
+    })
+    .unwrap_err();
+    assert!(err.to_string().contains("interrupted"), "{err}");
+    let log = RunLog::open(&path).unwrap();
+    assert_eq!(log.count("/rl/iteration"), 2);
+    match log.end {
+        Some(rfx_core::record::RunEnd::Failed(e)) => assert!(e.contains("interrupted"), "{e}"),
+        other => panic!("expected a failed end, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_rl_settings_name_the_setting() {
+    let check = |toml: &str, needle: &str| {
+        let err = rl::configure([Layer::toml("test", toml).unwrap()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(needle),
+            "`{toml}`: `{err}` should name `{needle}`"
+        );
+    };
+    check("epsilon = -0.1", "epsilon");
+    check("steps = 0", "steps");
+    check("[ppo]\ngamma = 1.5", "gamma");
+    check("[ppo]\nhidden = []\nminibatch = 99999", "minibatch");
+    check("[dqn]\nminibatch = 64\nbuffer = 10", "minibatch");
+    check("env = \"pendulum\"\nalgorithm = \"ddqn\"", "discrete");
+    check("[evaluation]\nepsilons = []", "epsilons");
+    check("[evaluation]\np_attack = 2.0", "p_attack");
+    check("algorithm = \"sac\"", "a-ppo");
+    check("[ppo]\nlearning_rate = 0.1", "learning_rate");
+}
+
+fn row(algorithm: Algorithm, seed: u64, epsilon: f64, attack: AttackKind, mean: f64) -> AttackRow {
+    AttackRow {
+        env: RlEnv::CartPole,
+        algorithm,
+        seed,
+        train_epsilon: 0.0,
+        train_p_attack: 1.0,
+        epsilon,
+        attack,
+        p_attack: 1.0,
+        mean,
+        std: 0.0,
+        returns: vec![mean],
+    }
+}
+
+#[test]
+fn the_protocol_reports_medians_of_each_agents_strongest_attack() {
+    use AttackKind::{Divergence, None, Random};
+    let mut rows = Vec::new();
+    // Three seeds: nominal 500, 400, 300; the strongest attack differs per seed.
+    for (seed, nominal, random, divergence) in [
+        (0, 500.0, 450.0, 100.0),
+        (1, 400.0, 200.0, 390.0),
+        (2, 300.0, 250.0, 260.0),
+    ] {
+        rows.push(row(Algorithm::Ppo, seed, 0.0, None, nominal));
+        rows.push(row(Algorithm::Ppo, seed, 0.3, Random, random));
+        rows.push(row(Algorithm::Ppo, seed, 0.3, Divergence, divergence));
+    }
+    let s = rl::summarize(&rows);
+    assert_eq!(s.len(), 1);
+    assert_eq!(s[0].seeds, 3);
+    assert_eq!(s[0].nominal, 400.0);
+    // Strongest per seed: 100, 200, 250; their median.
+    assert_eq!(s[0].strongest, 200.0);
+    assert_eq!(s[0].kept, 0.5);
+    assert_eq!(s[0].per_attack, vec![(Random, 250.0), (Divergence, 260.0)]);
+}
+
+#[test]
+fn a_small_comparison_trains_each_algorithm_per_seed_and_a_ppo_per_epsilon() {
+    let mut config = smoke(Algorithm::Ppo);
+    config.evaluation.epsilons = vec![0.1, 0.3];
+    config.evaluation.attacks = vec![AttackKind::Random];
+    let report = rl::compare(
+        &config,
+        &[Algorithm::Ppo, Algorithm::APpo],
+        0..2,
+        &[],
+        None,
+        |_| Ok(()),
+        || Ok(()),
+    )
+    .unwrap();
+    // PPO: 2 seeds × (nominal + 2 ε); A-PPO: 2 seeds × 2 ε × (nominal + 1).
+    assert_eq!(report.rows.len(), 2 * 3 + 2 * 2 * 2);
+    assert_eq!(report.summaries.len(), 2 + 2);
+    assert!(report.table().contains("a-ppo"));
+    assert!(report.csv().lines().count() == report.rows.len() + 1);
+}
