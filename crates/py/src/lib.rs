@@ -12,6 +12,7 @@ mod env;
 mod errors;
 mod explore;
 mod model;
+mod rl;
 mod robust;
 mod settings;
 mod system;
@@ -44,6 +45,10 @@ fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(explore::explore_python, m)?)?;
     m.add_function(wrap_pyfunction!(robust::robust_config, m)?)?;
     m.add_function(wrap_pyfunction!(robust::robust_run, m)?)?;
+    m.add_function(wrap_pyfunction!(rl::rl_config, m)?)?;
+    m.add_function(wrap_pyfunction!(rl::rl_train, m)?)?;
+    m.add_function(wrap_pyfunction!(rl::rl_compare, m)?)?;
+    m.add_class::<rl::RlAgent>()?;
     m.add_class::<env::Env>()?;
     m.add_class::<model::Model>()?;
     m.add_class::<explore::Run>()?;

@@ -365,7 +365,10 @@ pub fn attack(
 ) -> Result<Vec<AttackRow>> {
     let mut checked = file.config.clone();
     checked.evaluation = eval.clone();
-    checked.evaluation.epsilons = epsilons.to_vec();
+    // No radii is a valid request (only the unattacked returns); the ones given are checked.
+    if !epsilons.is_empty() {
+        checked.evaluation.epsilons = epsilons.to_vec();
+    }
     checked.validate()?;
     let d = file.observation_std.len();
     let mut rows = Vec::new();

@@ -7,6 +7,8 @@ The engine is written in Rust (``rfx._rfx``); this package is its Python face:
 - :mod:`rfx.envs` has the built-in simulators as Gymnasium environments
   (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``);
 - :mod:`rfx.models` the models on numpy arrays;
+- :mod:`rfx.rl` trains model-free agents (PPO, A-PPO, DQN, Double DQN) and attacks their
+  observations (``rfx rl``);
 - :func:`robust` runs the robustness experiments of ``rfx robust`` (φ table, parameter
   sweep, worst case against a trained adversary, RH-UCRL on a learned model);
 - :mod:`rfx.logs` reads run logs, :mod:`rfx.plot` draws them (needs matplotlib).
@@ -23,7 +25,7 @@ from rfx.errors import (
     RfxError,
     SimError,
 )
-from rfx import envs, logs, models
+from rfx import envs, logs, models, rl
 from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
 from rfx.robust import RobustReport, robust, robust_config
 
@@ -40,6 +42,7 @@ __all__ = [
     "RobustReport",
     "envs",
     "models",
+    "rl",
     "logs",
     "RfxError",
     "ConfigError",

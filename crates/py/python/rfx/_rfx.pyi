@@ -93,3 +93,35 @@ def robust_run(
     progress: bool = True,
 ) -> tuple[str, str, str]:
     """Markdown, JSON and CSV of one `rfx robust` experiment."""
+
+class RlAgent:
+    """A trained ``rfx rl`` agent (an agent file in memory)."""
+
+    observation_dim: int
+    discrete_actions: int | None
+    observation_std: np.ndarray
+    @staticmethod
+    def load(path: str) -> RlAgent: ...
+    @staticmethod
+    def from_json(text: str) -> RlAgent: ...
+    def save(self, path: str) -> None: ...
+    def config(self) -> str: ...
+    def to_json(self) -> str: ...
+    def act(self, observations: np.ndarray) -> np.ndarray: ...
+    def attack(
+        self, epsilons: list[float], evaluation: str = "{}", seed: int = 0, progress: bool = True
+    ) -> str: ...
+
+def rl_config(layers: Layers = []) -> str: ...
+def rl_train(
+    layers: Layers = [], log: str | None = None, progress: bool = True
+) -> tuple[RlAgent, str, str, str | None]: ...
+def rl_compare(
+    layers: Layers = [],
+    algorithms: list[str] = ["ppo", "a-ppo", "dqn", "ddqn"],
+    seeds: int = 11,
+    first_seed: int = 0,
+    p_attack: list[float] = [],
+    log: str | None = None,
+    progress: bool = True,
+) -> tuple[str, str, str]: ...

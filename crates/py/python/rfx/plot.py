@@ -34,7 +34,7 @@ import numpy as np
 from rfx.logs import Run, load
 
 __all__ = ["uncertainty", "model_error", "returns", "sigma_map", "phi", "sweep", "adversary", "model",
-           "mass_sweep", "main"]
+           "mass_sweep", "learning_curves", "attack_table", "rl_summary", "main"]
 
 MASS_SWEEP_HEADER = "seed,strategy,mass,adversary,return"
 
@@ -370,6 +370,75 @@ def mass_sweep(path, *, out=None):
         values = [np.array([per_seed[m] for m in masses]) for per_seed in seeds.values()]
         _band(ax, np.array(masses), values, strategy, log=False)
     _curves_done(ax, "mass multiplier", "swing-up return, no disturbance")
+    return _finish(fig, out)
+
+
+def learning_curves(agents, *, out=None):
+    """Mean training return against environment steps, one line per agent (``rfx.rl.train``
+    results; the adversary's iterations of black-box A-PPO are left out)."""
+    if not isinstance(agents, (list, tuple)):
+        agents = [agents]
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0), constrained_layout=True)
+    for agent in agents:
+        steps, ret = agent.learning_curve()
+        c = agent.config
+        ax.plot(steps, ret, label=f"{c['algorithm']} seed {c['seed']}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("mean training return")
+    ax.legend(fontsize="small")
+    return _finish(fig, out)
+
+
+def attack_table(rows, *, out=None):
+    """Mean return under each attack against ε (rows of ``Agent.attack``; the unattacked
+    return is the dashed line)."""
+    if hasattr(rows, "rows"):
+        rows = rows.rows
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.0, 4.0), constrained_layout=True)
+    nominal = [r["mean"] for r in rows if r["attack"] == "none"]
+    by_attack: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for r in rows:
+        if r["attack"] != "none":
+            by_attack[r["attack"]].append((r["epsilon"], r["mean"]))
+    for attack, points in by_attack.items():
+        points.sort()
+        ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", label=attack)
+    if nominal:
+        ax.axhline(nominal[0], linestyle="--", color="black", label="unattacked")
+    ax.set_xlabel("ε (× each observation's std under a random policy)")
+    ax.set_ylabel("mean return")
+    ax.legend(fontsize="small")
+    return _finish(fig, out)
+
+
+def rl_summary(summaries, *, out=None):
+    """``rfx rl compare``: median nominal and strongest-attack return per algorithm (and
+    training setting), one panel per ε."""
+    if hasattr(summaries, "summaries"):
+        summaries = summaries.summaries
+    epsilons = sorted({s["epsilon"] for s in summaries})
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(epsilons), figsize=(4.0 * len(epsilons), 4.0),
+                             constrained_layout=True, squeeze=False)
+    for ax, eps in zip(axes[0], epsilons):
+        at = [s for s in summaries if s["epsilon"] == eps]
+        labels = []
+        for s in at:
+            label = s["algorithm"]
+            if s["train_epsilon"] > 0:
+                label += f"\nε {s['train_epsilon']}"
+            if s["train_p_attack"] != 1.0:
+                label += f" p {s['train_p_attack']}"
+            labels.append(label)
+        x = np.arange(len(at))
+        ax.bar(x - 0.2, [s["nominal"] for s in at], 0.4, label="nominal")
+        ax.bar(x + 0.2, [s["strongest"] for s in at], 0.4, label="strongest attack")
+        ax.set_xticks(x, labels, fontsize="small")
+        ax.set_title(f"ε = {eps}")
+        ax.set_ylabel("median return")
+    axes[0][0].legend(fontsize="small")
     return _finish(fig, out)
 
 
