@@ -335,3 +335,46 @@ fn a_learned_adversary_lowers_a_frozen_agents_return_and_is_harmless_at_epsilon_
         }
     }
 }
+
+#[test]
+fn black_box_a_ppo_alternates_its_phases_and_repeats_at_one_and_two_threads() {
+    use rfx_core::rl::attack::{Alternation, Learner};
+    let radius: Vec<f64> = random_std().iter().map(|s| 0.3 * s).collect();
+    let schedule = Alternation {
+        protagonist_iterations: 2,
+        adversary_iterations: 1,
+        p_attack: 0.5,
+        adversary: small(None, Objective::Clip { range: 0.2 }),
+    };
+    let task = CartPoleBalance::default();
+    let make = |n: usize| Ok(balance_worlds(n));
+    let run = || {
+        attack::train_alternating(
+            small(None, Objective::Clip { range: 0.2 }),
+            &schedule,
+            &make,
+            &task,
+            ActionSpace::left_right(),
+            500,
+            radius.clone(),
+            5 * 256,
+            3,
+            |_, _| Ok(()),
+        )
+        .unwrap()
+    };
+    let one = with_threads(1, run);
+    let two = with_threads(2, run);
+    let order: Vec<Learner> = one.history.iter().map(|(l, _)| *l).collect();
+    use Learner::{Adversary as A, Protagonist as P};
+    // 5 protagonist iterations of 256 steps, in phases of 2, with an adversary phase between.
+    assert_eq!(order, vec![P, P, A, P, P, A, P]);
+    assert_eq!(one.agent, two.agent);
+    assert_eq!(one.adversary, two.adversary);
+    // The adversary earns the negated reward.
+    for (l, it) in &one.history {
+        if let (A, Some(r)) = (l, it.mean_return()) {
+            assert!(r < 0.0, "adversary return {r}");
+        }
+    }
+}
