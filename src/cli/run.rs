@@ -407,9 +407,13 @@ fn run_rl(command: RlCommand) -> rfx::Result<()> {
                 seed_range(first_seed, seeds)?,
                 &p_attack,
                 log.as_deref(),
-                |line| {
+                |line, rows| {
                     eprintln!("{line}");
-                    interrupt.check()
+                    // Rewritten after every agent: a study stopped part-way keeps its rows.
+                    if out.format() == Format::Csv {
+                        out.write(&rl::rows_csv(rows))?;
+                    }
+                    Ok(interrupt.check()?)
                 },
                 || interrupt.check(),
             )?;

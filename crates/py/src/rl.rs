@@ -228,7 +228,7 @@ pub fn rl_compare(
             first_seed..end,
             &p_attack,
             log.as_deref(),
-            |line| {
+            |line, _| {
                 if progress {
                     eprintln!("{line}");
                 }

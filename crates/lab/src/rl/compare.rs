@@ -136,7 +136,8 @@ pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
 }
 
 /// Trains and attacks every (algorithm, seed) of the protocol; `progress` receives a line
-/// per finished agent, and `check` runs at every iteration (its error, a Ctrl-C say, stops
+/// per finished agent with every row so far (a front end rewrites its output with them, so
+/// that a study stopped part-way keeps every finished agent), and `check` runs at every iteration (its error, a Ctrl-C say, stops
 /// the comparison; the run in progress finishes its log with it). With `log_dir`, each training run writes a dated MCAP log there with
 /// its iterations and its attacked and unattacked returns.
 pub fn compare(
@@ -145,7 +146,7 @@ pub fn compare(
     seeds: std::ops::Range<u64>,
     p_attacks: &[f64],
     log_dir: Option<&Path>,
-    mut progress: impl FnMut(String) -> rfx_core::Result<()>,
+    mut progress: impl FnMut(&str, &[AttackRow]) -> Result<()>,
     check: impl Fn() -> rfx_core::Result<()>,
 ) -> Result<CompareReport> {
     config.validate()?;
@@ -223,7 +224,7 @@ pub fn compare(
             .iter()
             .map(|r| r.mean)
             .fold(f64::INFINITY, f64::min);
-        progress(format!(
+        let line = format!(
             "[{}/{}] {} seed {}{}: nominal {:.1}, strongest attack {:.1} ({:.0} s)",
             i + 1,
             runs.len(),
@@ -240,7 +241,7 @@ pub fn compare(
             trained.nominal.mean,
             strongest,
             trained.seconds,
-        ))?;
+        );
         seconds.push(trained.seconds);
         rows.push(trained.nominal);
         rows.extend(
@@ -248,6 +249,7 @@ pub fn compare(
                 .into_iter()
                 .filter(|r| r.attack != AttackKind::None),
         );
+        progress(&line, &rows)?;
     }
     let summaries = summarize(&rows);
     Ok(CompareReport {

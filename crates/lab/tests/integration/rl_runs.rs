@@ -189,16 +189,22 @@ fn a_small_comparison_trains_each_algorithm_per_seed_and_a_ppo_per_epsilon() {
     let mut config = smoke(Algorithm::Ppo);
     config.evaluation.epsilons = vec![0.1, 0.3];
     config.evaluation.attacks = vec![AttackKind::Random];
+    let mut counts = Vec::new();
     let report = rl::compare(
         &config,
         &[Algorithm::Ppo, Algorithm::APpo],
         0..2,
         &[],
         None,
-        |_| Ok(()),
+        |_, so_far| {
+            counts.push(so_far.len());
+            Ok(())
+        },
         || Ok(()),
     )
     .unwrap();
+    // Every finished agent's rows are handed over as soon as it is attacked.
+    assert_eq!(counts, vec![3, 6, 8, 10, 12, 14]);
     // PPO: 2 seeds × (nominal + 2 ε); A-PPO: 2 seeds × 2 ε × (nominal + 1).
     assert_eq!(report.rows.len(), 2 * 3 + 2 * 2 * 2);
     assert_eq!(report.summaries.len(), 2 + 2);
