@@ -34,22 +34,58 @@ use crate::seed::derive;
 /// Rows of a minibatch whose gradient one task computes.
 const CHUNK: usize = 16;
 
-/// The policy objective.
+crate::name_enum! {
+    /// Which surrogate PPO optimises.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum ObjectiveKind as "ppo objective" {
+        /// The clipped surrogate with ratio range `1 ± clip_range`.
+        Clip => "clip",
+        /// The KL-penalised surrogate with a coefficient adapted towards `kl_target`.
+        AdaptiveKl => "adaptive-kl" | "adaptive_kl" | "kl",
+    }
+}
+
+/// The policy objective: its kind and the settings of both kinds, so that a settings file
+/// can switch the kind without restating the rest.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Objective {
-    /// The clipped surrogate with ratio range `1 ± range`.
-    Clip {
-        /// `c`, typically 0.2.
-        range: f64,
-    },
-    /// The KL-penalised surrogate with a coefficient adapted towards `target`.
-    AdaptiveKl {
-        /// The KL per iteration the coefficient aims at, typically 0.01.
-        target: f64,
-        /// The coefficient's first value, typically 1.
-        initial_beta: f64,
-    },
+#[serde(deny_unknown_fields, default)]
+pub struct Objective {
+    /// Which surrogate.
+    pub kind: ObjectiveKind,
+    /// `c` of the clipped surrogate, typically 0.2.
+    pub clip_range: f64,
+    /// The KL per iteration the adaptive coefficient aims at, typically 0.01.
+    pub kl_target: f64,
+    /// The adaptive coefficient's first value, typically 1.
+    pub initial_beta: f64,
+}
+
+impl Default for Objective {
+    fn default() -> Self {
+        Objective::clip(0.2)
+    }
+}
+
+impl Objective {
+    /// The clipped surrogate with range `1 ± range`.
+    pub fn clip(range: f64) -> Objective {
+        Objective {
+            kind: ObjectiveKind::Clip,
+            clip_range: range,
+            kl_target: 0.01,
+            initial_beta: 1.0,
+        }
+    }
+
+    /// The adaptive-KL surrogate aiming at `target`, starting at `initial_beta`.
+    pub fn adaptive_kl(target: f64, initial_beta: f64) -> Objective {
+        Objective {
+            kind: ObjectiveKind::AdaptiveKl,
+            kl_target: target,
+            initial_beta,
+            ..Objective::clip(0.2)
+        }
+    }
 }
 
 /// A-PPO's state-adversarial regulariser.
@@ -113,7 +149,7 @@ impl Default for PpoConfig {
             minibatch: 64,
             gamma: 0.99,
             lambda: 0.95,
-            objective: Objective::Clip { range: 0.2 },
+            objective: Objective::clip(0.2),
             lr: 3e-4,
             anneal_lr: false,
             entropy_coef: 0.0,
@@ -183,16 +219,9 @@ impl PpoConfig {
             ));
         }
         Gae::new(self.gamma, self.lambda)?;
-        match self.objective {
-            Objective::Clip { range } => positive("ppo clip range", range)?,
-            Objective::AdaptiveKl {
-                target,
-                initial_beta,
-            } => {
-                positive("ppo kl target", target)?;
-                non_negative("ppo initial beta", initial_beta)?;
-            }
-        }
+        positive("ppo objective.clip_range", self.objective.clip_range)?;
+        positive("ppo objective.kl_target", self.objective.kl_target)?;
+        non_negative("ppo objective.initial_beta", self.objective.initial_beta)?;
         positive("ppo lr", self.lr)?;
         non_negative("ppo entropy_coef", self.entropy_coef)?;
         positive("ppo max_grad_norm", self.max_grad_norm)?;
@@ -341,9 +370,9 @@ impl Ppo {
         let critic = Net::new(&sizes, config.activation, derive(seed, 2))?;
         let actor_len = policy.actor().param_count() + policy.log_std().len();
         let critic_len = critic.param_count();
-        let beta = match config.objective {
-            Objective::Clip { .. } => 0.0,
-            Objective::AdaptiveKl { initial_beta, .. } => initial_beta,
+        let beta = match config.objective.kind {
+            ObjectiveKind::Clip => 0.0,
+            ObjectiveKind::AdaptiveKl => config.objective.initial_beta,
         };
         Ok(Ppo {
             actor_opt: Adam::with_epsilon(actor_len, config.lr, 1e-5)?,
@@ -609,7 +638,8 @@ impl Ppo {
         }
         let (kl, entropy) = self.kl_and_entropy(r)?;
         let beta_used = self.beta;
-        if let Objective::AdaptiveKl { target, .. } = self.config.objective {
+        if self.config.objective.kind == ObjectiveKind::AdaptiveKl {
+            let target = self.config.objective.kl_target;
             if kl > 1.5 * target {
                 self.beta *= 2.0;
             } else if kl < target / 1.5 {
@@ -664,8 +694,9 @@ impl Ppo {
             let ratio = (policy.log_prob(new, action) - r.log_probs[i]).exp();
             let a = adv[j];
             // ∂loss/∂ log π(a|s) of this row, before the 1/m of the mean.
-            let (loss, d_logp) = match self.config.objective {
-                Objective::Clip { range } => {
+            let (loss, d_logp) = match self.config.objective.kind {
+                ObjectiveKind::Clip => {
+                    let range = self.config.objective.clip_range;
                     let clamped = ratio.clamp(1.0 - range, 1.0 + range);
                     if (ratio - clamped).abs() > 0.0 {
                         clipped += 1;
@@ -676,7 +707,7 @@ impl Ppo {
                         (-clamped * a, 0.0)
                     }
                 }
-                Objective::AdaptiveKl { .. } => (-ratio * a, -ratio * a),
+                ObjectiveKind::AdaptiveKl => (-ratio * a, -ratio * a),
             };
             policy_loss += loss * inv_m;
             let row_grad = &mut d_out[j * k..(j + 1) * k];

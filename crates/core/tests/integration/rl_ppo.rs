@@ -166,10 +166,7 @@ fn same_seed_same_agent_at_one_and_two_threads() {
         weight: 1.0,
         steps: 3,
     });
-    let kl = Objective::AdaptiveKl {
-        target: 0.01,
-        initial_beta: 1.0,
-    };
+    let kl = Objective::adaptive_kl(0.01, 1.0);
     for space in [
         ActionSpace::left_right(),
         ActionSpace::continuous(1).unwrap(),
@@ -184,7 +181,7 @@ fn same_seed_same_agent_at_one_and_two_threads() {
                 500,
                 radius.clone(),
                 0.5,
-                small(None, Objective::Clip { range: 0.2 }),
+                small(None, Objective::clip(0.2)),
                 512,
                 6,
                 |_, _| Ok(()),
@@ -255,7 +252,7 @@ fn bad_settings_are_typed_errors_naming_the_setting() {
         "envs",
     );
     let agent = train(
-        small(None, Objective::Clip { range: 0.2 }),
+        small(None, Objective::clip(0.2)),
         ActionSpace::left_right(),
         256,
         0,
@@ -344,13 +341,13 @@ fn black_box_a_ppo_alternates_its_phases_and_repeats_at_one_and_two_threads() {
         protagonist_iterations: 2,
         adversary_iterations: 1,
         p_attack: 0.5,
-        adversary: small(None, Objective::Clip { range: 0.2 }),
+        adversary: small(None, Objective::clip(0.2)),
     };
     let task = CartPoleBalance::default();
     let make = |n: usize| Ok(balance_worlds(n));
     let run = || {
         attack::train_alternating(
-            small(None, Objective::Clip { range: 0.2 }),
+            small(None, Objective::clip(0.2)),
             &schedule,
             &make,
             &task,

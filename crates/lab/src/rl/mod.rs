@@ -161,10 +161,7 @@ pub struct APpoSettings {
 impl Default for APpoSettings {
     fn default() -> Self {
         APpoSettings {
-            objective: Objective::AdaptiveKl {
-                target: 0.01,
-                initial_beta: 1.0,
-            },
+            objective: Objective::adaptive_kl(0.01, 1.0),
             weight: 1.0,
             steps: 10,
         }

@@ -142,6 +142,12 @@ fn bad_rl_settings_name_the_setting() {
     check("[evaluation]\np_attack = 2.0", "p_attack");
     check("algorithm = \"sac\"", "a-ppo");
     check("[ppo]\nlearning_rate = 0.1", "learning_rate");
+    check("[ppo.objective]\nkind = \"trpo\"", "adaptive-kl");
+    check("[ppo.objective]\nclip_range = 0.0", "clip_range");
+    // A file switches the objective's kind without restating the other kind's settings.
+    let c = rl::configure([Layer::toml("test", "[a_ppo.objective]\nkind = \"clip\"").unwrap()])
+        .unwrap();
+    assert_eq!(c.a_ppo.objective, rfx_core::rl::ppo::Objective::clip(0.2));
 }
 
 fn row(algorithm: Algorithm, seed: u64, epsilon: f64, attack: AttackKind, mean: f64) -> AttackRow {

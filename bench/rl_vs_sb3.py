@@ -1,0 +1,156 @@
+"""rfx's PPO and DQN against Stable-Baselines3 on CartPole-v1, in one run.
+
+    bash bench/setup.sh && bash scripts/test.sh   # bench/.venv (SB3, PyTorch) and .venv (rfx)
+    bench/.venv/bin/python bench/rl_vs_sb3.py --rounds 3
+
+Both sides train for the same number of environment steps (100 000 by default) and then
+play 20 deterministic episodes. Each side is timed by wall clock: PyTorch with
+``torch.set_num_threads(THREADS)``, rfx with ``RAYON_NUM_THREADS=THREADS``. Per run the script
+reports:
+- the training time and throughput (steps/s);
+- the steps and wall time at which training first "solved" the task: the mean return of
+  the episodes finished in the last window reached 475 (SB3: its last 20 episodes, rfx: the
+  episodes of the last PPO iteration or DQN report);
+- the final deterministic return.
+
+Settings:
+- SB3 PPO uses its defaults (n_steps 2048, batch 64, 10 epochs, 64×64 tanh) on one
+  environment.
+- rfx PPO uses the same numbers, but on 8 worlds of 256 steps (a 2048-step rollout too).
+- SB3 DQN uses the rl-zoo CartPole-v1 settings (256×256, lr 2.3·10⁻³, batch 64, train every
+  256 steps with 128 gradient steps, target update every 10 steps, ε to 0.04 over 16 %).
+- rfx DQN uses the source document's DDQN table (32, 100 000, τ 0.01, 2.5·10⁻⁴, γ 0.98) on
+  64×64 (`rfx rl train --print-config`).
+
+The rounds alternate between the two, so that load from other processes hits both alike.
+Medians over the rounds are reported, with the spread (min–max).
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SOLVED = 475.0
+
+RFX_SNIPPET = r"""
+import json, sys, time
+import rfx.rl
+algorithm, steps, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+t0 = time.perf_counter()
+agent = rfx.rl.train("cartpole", algorithm, steps=steps, seed=seed, progress=False,
+                     config={"evaluation": {"std_episodes": 5}})
+seconds = time.perf_counter() - t0
+solved = None
+for h in agent.history:
+    if h["mean_return"] is not None and h["mean_return"] >= 475.0:
+        solved = h["steps"]
+        break
+print(json.dumps({"seconds": seconds, "solved_steps": solved,
+                  "final": float(agent.evaluate(episodes=20).mean())}))
+"""
+
+
+def rfx_run(algorithm: str, steps: int, seed: int, threads: int) -> dict:
+    env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+    out = subprocess.run(
+        [str(ROOT / ".venv/bin/python"), "-c", RFX_SNIPPET, algorithm, str(steps), str(seed)],
+        check=True, capture_output=True, text=True, env=env,
+    )
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    # The time to solve is read off the steps: training runs at a constant rate.
+    r["solved_seconds"] = (r["solved_steps"] / steps * r["seconds"]
+                           if r["solved_steps"] is not None else None)
+    return r
+
+
+def sb3_run(algorithm: str, steps: int, seed: int, threads: int) -> dict:
+    import gymnasium as gym
+    import numpy as np
+    import torch
+    from stable_baselines3 import DQN, PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.monitor import Monitor
+
+    torch.set_num_threads(threads)
+
+    class Solved(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.returns, self.at, self.t0, self.seconds = [], None, time.perf_counter(), None
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "episode" in info:
+                    self.returns.append(info["episode"]["r"])
+                    if (self.at is None and len(self.returns) >= 20
+                            and np.mean(self.returns[-20:]) >= SOLVED):
+                        self.at = self.num_timesteps
+                        self.seconds = time.perf_counter() - self.t0
+            return True
+
+    env = Monitor(gym.make("CartPole-v1"))
+    if algorithm == "ppo":
+        model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+    else:
+        model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+                    learning_rate=2.3e-3, batch_size=64, buffer_size=100_000,
+                    learning_starts=1000, gamma=0.99, target_update_interval=10,
+                    train_freq=256, gradient_steps=128, exploration_fraction=0.16,
+                    exploration_final_eps=0.04, policy_kwargs={"net_arch": [256, 256]})
+    callback = Solved()
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=callback)
+    seconds = time.perf_counter() - t0
+    returns = []
+    test = gym.make("CartPole-v1")
+    for episode in range(20):
+        obs, _ = test.reset(seed=10_000 + episode)
+        total, done = 0.0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, r, terminated, truncated, _ = test.step(action)
+            total += r
+            done = terminated or truncated
+        returns.append(total)
+    return {"seconds": seconds, "solved_steps": callback.at, "solved_seconds": callback.seconds,
+            "final": float(np.mean(returns))}
+
+
+def spread(values: list) -> str:
+    v = [x for x in values if x is not None]
+    if not v:
+        return "not solved"
+    return f"{statistics.median(v):.1f} ({min(v):.1f}–{max(v):.1f}, {len(v)}/{len(values)})"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--steps", type=int, default=100_000)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--algorithms", default="ppo,dqn")
+    args = p.parse_args()
+    for algorithm in args.algorithms.split(","):
+        runs = {"rfx": [], "sb3": []}
+        for seed in range(args.rounds):
+            runs["rfx"].append(rfx_run(algorithm, args.steps, seed, args.threads))
+            runs["sb3"].append(sb3_run(algorithm, args.steps, seed, args.threads))
+            print(algorithm, seed, json.dumps({k: v[-1] for k, v in runs.items()}), flush=True)
+        print(f"\n{algorithm}, {args.steps} steps, {args.threads} threads, {args.rounds} seeds")
+        for side, rs in runs.items():
+            print(f"  {side}: train {spread([r['seconds'] for r in rs])} s, "
+                  f"{spread([args.steps / r['seconds'] for r in rs])} steps/s, "
+                  f"solved at {spread([r['solved_steps'] for r in rs])} steps / "
+                  f"{spread([r['solved_seconds'] for r in rs])} s, "
+                  f"final return {spread([r['final'] for r in rs])}")
+        ratio = [s["seconds"] / r["seconds"] for r, s in zip(runs["rfx"], runs["sb3"])]
+        print(f"  training time, SB3 / rfx: {spread(ratio)}")
+
+
+if __name__ == "__main__":
+    main()
