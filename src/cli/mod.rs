@@ -243,6 +243,13 @@ pub enum RlCommand {
         #[arg(long)]
         log: Option<PathBuf>,
     },
+    /// The medians of one or more CSVs of `rfx rl compare` (or `attack`), together: the table
+    /// `compare` prints, from files (a study stopped part-way, or run in pieces).
+    Summarize {
+        /// The CSV files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
 }
 
 /// The settings `rfx rl train` and `compare` share: the file, then the flags.

@@ -389,6 +389,15 @@ fn run_rl(command: RlCommand) -> rfx::Result<()> {
             }
             Ok(())
         }
+        RlCommand::Summarize { files } => {
+            let mut rows = Vec::new();
+            for path in &files {
+                let text = std::fs::read_to_string(path).map_err(|e| rfx::Error::file(path, e))?;
+                rows.extend(rl::read_rows_csv(&text, &path.display().to_string())?);
+            }
+            print!("{}", rl::summary_table(&rows));
+            Ok(())
+        }
         RlCommand::Compare {
             settings,
             algorithms,

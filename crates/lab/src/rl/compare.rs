@@ -314,11 +314,13 @@ impl CompareReport {
     }
 }
 
+/// The header of [`rows_csv`].
+const ROWS_HEADER: &str =
+    "env,algorithm,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns";
+
 /// Attack rows as CSV.
 pub fn rows_csv(rows: &[AttackRow]) -> String {
-    let mut out = String::from(
-        "env,algorithm,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns\n",
-    );
+    let mut out = format!("{ROWS_HEADER}\n");
     for r in rows {
         let returns: Vec<String> = r.returns.iter().map(|x| x.to_string()).collect();
         let _ = writeln!(
@@ -338,4 +340,78 @@ pub fn rows_csv(rows: &[AttackRow]) -> String {
         );
     }
     out
+}
+
+/// The rows of [`rows_csv`] read back (`rfx rl summarize`): several studies' CSVs can be
+/// summarised together. A malformed row is an error naming its line.
+pub fn read_rows_csv(text: &str, source: &str) -> Result<Vec<AttackRow>> {
+    let bad =
+        |line: usize, what: String| crate::Error::Config(format!("{source}: line {line}: {what}"));
+    let mut lines = text.lines().enumerate();
+    match lines.next() {
+        Some((_, header)) if header.trim() == ROWS_HEADER => {}
+        other => {
+            return Err(bad(
+                1,
+                format!(
+                    "header {:?}; expected `{ROWS_HEADER}` (a CSV of `rfx rl compare` or `rfx rl attack`)",
+                    other.map(|(_, h)| h)
+                ),
+            ));
+        }
+    }
+    let mut rows = Vec::new();
+    for (i, line) in lines {
+        let n = i + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 11 {
+            return Err(bad(n, format!("{} fields; expected 11", f.len())));
+        }
+        let num = |k: usize| -> Result<f64> {
+            f[k].parse::<f64>()
+                .map_err(|e| bad(n, format!("field {} = {:?}: {e}", k + 1, f[k])))
+        };
+        let parse_err = |e: rfx_core::Error| bad(n, e.to_string());
+        let returns = if f[10].is_empty() {
+            Vec::new()
+        } else {
+            f[10]
+                .split(';')
+                .map(|x| {
+                    x.parse::<f64>()
+                        .map_err(|e| bad(n, format!("return {x:?}: {e}")))
+                })
+                .collect::<Result<_>>()?
+        };
+        rows.push(AttackRow {
+            env: f[0].parse().map_err(parse_err)?,
+            algorithm: f[1].parse().map_err(parse_err)?,
+            seed: f[2]
+                .parse()
+                .map_err(|e| bad(n, format!("seed {:?}: {e}", f[2])))?,
+            train_epsilon: num(3)?,
+            train_p_attack: num(4)?,
+            epsilon: num(5)?,
+            attack: f[6].parse().map_err(parse_err)?,
+            p_attack: num(7)?,
+            mean: num(8)?,
+            std: num(9)?,
+            returns,
+        });
+    }
+    Ok(rows)
+}
+
+/// The medians of `rows` as the text table `rfx rl compare` prints.
+pub fn summary_table(rows: &[AttackRow]) -> String {
+    CompareReport {
+        config: RlConfig::default(),
+        rows: rows.to_vec(),
+        summaries: summarize(rows),
+        seconds: Vec::new(),
+    }
+    .table()
 }

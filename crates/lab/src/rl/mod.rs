@@ -36,7 +36,9 @@ use rfx_sim::{
 };
 
 pub use agent::{AGENT_FORMAT, AgentFile, SavedAgent};
-pub use compare::{CompareReport, Summary, compare, rows_csv, summarize};
+pub use compare::{
+    CompareReport, Summary, compare, read_rows_csv, rows_csv, summarize, summary_table,
+};
 pub use run::{AttackRow, Trained, attack, attack_table, log_header, train, train_attacked};
 
 use crate::error::Result;

@@ -216,4 +216,13 @@ fn a_small_comparison_trains_each_algorithm_per_seed_and_a_ppo_per_epsilon() {
     assert_eq!(report.summaries.len(), 2 + 2);
     assert!(report.table().contains("a-ppo"));
     assert!(report.csv().lines().count() == report.rows.len() + 1);
+    // The CSV reads back into the same rows and the same table.
+    let back = rl::read_rows_csv(&report.csv(), "test").unwrap();
+    assert_eq!(back, report.rows);
+    assert_eq!(rl::summary_table(&back), report.table());
+    let err = rl::read_rows_csv("a,b\n", "x.csv").unwrap_err().to_string();
+    assert!(
+        err.contains("x.csv: line 1") && err.contains("rfx rl compare"),
+        "{err}"
+    );
 }
