@@ -3,6 +3,31 @@
 use rfx_core::explore::{Event, ExplorerConfig};
 use rfx_lab::report::episode_line;
 
+/// A bar over `total` steps with `label` before it, on stderr (hidden when stderr is not a
+/// terminal).
+fn steps_bar(total: u64, label: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix}{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    if !label.is_empty() {
+        bar.set_prefix(format!("{label}: "));
+    }
+    bar
+}
+
+/// A line above the bar, or on stderr when the bar is hidden (so logs keep it).
+fn print_line(bar: &indicatif::ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
 /// A progress bar on stderr for a run (hidden when stderr is not a terminal) with one line
 /// per episode above it.
 pub struct Progress {
@@ -29,16 +54,7 @@ impl Progress {
                     format!("a product of at most {} steps", u64::MAX),
                 )
             })?;
-        let bar = indicatif::ProgressBar::new(total);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix}{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        if !label.is_empty() {
-            bar.set_prefix(format!("{label}: "));
-        }
+        let bar = steps_bar(total, label);
         Ok(Progress {
             bar,
             steps: config.steps as u64,
@@ -57,12 +73,10 @@ impl Progress {
                 if let Some((_, max, _)) = m.uncertainty.first() {
                     self.bar.set_message(format!("max σ {max:.4}"));
                 }
-                let line = format!("{}{}", self.bar.prefix(), episode_line(m));
-                if self.bar.is_hidden() {
-                    eprintln!("{line}");
-                } else {
-                    self.bar.println(line);
-                }
+                print_line(
+                    &self.bar,
+                    format!("{}{}", self.bar.prefix(), episode_line(m)),
+                );
             }
             Event::Fitted { .. } => {}
         }
@@ -85,16 +99,7 @@ pub struct RlProgress {
 impl RlProgress {
     /// A bar over `steps` agent steps; a line is printed every `every` steps.
     pub fn new(steps: u64, label: &str) -> Self {
-        let bar = indicatif::ProgressBar::new(steps);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix}{elapsed_precise} [{bar:30}] {pos}/{len} steps, eta {eta} {msg}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        if !label.is_empty() {
-            bar.set_prefix(format!("{label}: "));
-        }
+        let bar = steps_bar(steps, label);
         let every = (steps / 10).max(1);
         RlProgress {
             bar,
@@ -133,11 +138,7 @@ impl RlProgress {
                     String::new()
                 }
             );
-            if self.bar.is_hidden() {
-                eprintln!("{line}");
-            } else {
-                self.bar.println(line);
-            }
+            print_line(&self.bar, line);
         }
     }
 

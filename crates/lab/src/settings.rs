@@ -136,17 +136,19 @@ where
 {
     let mut tree = to_tree(base)?;
     let layers: Vec<Layer> = layers.into_iter().collect();
-    for layer in &layers {
+    let mut merged = None;
+    // Each layer is read back before the next: a layer that switches a tagged enum's
+    // variant leaves the old variant's fields in the tree, and reading back drops them, so
+    // a later layer is checked against the settings as they then stand.
+    for (i, layer) in layers.iter().enumerate() {
         merge_into(&mut tree, &layer.value);
-    }
-    let tree = Value::Object(tree);
-    let merged: T =
-        serde_path_to_error::deserialize(&tree).map_err(|e| read_back_error(&tree, &layers, e))?;
-    // Serde skips keys it does not know: every key a layer set must come back.
-    let known = to_tree(&merged)?;
-    for layer in &layers {
+        let whole = Value::Object(tree);
+        let read: T = serde_path_to_error::deserialize(&whole)
+            .map_err(|e| read_back_error(&whole, &layers[..=i], e))?;
+        // Serde skips keys it does not know: every key the layer set must come back.
+        tree = to_tree(&read)?;
         let mut unknown = Vec::new();
-        unknown_keys(&layer.value, &known, "", &mut unknown);
+        unknown_keys(&layer.value, &tree, "", &mut unknown);
         if let Some((first, valid)) = unknown.first() {
             let paths: Vec<&str> = unknown.iter().map(|u| u.0.as_str()).collect();
             return Err(Error::Config(format!(
@@ -161,8 +163,15 @@ where
                 }
             )));
         }
+        merged = Some(read);
     }
-    Ok(merged)
+    match merged {
+        Some(merged) => Ok(merged),
+        None => {
+            let whole = Value::Object(tree);
+            serde_path_to_error::deserialize(&whole).map_err(|e| read_back_error(&whole, &[], e))
+        }
+    }
 }
 
 /// The error of reading the merged `tree` back: the layer that set the value, its path, the

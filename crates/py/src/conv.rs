@@ -207,3 +207,14 @@ pub fn to_array<'py>(
 pub fn to_vector<'py>(py: Python<'py>, values: Vec<f64>) -> Bound<'py, PyAny> {
     PyArray1::from_vec(py, values).into_any()
 }
+
+/// Seeds `first_seed … first_seed + seeds − 1`; a range past `u64::MAX` is an error.
+pub fn seed_range(first_seed: u64, seeds: u64) -> PyResult<std::ops::Range<u64>> {
+    let end = first_seed.checked_add(seeds).ok_or_else(|| {
+        crate::errors::config(
+            "seeds",
+            format!("first_seed {first_seed} + seeds {seeds} overflows"),
+        )
+    })?;
+    Ok(first_seed..end)
+}

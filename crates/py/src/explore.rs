@@ -184,7 +184,7 @@ fn run(
     raised: Raised,
 ) -> PyResult<Run> {
     let interrupt = raised.clone();
-    let outcome: rfx_lab::Result<RunResult> = py.detach(|| {
+    let outcome: rfx_lab::Result<RunResult> = raised.detach(py, || {
         rfx_lab::run_target(
             target,
             config,
@@ -198,10 +198,7 @@ fn run(
                 interrupt.check_signals()
             },
         )
-    });
-    if let Some(original) = raised.take() {
-        return Err(original);
-    }
+    })?;
     let r = outcome.map_err(errors::lab)?;
     Ok(Run {
         env: r.env.clone(),

@@ -99,7 +99,7 @@ impl RlAgent {
             settings::merged("evaluation", &self.file.config.evaluation, &evaluation)?;
         let raised = Raised::default();
         let file = &self.file;
-        let outcome = py.detach(|| {
+        let outcome = raised.detach(py, || {
             rl::attack(file, &eval, &epsilons, seed, None, |row| {
                 if progress {
                     eprintln!(
@@ -109,10 +109,7 @@ impl RlAgent {
                 }
                 raised.check_signals()
             })
-        });
-        if let Some(original) = raised.take() {
-            return Err(original);
-        }
+        })?;
         settings::to_json("attack rows", &outcome.map_err(errors::lab)?)
     }
 
@@ -166,7 +163,7 @@ pub fn rl_train(
     let raised = Raised::default();
     let every = (config.steps / 10).max(1);
     let mut next = every;
-    let outcome = py.detach(|| {
+    let outcome = raised.detach(py, || {
         rl::train(&config, target.as_ref(), |it| {
             if progress && it.learner != "adversary" && it.steps >= next {
                 next = it.steps + every;
@@ -180,10 +177,7 @@ pub fn rl_train(
             }
             raised.check_signals()
         })
-    });
-    if let Some(original) = raised.take() {
-        return Err(original);
-    }
+    })?;
     let trained = outcome.map_err(errors::lab)?;
     Ok((
         RlAgent { file: trained.file },
@@ -214,18 +208,13 @@ pub fn rl_compare(
         .map(|a| a.parse::<Algorithm>())
         .collect::<Result<Vec<_>, _>>()
         .map_err(errors::core)?;
-    let end = first_seed.checked_add(seeds).ok_or_else(|| {
-        errors::config(
-            "seeds",
-            format!("first_seed {first_seed} + seeds {seeds} overflows"),
-        )
-    })?;
+    let seeds = conv::seed_range(first_seed, seeds)?;
     let raised = Raised::default();
-    let outcome = py.detach(|| {
+    let outcome = raised.detach(py, || {
         rl::compare(
             &config,
             &algorithms,
-            first_seed..end,
+            seeds,
             &p_attack,
             log.as_deref(),
             |line, _| {
@@ -236,10 +225,7 @@ pub fn rl_compare(
             },
             || raised.check_signals(),
         )
-    });
-    if let Some(original) = raised.take() {
-        return Err(original);
-    }
+    })?;
     let report = outcome.map_err(errors::lab)?;
     Ok((
         report.table(),

@@ -7,7 +7,7 @@ use rfx_core::robust::SearchMethod;
 use rfx_lab::robust::{Experiment, RobustConfig};
 
 use crate::system::Raised;
-use crate::{errors, settings};
+use crate::{conv, errors, settings};
 
 /// Settings layers as Python passes them: `(source, format, text)`.
 type Layers = Vec<(String, String, String)>;
@@ -46,19 +46,14 @@ pub fn robust_run(
         .map(|m| m.parse::<SearchMethod>())
         .collect::<Result<Vec<_>, _>>()
         .map_err(errors::core)?;
-    let end = first_seed.checked_add(seeds).ok_or_else(|| {
-        errors::config(
-            "seeds",
-            format!("first_seed {first_seed} + seeds {seeds} overflows"),
-        )
-    })?;
+    let seeds = conv::seed_range(first_seed, seeds)?;
     let raised = Raised::default();
-    let outcome = py.detach(|| {
+    let outcome = raised.detach(py, || {
         rfx_lab::robust::run(
             experiment,
             &config,
             &methods,
-            first_seed..end,
+            seeds,
             log.as_deref(),
             |line| {
                 if progress {
@@ -69,10 +64,7 @@ pub fn robust_run(
             // is finished with the interruption.
             || raised.check_signals(),
         )
-    });
-    if let Some(original) = raised.take() {
-        return Err(original);
-    }
+    })?;
     let report = outcome.map_err(errors::lab)?;
     let json = report.json().map_err(errors::lab)?;
     let csv = report.csv().map_err(errors::lab)?;

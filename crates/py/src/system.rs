@@ -43,6 +43,16 @@ impl Raised {
             })
     }
 
+    /// Runs `work` with the GIL released; an exception kept meanwhile (a callback's, or a
+    /// Ctrl-C) is raised in place of its outcome.
+    pub fn detach<T: Send>(&self, py: Python<'_>, work: impl FnOnce() -> T + Send) -> PyResult<T> {
+        let outcome = py.detach(work);
+        match self.take() {
+            Some(original) => Err(original),
+            None => Ok(outcome),
+        }
+    }
+
     /// The kept exception, if any.
     pub fn take(&self) -> Option<PyErr> {
         self.0.lock().ok().and_then(|mut slot| slot.take())

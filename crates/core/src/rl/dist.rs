@@ -104,19 +104,31 @@ impl Gaussian<'_> {
         d_mean: &mut [f64],
         d_log_std: &mut [f64],
     ) {
-        for (((((m0, s0), m1), s1), dm), ds) in self
+        self.kl_grad_mean(other, scale, d_mean);
+        for (((m0, s0), (m1, s1)), ds) in self
             .mean
             .iter()
             .zip(self.log_std)
-            .zip(other.mean)
-            .zip(other.log_std)
-            .zip(d_mean.iter_mut())
+            .zip(other.mean.iter().zip(other.log_std))
             .zip(d_log_std.iter_mut())
         {
             let inv_var1 = (-2.0 * s1).exp();
             let diff = m1 - m0;
-            *dm += scale * diff * inv_var1;
             *ds += scale * (1.0 - (2.0 * s0).exp() * inv_var1 - diff * diff * inv_var1);
+        }
+    }
+
+    /// Adds `scale · ∂KL(self ‖ other)/∂ other.mean` to `d_mean` (the other's log-std held
+    /// fixed: what the PPO penalty and the SA regulariser need).
+    pub fn kl_grad_mean(&self, other: &Gaussian<'_>, scale: f64, d_mean: &mut [f64]) {
+        for (((m0, m1), s1), dm) in self
+            .mean
+            .iter()
+            .zip(other.mean)
+            .zip(other.log_std)
+            .zip(d_mean.iter_mut())
+        {
+            *dm += scale * (m1 - m0) * (-2.0 * s1).exp();
         }
     }
 }

@@ -187,9 +187,8 @@ impl QAgent {
             .zip(g.chunks_exact_mut(k))
             .map(|(row, gr)| d_out(row, gr))
             .collect();
-        let mut scratch = vec![0.0; self.q.param_count()];
         let mut d_x = vec![0.0; observations.len()];
-        self.q.backward(&tape, &g, &mut scratch, Some(&mut d_x))?;
+        self.q.input_gradient(&tape, &g, &mut d_x)?;
         Ok((values, d_x))
     }
 }

@@ -220,6 +220,28 @@ impl Net {
         grad_params: &mut [f64],
         grad_input: Option<&mut [f64]>,
     ) -> Result<()> {
+        self.backprop(tape, grad_output, Some(grad_params), grad_input)
+    }
+
+    /// Writes into `grad_input` the gradient with respect to the inputs of a loss whose
+    /// gradient with respect to the last forward pass's outputs is `grad_output`, without
+    /// the parameter gradient (attacks and PGD need only this, at about half the work).
+    pub fn input_gradient(
+        &self,
+        tape: &Tape,
+        grad_output: &[f64],
+        grad_input: &mut [f64],
+    ) -> Result<()> {
+        self.backprop(tape, grad_output, None, Some(grad_input))
+    }
+
+    fn backprop(
+        &self,
+        tape: &Tape,
+        grad_output: &[f64],
+        mut grad_params: Option<&mut [f64]>,
+        grad_input: Option<&mut [f64]>,
+    ) -> Result<()> {
         let layers = self.sizes.len();
         if tape.layers.len() != layers || tape.layers[0].len() != tape.rows * self.input_dim() {
             return Err(Error::InvalidOption {
@@ -241,7 +263,9 @@ impl Net {
             (
                 "parameter gradient buffer",
                 self.params.len(),
-                grad_params.len(),
+                grad_params
+                    .as_deref()
+                    .map_or(self.params.len(), <[f64]>::len),
             ),
         ] {
             if got != expected {
@@ -270,18 +294,20 @@ impl Net {
             let (fan_in, fan_out) = (self.sizes[l - 1], self.sizes[l]);
             offset -= fan_in * fan_out + fan_out;
             let weights = &self.params[offset..offset + fan_in * fan_out];
-            let (g_weights, g_bias) = grad_params[offset..offset + fan_in * fan_out + fan_out]
-                .split_at_mut(fan_in * fan_out);
             let input = &tape.layers[l - 1];
-            for (d_row, x_row) in delta.chunks_exact(fan_out).zip(input.chunks_exact(fan_in)) {
-                for ((d, g_row), gb) in d_row
-                    .iter()
-                    .zip(g_weights.chunks_exact_mut(fan_in))
-                    .zip(g_bias.iter_mut())
-                {
-                    *gb += d;
-                    for (g, x) in g_row.iter_mut().zip(x_row) {
-                        *g += d * x;
+            if let Some(grad_params) = grad_params.as_deref_mut() {
+                let (g_weights, g_bias) = grad_params[offset..offset + fan_in * fan_out + fan_out]
+                    .split_at_mut(fan_in * fan_out);
+                for (d_row, x_row) in delta.chunks_exact(fan_out).zip(input.chunks_exact(fan_in)) {
+                    for ((d, g_row), gb) in d_row
+                        .iter()
+                        .zip(g_weights.chunks_exact_mut(fan_in))
+                        .zip(g_bias.iter_mut())
+                    {
+                        *gb += d;
+                        for (g, x) in g_row.iter_mut().zip(x_row) {
+                            *g += d * x;
+                        }
                     }
                 }
             }
@@ -307,9 +333,12 @@ impl Net {
                 delta = below;
             } else if let Some(g) = grad_input.as_deref_mut() {
                 g.copy_from_slice(&below);
+                check_all_finite("input gradient", g)?;
             }
         }
-        check_all_finite("parameter gradient", grad_params)?;
+        if let Some(grad_params) = grad_params {
+            check_all_finite("parameter gradient", grad_params)?;
+        }
         Ok(())
     }
 }

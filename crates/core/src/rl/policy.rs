@@ -261,8 +261,7 @@ impl Policy {
                     mean: perturbed,
                     log_std: &self.log_std,
                 };
-                let mut unused = vec![0.0; self.log_std.len()];
-                p.kl_grad_other(&q, scale, grad, &mut unused);
+                p.kl_grad_mean(&q, scale, grad);
                 p.kl(&q)
             }
             ActionSpace::Discrete { .. } => {
@@ -271,6 +270,24 @@ impl Policy {
                 p.kl(&q)
             }
         }
+    }
+
+    /// Over rows of outputs: adds `scale ·` the gradient of each row's divergence with respect
+    /// to `perturbed` into `grad` (same shape) and returns the divergences' sum.
+    pub fn divergence_rows(
+        &self,
+        clean: &[f64],
+        perturbed: &[f64],
+        scale: f64,
+        grad: &mut [f64],
+    ) -> f64 {
+        let k = self.space.net_outputs();
+        clean
+            .chunks_exact(k)
+            .zip(perturbed.chunks_exact(k))
+            .zip(grad.chunks_exact_mut(k))
+            .map(|((c, p), g)| self.divergence_row(c, p, scale, g))
+            .sum()
     }
 
     /// The per-row divergence of the policy at raw observations `perturbed` from its outputs
@@ -299,10 +316,8 @@ impl Policy {
             .zip(d_out.chunks_exact_mut(k))
             .map(|((c, p), d)| self.divergence_row(c, p, 1.0, d))
             .collect();
-        let mut scratch = vec![0.0; self.actor.param_count()];
         let mut d_z = vec![0.0; z.len()];
-        self.actor
-            .backward(&tape, &d_out, &mut scratch, Some(&mut d_z))?;
+        self.actor.input_gradient(&tape, &d_out, &mut d_z)?;
         let grad = self.normalizer.backprop(perturbed, &d_z)?;
         Ok((kl, grad))
     }
@@ -381,10 +396,9 @@ impl Agent for PpoAgent {
         let z = normalizer.apply(observations)?;
         let mut tape = Tape::default();
         let v = self.critic.forward(&z, rows, &mut tape)?.to_vec();
-        let mut scratch = vec![0.0; self.critic.param_count()];
         let mut d_z = vec![0.0; z.len()];
         self.critic
-            .backward(&tape, &vec![1.0; rows], &mut scratch, Some(&mut d_z))?;
+            .input_gradient(&tape, &vec![1.0; rows], &mut d_z)?;
         Ok((v, normalizer.backprop(observations, &d_z)?))
     }
 }

@@ -730,8 +730,7 @@ impl Ppo {
                         // The old log-std is the one the data was collected with; the policy
                         // stores only the current one, so the KL term treats the std as
                         // unchanged within an update and penalises the mean's move.
-                        let mut unused = vec![0.0; d_log_std.len()];
-                        g_old.kl_grad_other(&g_new, self.beta * inv_m, row_grad, &mut unused);
+                        g_old.kl_grad_mean(&g_new, self.beta * inv_m, row_grad);
                     }
                 }
                 ActionSpace::Discrete { .. } => {
@@ -846,29 +845,21 @@ pub fn maximize_divergence(
 ) -> Result<Vec<f64>> {
     let d = radius.len();
     let rows = z.len() / d.max(1);
-    let k = policy.space().net_outputs();
     let mut zbar: Vec<f64> = z
         .iter()
         .zip(noise)
         .enumerate()
         .map(|(i, (x, u))| x + u * radius[i % d])
         .collect();
-    let mut scratch = vec![0.0; policy.actor().param_count()];
     let mut tape = Tape::default();
+    let (mut out, mut d_out, mut d_z) = (Vec::new(), Vec::new(), vec![0.0; zbar.len()]);
     for _ in 0..steps {
-        let out = policy.actor().forward(&zbar, rows, &mut tape)?.to_vec();
-        let mut d_out = vec![0.0; out.len()];
-        for ((c, p), g) in clean
-            .chunks_exact(k)
-            .zip(out.chunks_exact(k))
-            .zip(d_out.chunks_exact_mut(k))
-        {
-            policy.divergence_row(c, p, 1.0, g);
-        }
-        let mut d_z = vec![0.0; zbar.len()];
-        policy
-            .actor()
-            .backward(&tape, &d_out, &mut scratch, Some(&mut d_z))?;
+        out.clear();
+        out.extend_from_slice(policy.actor().forward(&zbar, rows, &mut tape)?);
+        d_out.clear();
+        d_out.resize(out.len(), 0.0);
+        policy.divergence_rows(clean, &out, 1.0, &mut d_out);
+        policy.actor().input_gradient(&tape, &d_out, &mut d_z)?;
         for (i, (x, g)) in zbar.iter_mut().zip(&d_z).enumerate() {
             let r = radius[i % d];
             let centre = z[i];
@@ -895,19 +886,11 @@ pub fn regularizer_grad(
 ) -> Result<(f64, Vec<f64>)> {
     let d = policy.observation_dim();
     let rows = z.len() / d;
-    let k = policy.space().net_outputs();
     let zbar = maximize_divergence(policy, z, clean, radius, noise, steps)?;
     let mut tape = Tape::default();
     let out = policy.actor().forward(&zbar, rows, &mut tape)?.to_vec();
     let mut d_out = vec![0.0; out.len()];
-    let mut total = 0.0;
-    for ((c, p), g) in clean
-        .chunks_exact(k)
-        .zip(out.chunks_exact(k))
-        .zip(d_out.chunks_exact_mut(k))
-    {
-        total += policy.divergence_row(c, p, scale, g);
-    }
+    let total = policy.divergence_rows(clean, &out, scale, &mut d_out);
     policy.actor().backward(&tape, &d_out, grad, None)?;
     Ok((total, zbar))
 }

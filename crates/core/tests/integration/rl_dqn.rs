@@ -1,13 +1,13 @@
 //! DQN and Double DQN on the discrete cart-pole: learning within a stated budget,
 //! determinism across thread counts, typed errors for bad settings.
 
-use rfx_core::rl::attack::{self, Attack};
+use rfx_core::rl::attack::Attack;
 use rfx_core::rl::dqn::{self, DqnConfig, QAgent};
 use rfx_core::rl::env::{ActionSpace, TaskEnv, VecEnv};
 use rfx_sim::CartPoleBalance;
 
 use crate::common::with_threads;
-use crate::rl_ppo::balance_worlds;
+use crate::rl_ppo::{balance_worlds, greedy_return};
 
 fn train(config: DqnConfig, steps: u64, seed: u64) -> QAgent {
     let task = CartPoleBalance::default();
@@ -26,19 +26,6 @@ fn train(config: DqnConfig, steps: u64, seed: u64) -> QAgent {
     .0
 }
 
-fn greedy_return(agent: &QAgent) -> f64 {
-    attack::evaluate(
-        agent,
-        balance_worlds(20),
-        &CartPoleBalance::default(),
-        500,
-        99,
-        &Attack::none(5),
-    )
-    .unwrap()
-    .mean
-}
-
 /// Budget: 100 000 steps with the source document's DDQN table (one world, a minibatch of
 /// 32 per step), for both targets.
 #[test]
@@ -52,7 +39,7 @@ fn dqn_and_double_dqn_balance_the_discrete_cartpole() {
             100_000,
             0,
         );
-        let r = greedy_return(&agent);
+        let r = greedy_return(&agent, &Attack::none(5));
         assert!(
             r >= 475.0,
             "double {double}: mean return {r} of 20 greedy episodes"

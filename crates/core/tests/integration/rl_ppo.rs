@@ -5,7 +5,7 @@
 use rfx_core::rl::attack::{self, Attack, AttackKind};
 use rfx_core::rl::env::{ActionSpace, TaskEnv, VecEnv};
 use rfx_core::rl::net::Activation;
-use rfx_core::rl::policy::{Policy, PpoAgent};
+use rfx_core::rl::policy::{Agent, Policy, PpoAgent};
 use rfx_core::rl::ppo::{self, Objective, PpoConfig, Regularizer};
 use rfx_core::{Error, System};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig};
@@ -37,7 +37,8 @@ fn train(config: PpoConfig, space: ActionSpace, steps: u64, seed: u64) -> PpoAge
         .0
 }
 
-fn greedy_return(agent: &PpoAgent, attack: &Attack<'_>) -> f64 {
+/// The mean return of 20 deterministic balance episodes under `attack`.
+pub fn greedy_return(agent: &dyn Agent, attack: &Attack<'_>) -> f64 {
     attack::evaluate(
         agent,
         balance_worlds(20),

@@ -465,3 +465,49 @@ pub fn run(
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Settings merge tables key by key, so a layer that switches an internally tagged enum
+    /// (`training`) to another variant meets the fields of the base's variant: the switch
+    /// must give the new variant, drop none of its fields and keep nothing of the old one.
+    #[test]
+    fn a_layer_switches_the_training_variant() -> Result<()> {
+        let epopt = "[training]\nkind = \"epopt\"\nlow = 0.5\nhigh = 1.5\nfraction = 0.1\n";
+        let base = configure([Layer::toml("base.toml", epopt)?])?;
+        assert_eq!(
+            base.training,
+            Training::Epopt {
+                low: 0.5,
+                high: 1.5,
+                fraction: 0.1
+            }
+        );
+        let to = |text: &str| -> Result<RobustConfig> {
+            configure([
+                Layer::toml("base.toml", epopt)?,
+                Layer::toml("over.toml", text)?,
+            ])
+        };
+        assert_eq!(
+            to("[training]\nkind = \"nominal\"\n")?.training,
+            Training::Nominal
+        );
+        assert_eq!(
+            to("[training]\nkind = \"randomised\"\nhigh = 2.0\n")?.training,
+            Training::Randomised {
+                low: 0.5,
+                high: 2.0
+            }
+        );
+        // From the default (nominal), the new variant's fields must all be given.
+        let e = configure([Layer::toml("over.toml", "[training]\nkind = \"epopt\"\n")?])
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("training") && e.contains("low"), "{e}");
+        Ok(())
+    }
+}
