@@ -98,6 +98,22 @@ pub struct Regularizer {
     pub weight: f64,
     /// Projected gradient steps of the inner maximisation.
     pub steps: usize,
+    /// The share of training over which the radius grows linearly from 0 to `radius` (SA-PPO
+    /// schedules ε so the policy learns the task before it learns to be robust); 0 is the
+    /// full radius from the start.
+    #[serde(default)]
+    pub ramp: f64,
+}
+
+impl Regularizer {
+    /// The radius's multiplier when `progress` ∈ [0, 1] of training is done.
+    pub fn scale(&self, progress: f64) -> f64 {
+        if self.ramp > 0.0 {
+            (progress / self.ramp).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    }
 }
 
 /// PPO's settings.
@@ -254,6 +270,13 @@ impl PpoConfig {
             if r.steps == 0 {
                 return Err(Error::invalid("regulariser steps", 0, "at least 1"));
             }
+            if !(0.0..=1.0).contains(&r.ramp) {
+                return Err(Error::invalid(
+                    "regulariser ramp",
+                    r.ramp,
+                    "a share of training in [0, 1]",
+                ));
+            }
         }
         Ok(())
     }
@@ -402,7 +425,7 @@ impl Ppo {
     }
 
     /// One rollout in `env` and its update. `remaining` ∈ (0, 1] is the share of training
-    /// still to go, for the learning-rate schedule.
+    /// still to go, for the learning-rate schedule and the regulariser's ramp.
     pub fn iterate(&mut self, env: &mut dyn Environment, remaining: f64) -> Result<Iteration> {
         let d = self.agent.policy.observation_dim();
         if env.observation_dim() != d || env.len() != self.config.envs {
@@ -424,7 +447,7 @@ impl Ppo {
         self.actor_opt.set_lr(lr.max(f64::MIN_POSITIVE))?;
         self.critic_opt.set_lr(lr.max(f64::MIN_POSITIVE))?;
         let (rollout, episodes) = self.collect(env)?;
-        let stats = self.update(&rollout)?;
+        let stats = self.update(&rollout, remaining)?;
         self.iterations += 1;
         Ok(Iteration {
             iteration: self.iterations,
@@ -530,13 +553,14 @@ impl Ppo {
         ))
     }
 
-    fn update(&mut self, r: &Rollout) -> Result<Iteration> {
+    fn update(&mut self, r: &Rollout, remaining: f64) -> Result<Iteration> {
         let total = r.log_probs.len();
         let d = self.agent.policy.observation_dim();
         let n_actor = self.agent.policy.actor().param_count();
         let n_std = self.agent.policy.log_std().len();
         // The ball in normalised units: the normaliser's scale maps raw radii into it.
         let z_radius: Option<Vec<f64>> = self.config.regularizer.as_ref().map(|reg| {
+            let scale = reg.scale(1.0 - remaining);
             let var = self
                 .agent
                 .policy
@@ -548,8 +572,8 @@ impl Ppo {
                 .iter()
                 .enumerate()
                 .map(|(j, e)| match &var {
-                    Some(v) => e / (v[j] + 1e-8).sqrt(),
-                    None => *e,
+                    Some(v) => scale * e / (v[j] + 1e-8).sqrt(),
+                    None => scale * e,
                 })
                 .collect()
         });

@@ -158,6 +158,41 @@ fn small(regularizer: Option<Regularizer>, objective: Objective) -> PpoConfig {
     }
 }
 
+/// With a ramp over all of training the first iteration's radius is 0 (no regulariser), and
+/// it grows after; without one, the first iteration is already regularised.
+#[test]
+fn the_regularizer_ramp_starts_from_zero() {
+    let radius: Vec<f64> = random_std().iter().map(|s| 0.5 * s).collect();
+    let regularizers = |ramp: f64| -> Vec<f64> {
+        let reg = Regularizer {
+            radius: radius.clone(),
+            weight: 1.0,
+            steps: 3,
+            ramp,
+        };
+        let config = small(Some(reg), Objective::adaptive_kl(0.01, 1.0));
+        let task = CartPoleBalance::default();
+        let env = VecEnv::new(balance_worlds(config.envs), 500, 3).unwrap();
+        let mut env = TaskEnv::new(env, &task, ActionSpace::left_right()).unwrap();
+        let (_, history) = ppo::train(
+            config,
+            &mut env,
+            ActionSpace::left_right(),
+            4 * 256,
+            3,
+            |_, _| Ok(()),
+        )
+        .unwrap();
+        history.iter().map(|it| it.regularizer).collect()
+    };
+    let ramped = regularizers(1.0);
+    assert_eq!(ramped.len(), 4);
+    assert_eq!(ramped[0], 0.0, "{ramped:?}");
+    assert!(ramped[1..].iter().all(|&r| r > 0.0), "{ramped:?}");
+    let full = regularizers(0.0);
+    assert!(full[0] > 0.0, "{full:?}");
+}
+
 #[test]
 fn same_seed_same_agent_at_one_and_two_threads() {
     let sigma = random_std();
@@ -166,6 +201,7 @@ fn same_seed_same_agent_at_one_and_two_threads() {
         radius: radius.clone(),
         weight: 1.0,
         steps: 3,
+        ramp: 0.5,
     });
     let kl = Objective::adaptive_kl(0.01, 1.0);
     for space in [
@@ -240,10 +276,23 @@ fn bad_settings_are_typed_errors_naming_the_setting() {
                 radius: vec![0.1, 0.1, -0.1, 0.1, 0.1],
                 weight: 1.0,
                 steps: 5,
+                ramp: 0.0,
             }),
             ..base.clone()
         },
         "radius[2]",
+    );
+    check(
+        PpoConfig {
+            regularizer: Some(Regularizer {
+                radius: vec![0.1; 5],
+                weight: 1.0,
+                steps: 5,
+                ramp: 1.5,
+            }),
+            ..base.clone()
+        },
+        "ramp",
     );
     check(
         PpoConfig {

@@ -158,6 +158,9 @@ pub struct APpoSettings {
     pub weight: f64,
     /// Projected gradient steps of its inner maximisation.
     pub steps: usize,
+    /// The share of training over which the radius grows linearly from 0 to ε (0: the
+    /// full ε from the first iteration).
+    pub ramp: f64,
 }
 
 impl Default for APpoSettings {
@@ -166,6 +169,7 @@ impl Default for APpoSettings {
             objective: Objective::adaptive_kl(0.01, 1.0),
             weight: 1.0,
             steps: 10,
+            ramp: 0.0,
         }
     }
 }
@@ -301,6 +305,13 @@ impl RlConfig {
         }
         if self.a_ppo.steps == 0 {
             return Err(invalid("rl a_ppo.steps", 0, "at least 1"));
+        }
+        if !(0.0..=1.0).contains(&self.a_ppo.ramp) {
+            return Err(invalid(
+                "rl a_ppo.ramp",
+                self.a_ppo.ramp,
+                "a share of training in [0, 1]",
+            ));
         }
         if self.algorithm == Algorithm::APpoBlackBox
             && self.alternation.adversary.envs != self.ppo.envs

@@ -245,6 +245,7 @@ fn train_logged(
                         radius: radius.clone(),
                         weight: config.a_ppo.weight,
                         steps: config.a_ppo.steps,
+                        ramp: config.a_ppo.ramp,
                     }),
                     ..config.ppo.clone()
                 }
