@@ -243,6 +243,29 @@ pub enum RlCommand {
         #[arg(long)]
         log: Option<PathBuf>,
     },
+    /// The observation-noise experiment (φ table) for learned agents: per algorithm and seed,
+    /// one agent per training noise level, each tested at every level.
+    #[command(allow_negative_numbers = true)]
+    Noise {
+        /// The settings (the algorithm, seed and noise are set per run).
+        #[command(flatten)]
+        settings: RlSettings,
+        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, dqn, ddqn.
+        #[arg(long, default_value = "ppo,a-ppo", value_delimiter = ',')]
+        algorithms: Vec<rfx::lab::rl::Algorithm>,
+        /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
+        #[arg(long, default_value_t = 3, value_parser = unsigned::<u64>)]
+        seeds: u64,
+        /// The first seed.
+        #[arg(long, default_value_t = 0, value_parser = unsigned::<u64>)]
+        first_seed: u64,
+        /// Noise levels β, in units of each observation's std under a random policy.
+        #[arg(long, default_value = "0,0.25,0.5,1", value_delimiter = ',')]
+        levels: Vec<f64>,
+        /// Where to write every table (.json), rewritten after each one.
+        #[arg(long, default_value = "rl_noise.json")]
+        out: PathBuf,
+    },
     /// The medians of one or more CSVs of `rfx rl compare` (or `attack`), together: the table
     /// `compare` prints, from files (a study stopped part-way, or run in pieces).
     Summarize {

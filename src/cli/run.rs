@@ -389,6 +389,59 @@ fn run_rl(command: RlCommand) -> rfx::Result<()> {
             }
             Ok(())
         }
+        RlCommand::Noise {
+            settings,
+            algorithms,
+            seeds,
+            first_seed,
+            levels,
+            out,
+        } => {
+            let config = settings.resolve()?;
+            rl::check_levels(&levels)?;
+            let seeds = seed_range(first_seed, seeds)?;
+            let out = OutputFile::new("--out", &out)?;
+            if out.format() != Format::Json {
+                return Err(rfx::Error::Config(format!(
+                    "--out {}: expected a .json file (the tables are nested)",
+                    out.path().display()
+                )));
+            }
+            // Every run's settings are checked before the first trains.
+            let mut runs = Vec::new();
+            for &algorithm in &algorithms {
+                for seed in seeds.clone() {
+                    let at = rl::RlConfig {
+                        algorithm,
+                        seed,
+                        ..config.clone()
+                    };
+                    at.validate()?;
+                    runs.push(at);
+                }
+            }
+            let interrupt = Interrupt::install()?;
+            let mut tables = Vec::new();
+            for at in &runs {
+                let table = rl::noise_table(at, &levels, &|| interrupt.check())?;
+                eprintln!(
+                    "{} seed {}: φ table of {} levels ({:.0} s)",
+                    at.algorithm,
+                    at.seed,
+                    levels.len(),
+                    table.seconds
+                );
+                tables.push(table);
+                // Rewritten after every table: a study stopped part-way keeps them.
+                out.write(
+                    &serde_json::to_string_pretty(&tables)
+                        .map_err(|e| rfx::Error::Config(e.to_string()))?,
+                )?;
+            }
+            print!("{}", rl::noise_markdown(&tables));
+            eprintln!("results written to {}", out.path().display());
+            Ok(())
+        }
         RlCommand::Summarize { files } => {
             let mut rows = Vec::new();
             for path in &files {

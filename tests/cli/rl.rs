@@ -100,6 +100,25 @@ fn bad_rl_input_is_refused_before_training_with_the_setting_named() {
     assert!(!out.status.success() && err.contains(".json"), "{err}");
     let out = rfx(&["rl", "attack", dir.join("missing.json").to_str().unwrap()]);
     assert!(!out.status.success());
+    // The noise table: levels, the output's format and every run's settings before training.
+    for (args, named) in [
+        (vec!["--levels", "0,-1"], "noise level"),
+        (vec!["--out", "noise.csv"], ".json"),
+        (
+            vec!["--algorithms", "ppo,dqn", "--env", "pendulum"],
+            "discrete",
+        ),
+    ] {
+        let mut all = vec!["rl", "noise"];
+        all.extend(args);
+        let out = rfx(&all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(named),
+            "{all:?}: {err}"
+        );
+        assert!(!err.contains("φ table of"), "{all:?} trained: {err}");
+    }
 }
 
 #[test]

@@ -22,6 +22,7 @@
 
 mod agent;
 mod compare;
+mod noise;
 mod run;
 
 use std::path::Path;
@@ -32,13 +33,15 @@ use rfx_core::rl::env::ActionSpace;
 use rfx_core::rl::ppo::{Objective, PpoConfig};
 use rfx_core::{System, Task};
 use rfx_sim::{
-    CartPole, CartPoleBalance, CartPoleConfig, Pendulum, PendulumConfig, PendulumSwingUp,
+    CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise, Pendulum, PendulumConfig,
+    PendulumSwingUp,
 };
 
 pub use agent::{AGENT_FORMAT, AgentFile, SavedAgent};
 pub use compare::{
     CompareReport, Summary, compare, read_rows_csv, rows_csv, summarize, summary_table,
 };
+pub use noise::{RlNoiseTable, check_levels, noise_markdown, noise_table};
 pub use run::{AttackRow, Trained, attack, attack_table, log_header, train, train_attacked};
 
 use crate::error::Result;
@@ -61,13 +64,28 @@ rfx_core::name_enum! {
 impl RlEnv {
     /// `n` fresh worlds.
     pub fn worlds(self, n: usize) -> Result<Vec<Box<dyn System>>> {
+        self.noisy_worlds(n, None)
+    }
+
+    /// `n` fresh worlds whose observations carry Gaussian `noise` (none: exact observations).
+    pub fn noisy_worlds(
+        self,
+        n: usize,
+        noise: Option<&ObservationNoise>,
+    ) -> Result<Vec<Box<dyn System>>> {
         (0..n)
             .map(|_| -> Result<Box<dyn System>> {
                 Ok(match self {
                     RlEnv::CartPole | RlEnv::CartPoleContinuous => {
-                        Box::new(CartPole::new(CartPoleConfig::balance())?)
+                        Box::new(CartPole::new(CartPoleConfig {
+                            noise: noise.cloned(),
+                            ..CartPoleConfig::balance()
+                        })?)
                     }
-                    RlEnv::Pendulum => Box::new(Pendulum::new(PendulumConfig::default())?),
+                    RlEnv::Pendulum => Box::new(Pendulum::new(PendulumConfig {
+                        noise: noise.cloned(),
+                        ..PendulumConfig::default()
+                    })?),
                 })
             })
             .collect()
@@ -227,6 +245,9 @@ pub struct RlConfig {
     pub seed: u64,
     /// The radius A-PPO and black-box A-PPO train at.
     pub epsilon: f64,
+    /// Gaussian observation noise during training, β in the same units as ε (each
+    /// dimension's std is β times its random-policy std); 0 trains on exact observations.
+    pub noise: f64,
     /// PPO's settings (also the protagonist's in A-PPO); its `regularizer` is set from
     /// `a_ppo` and `epsilon`, so it must stay unset here.
     pub ppo: PpoConfig,
@@ -248,6 +269,7 @@ impl Default for RlConfig {
             steps: 100_000,
             seed: 0,
             epsilon: 0.3,
+            noise: 0.0,
             ppo: PpoConfig::default(),
             a_ppo: APpoSettings::default(),
             alternation: Alternation::default(),
@@ -271,6 +293,13 @@ impl RlConfig {
             return Err(invalid(
                 "rl epsilon",
                 self.epsilon,
+                "a finite number ≥ 0 (in units of each observation's std)",
+            ));
+        }
+        if !(self.noise.is_finite() && self.noise >= 0.0) {
+            return Err(invalid(
+                "rl noise",
+                self.noise,
                 "a finite number ≥ 0 (in units of each observation's std)",
             ));
         }

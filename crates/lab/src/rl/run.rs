@@ -10,6 +10,7 @@ use rfx_core::rl::dqn::{self, DqnReport};
 use rfx_core::rl::env::{TaskEnv, VecEnv};
 use rfx_core::rl::ppo::{self, Iteration, PpoConfig, Regularizer};
 use rfx_core::seed::derive;
+use rfx_sim::ObservationNoise;
 
 use super::{AgentFile, Algorithm, EvalSettings, RlConfig, RlEnv, SavedAgent, dqn_config};
 use crate::error::{Error, Result};
@@ -232,8 +233,13 @@ fn train_logged(
         history.push(m);
         Ok(())
     };
+    let noise = (config.noise > 0.0).then(|| ObservationNoise::new(sigma.clone(), config.noise));
     let ppo_env = |n: usize| -> Result<TaskEnv<'_>> {
-        let worlds = VecEnv::new(env.worlds(n)?, env.horizon(), derive(config.seed, 11))?;
+        let worlds = VecEnv::new(
+            env.noisy_worlds(n, noise.as_ref())?,
+            env.horizon(),
+            derive(config.seed, 11),
+        )?;
         Ok(TaskEnv::new(worlds, task.as_ref(), space.clone())?)
     };
     let agent = match config.algorithm {
@@ -265,7 +271,7 @@ fn train_logged(
         }
         Algorithm::APpoBlackBox => {
             let make = |n: usize| -> rfx_core::Result<Vec<Box<dyn rfx_core::System>>> {
-                env.worlds(n)
+                env.noisy_worlds(n, noise.as_ref())
                     .map_err(|e| rfx_core::Error::invalid("rl environment", env, e.to_string()))
             };
             let trained = attack::train_alternating(

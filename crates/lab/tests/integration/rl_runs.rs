@@ -226,3 +226,55 @@ fn a_small_comparison_trains_each_algorithm_per_seed_and_a_ppo_per_epsilon() {
         "{err}"
     );
 }
+
+/// The φ table of learned agents: one agent per training level, the diagonal 1, each entry
+/// the ratio of the returns, the noise reaching both training and testing.
+#[test]
+fn the_noise_table_trains_per_level_and_tests_each_agent_at_every_level() {
+    let config = smoke(Algorithm::Ppo);
+    let levels = [0.0, 1.0];
+    let t = rl::noise_table(&config, &levels, &|| Ok(())).unwrap();
+    assert_eq!(t.levels, levels);
+    assert_eq!(t.std.len(), 5);
+    assert_eq!((t.returns.len(), t.phi.len()), (2, 2));
+    for i in 0..2 {
+        assert_eq!(t.phi[i][i], 1.0);
+        for j in 0..2 {
+            assert_eq!(t.phi[i][j], t.returns[i][j] / t.returns[j][j]);
+        }
+    }
+    // Training at β = 0 is plain training: the same agent, so the same exact-observation return.
+    let plain = rl::train(&config, None, |_| Ok(())).unwrap();
+    assert_eq!(plain.nominal.mean, t.returns[0][0]);
+    // Noise reaches training: the agent trained at β = 1 differs from the plain one.
+    let noisy = rl::train(
+        &RlConfig {
+            noise: 1.0,
+            ..config.clone()
+        },
+        None,
+        |_| Ok(()),
+    )
+    .unwrap();
+    assert_ne!(noisy.file.agent, plain.file.agent);
+    // and testing: the plain agent scores differently under noise (a column is not constant).
+    assert_ne!(t.returns[0][0], t.returns[1][0]);
+    let md = rl::noise_markdown(&[t]);
+    assert!(md.contains("| test 1 |"), "{md}");
+}
+
+#[test]
+fn bad_noise_settings_are_named_before_training() {
+    for levels in [vec![], vec![0.0, -0.5], vec![f64::NAN]] {
+        let e = rl::noise_table(&smoke(Algorithm::Ppo), &levels, &|| Ok(()))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("noise level"), "{levels:?}: {e}");
+    }
+    let e = rl::configure([Layer::toml("n.toml", "noise = -1.0\n").unwrap()])
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(e.contains("rl noise"), "{e}");
+}
