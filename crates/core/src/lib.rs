@@ -28,7 +28,7 @@
 //!         let mut a = [0.0];
 //!         self.bounds.clip_into("action", action, &mut a)?;
 //!         self.x += self.dt() * a[0];
-//!         Ok(Step { observation: vec![self.x], terminated: false })
+//!         Ok(Step { observation: vec![self.x], terminated: false, reward: None })
 //!     }
 //! }
 //!

@@ -98,6 +98,9 @@ pub struct Step {
     /// `true` when the episode ended on its own (a cart-pole leaving its track, say);
     /// the system must be reset before the next step.
     pub terminated: bool,
+    /// The reward the system itself gives this step, for systems that define one (a
+    /// Gymnasium environment's); `None` for the built-in systems, whose rewards are tasks.
+    pub reward: Option<f64>,
 }
 
 /// One rigid body of a system's picture, for visualisers (Foxglove's 3D panel through the run

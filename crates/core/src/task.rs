@@ -21,6 +21,12 @@ pub trait Task: Send + Sync {
         self.reward_batch(observation, action, &mut out)?;
         Ok(out[0])
     }
+
+    /// Whether rewards are the system's own ([`crate::Step::reward`], a Gymnasium
+    /// environment's) rather than this task's: model-free learners then take the system's.
+    fn is_system_reward(&self) -> bool {
+        false
+    }
 }
 
 /// Checks the shapes of a [`Task::reward_batch`] call; returns the batch size.

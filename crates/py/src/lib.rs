@@ -16,6 +16,7 @@ mod rl;
 mod robust;
 mod settings;
 mod system;
+mod worlds;
 
 /// Names of the built-in environments, as `rfx` CLI and Python functions accept them.
 #[pyfunction]
@@ -49,6 +50,7 @@ fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rl::rl_train, m)?)?;
     m.add_function(wrap_pyfunction!(rl::rl_compare, m)?)?;
     m.add_class::<rl::RlAgent>()?;
+    m.add_class::<worlds::ExternalWorlds>()?;
     m.add_class::<env::Env>()?;
     m.add_class::<model::Model>()?;
     m.add_class::<explore::Run>()?;

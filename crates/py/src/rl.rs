@@ -4,10 +4,11 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx_lab::rl::{self, AgentFile, Algorithm, EvalSettings};
+use rfx_lab::rl::{self, AgentFile, Algorithm, EvalSettings, Worlds};
 use rfx_lab::session::LogTarget;
 
 use crate::system::Raised;
+use crate::worlds::{CallWorlds, ExternalWorlds};
 use crate::{conv, errors, settings};
 
 /// Settings layers as Python passes them: `(source, format, text)`.
@@ -86,7 +87,8 @@ impl RlAgent {
     /// Attacks the agent: its unattacked returns and its returns under each attack at each
     /// ε; `evaluation` (JSON text) overrides its evaluation settings. Returns the rows as
     /// JSON text. Ctrl-C raises `KeyboardInterrupt` between two evaluations.
-    #[pyo3(signature = (epsilons, evaluation = "{}".to_owned(), seed = 0, progress = true))]
+    /// `worlds` is the Gymnasium environment of an agent trained in one.
+    #[pyo3(signature = (epsilons, evaluation = "{}".to_owned(), seed = 0, progress = true, worlds = None))]
     fn attack(
         &self,
         py: Python<'_>,
@@ -94,13 +96,22 @@ impl RlAgent {
         evaluation: String,
         seed: u64,
         progress: bool,
+        worlds: Option<Py<ExternalWorlds>>,
     ) -> PyResult<String> {
         let eval: EvalSettings =
             settings::merged("evaluation", &self.file.config.evaluation, &evaluation)?;
         let raised = Raised::default();
         let file = &self.file;
+        let external = worlds.as_ref().map(|w| CallWorlds {
+            spec: w.get(),
+            raised: raised.clone(),
+        });
         let outcome = raised.detach(py, || {
-            rl::attack(file, &eval, &epsilons, seed, None, |row| {
+            let worlds: &dyn Worlds = match &external {
+                Some(w) => w,
+                None => &file.config.env,
+            };
+            rl::attack_in(worlds, file, &eval, &epsilons, seed, None, |row| {
                 if progress {
                     eprintln!(
                         "ε {:<5} {:<10} mean {:>8.1} ± {:.1}",
@@ -145,14 +156,18 @@ pub fn rl_config(layers: Layers) -> PyResult<String> {
 /// (a tenth of the steps each); Ctrl-C raises `KeyboardInterrupt` after the current
 /// iteration, the log finished as failed.
 #[pyfunction]
-#[pyo3(signature = (layers = Vec::new(), log = None, progress = true))]
+#[pyo3(signature = (layers = Vec::new(), log = None, progress = true, worlds = None))]
 pub fn rl_train(
     py: Python<'_>,
     layers: Layers,
     log: Option<PathBuf>,
     progress: bool,
+    worlds: Option<Py<ExternalWorlds>>,
 ) -> PyResult<(RlAgent, String, String, Option<PathBuf>)> {
-    let config = config_for(layers)?;
+    let mut config = config_for(layers)?;
+    if worlds.is_some() {
+        config.env = rl::RlEnv::External;
+    }
     let target = log.map(|p| {
         if p.is_dir() {
             LogTarget::dated(p)
@@ -163,8 +178,16 @@ pub fn rl_train(
     let raised = Raised::default();
     let every = (config.steps / 10).max(1);
     let mut next = every;
+    let external = worlds.as_ref().map(|w| CallWorlds {
+        spec: w.get(),
+        raised: raised.clone(),
+    });
     let outcome = raised.detach(py, || {
-        rl::train(&config, target.as_ref(), |it| {
+        let worlds: &dyn Worlds = match &external {
+            Some(w) => w,
+            None => &config.env,
+        };
+        let show = |it: &rfx_core::record::message::RlIteration| {
             if progress && it.learner != "adversary" && it.steps >= next {
                 next = it.steps + every;
                 let ret = it
@@ -176,7 +199,9 @@ pub fn rl_train(
                 );
             }
             raised.check_signals()
-        })
+        };
+        rl::train_attacked_in(worlds, &config, target.as_ref(), &[], show, |_| Ok(()))
+            .map(|(t, _)| t)
     })?;
     let trained = outcome.map_err(errors::lab)?;
     Ok((

@@ -59,19 +59,54 @@ impl Raised {
     }
 }
 
+/// How the engine's actions reach a Python environment.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PyActions {
+    /// A `Box`, in its own units (clipped to its bounds): what exploration plans.
+    Box(Bounds),
+    /// A `Box` seen as `[−1, 1]` per dimension and mapped affinely onto its bounds: what a
+    /// model-free learner's continuous actions are.
+    Unit(Bounds),
+    /// `Discrete(n)`: one value, rounded to an index in `0..n` and passed as an `int`.
+    Discrete(usize),
+}
+
+impl PyActions {
+    fn dim(&self) -> usize {
+        match self {
+            PyActions::Box(b) | PyActions::Unit(b) => b.dim(),
+            PyActions::Discrete(_) => 1,
+        }
+    }
+
+    /// The bounds the engine sees.
+    fn bounds(&self) -> Bounds {
+        match self {
+            PyActions::Box(b) => b.clone(),
+            PyActions::Unit(b) => Bounds::symmetric_unit(b.dim()),
+            PyActions::Discrete(n) => Bounds::new(vec![0.0], vec![n.saturating_sub(1) as f64])
+                .unwrap_or_else(|_| Bounds::symmetric_unit(1)),
+        }
+    }
+}
+
 /// A Gymnasium-style environment: `reset(seed=) -> (obs, info)` and
 /// `step(action) -> (obs, reward, terminated, truncated, info)`.
 pub struct PySystem {
     env: Py<PyAny>,
     name: String,
     observation: Bounds,
-    action: Bounds,
+    actions: PyActions,
     dt: f64,
+    /// Whether the environment's own truncation (its time limit) ends an episode as a
+    /// termination: exploration's episodes do; a learner's worlds truncate at their own
+    /// horizon, set to the environment's limit, and bootstrap there.
+    truncation_ends: bool,
     raised: Raised,
 }
 
 impl PySystem {
-    /// Wraps `env` with the dimensions and bounds of its spaces.
+    /// Wraps `env` with the dimensions and bounds of its spaces, for exploration.
     pub fn new(
         env: Py<PyAny>,
         name: String,
@@ -84,8 +119,30 @@ impl PySystem {
             env,
             name,
             observation,
-            action,
+            actions: PyActions::Box(action),
             dt,
+            truncation_ends: true,
+            raised,
+        }
+    }
+
+    /// Wraps `env` for a model-free learner: actions as `actions` says, and the
+    /// environment's time limit left to the learner's horizon.
+    pub fn for_learner(
+        env: Py<PyAny>,
+        name: String,
+        observation: Bounds,
+        actions: PyActions,
+        dt: f64,
+        raised: Raised,
+    ) -> Self {
+        PySystem {
+            env,
+            name,
+            observation,
+            actions,
+            dt,
+            truncation_ends: false,
             raised,
         }
     }
@@ -141,11 +198,11 @@ impl System for PySystem {
     }
 
     fn action_dim(&self) -> usize {
-        self.action.dim()
+        self.actions.dim()
     }
 
     fn action_bounds(&self) -> Bounds {
-        self.action.clone()
+        self.actions.bounds()
     }
 
     fn observation_bounds(&self) -> Bounds {
@@ -168,18 +225,42 @@ impl System for PySystem {
     }
 
     fn step(&mut self, action: &[f64]) -> rfx_core::Result<Step> {
-        let mut clipped = vec![0.0; self.action.dim()];
-        self.action.clip_into("action", action, &mut clipped)?;
+        let bounds = self.actions.bounds();
+        let mut clipped = vec![0.0; bounds.dim()];
+        bounds.clip_into("action", action, &mut clipped)?;
         Python::attach(|py| {
-            let a = PyArray1::from_vec(py, clipped);
+            let a = match &self.actions {
+                PyActions::Box(_) => PyArray1::from_vec(py, clipped).into_any(),
+                PyActions::Unit(b) => {
+                    let mapped: Vec<f64> = clipped
+                        .iter()
+                        .zip(b.low().iter().zip(b.high()))
+                        .map(|(u, (lo, hi))| lo + (u + 1.0) * 0.5 * (hi - lo))
+                        .collect();
+                    PyArray1::from_vec(py, mapped).into_any()
+                }
+                PyActions::Discrete(_) => (clipped[0].round() as i64).into_pyobject(py)?.into_any(),
+            };
             let out = self.env.bind(py).call_method1("step", (a,))?;
             let out = gymnasium_tuple(&self.name, "step(action)", out, 5)?;
             let observation = self.observation_from(&out.get_item(0)?)?;
+            // Exploration is reward-free and reads none; a learner needs a number.
+            let reward: Option<f64> = match out.get_item(1)?.extract::<f64>() {
+                Ok(r) => Some(r),
+                Err(_) if self.truncation_ends => None,
+                Err(_) => {
+                    return Err(PyTypeError::new_err(format!(
+                        "environment '{}': step(action) returned a reward that is not a number",
+                        self.name
+                    )));
+                }
+            };
             let terminated: bool = out.get_item(2)?.is_truthy()?;
             let truncated: bool = out.get_item(3)?.is_truthy()?;
             Ok(Step {
                 observation,
-                terminated: terminated || truncated,
+                terminated: terminated || (self.truncation_ends && truncated),
+                reward,
             })
         })
         .map_err(|e| self.raised.keep(&self.name, e))

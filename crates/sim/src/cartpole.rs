@@ -262,6 +262,7 @@ impl CartPole {
         Ok(Step {
             observation: self.observe(state),
             terminated: self.terminated,
+            reward: None,
         })
     }
 

@@ -187,6 +187,7 @@ impl Pendulum {
         Ok(Step {
             observation: self.advance(torque)?,
             terminated: false,
+            reward: None,
         })
     }
 

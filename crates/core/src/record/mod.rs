@@ -54,7 +54,7 @@
 //! #     fn reset(&mut self, _: u64) -> Result<Vec<f64>> { self.x = 0.0; Ok(vec![0.0]) }
 //! #     fn step(&mut self, a: &[f64]) -> Result<Step> {
 //! #         self.x += 0.1 * a[0].clamp(-1.0, 1.0);
-//! #         Ok(Step { observation: vec![self.x], terminated: false })
+//! #         Ok(Step { observation: vec![self.x], terminated: false, reward: None })
 //! #     }
 //! # }
 //! let mut config = ExplorerConfig { episodes: 2, steps: 10, zero_shot_every: 0, ..Default::default() };
@@ -816,6 +816,7 @@ mod tests {
             Ok(Step {
                 observation: vec![self.0],
                 terminated: false,
+                reward: None,
             })
         }
     }

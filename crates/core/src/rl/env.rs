@@ -20,7 +20,7 @@
 //! #     fn reset(&mut self, _: u64) -> Result<Vec<f64>> { self.0 = 0.0; Ok(vec![0.0]) }
 //! #     fn step(&mut self, a: &[f64]) -> Result<Step> {
 //! #         self.0 += a[0];
-//! #         Ok(Step { observation: vec![self.0], terminated: false })
+//! #         Ok(Step { observation: vec![self.0], terminated: false, reward: None })
 //! #     }
 //! # }
 //! # struct Stay;
@@ -257,6 +257,48 @@ impl Environment for TaskEnv<'_> {
     }
 }
 
+/// The task of worlds that reward themselves ([`crate::Step::reward`]: a Gymnasium
+/// environment's reward): [`VecEnv::step`] takes each world's own reward, and a world that
+/// gives none is an error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemReward {
+    observation_dim: usize,
+    action_dim: usize,
+}
+
+impl SystemReward {
+    /// For systems of these sizes.
+    pub fn new(observation_dim: usize, action_dim: usize) -> SystemReward {
+        SystemReward {
+            observation_dim,
+            action_dim,
+        }
+    }
+}
+
+impl Task for SystemReward {
+    fn name(&self) -> &str {
+        "the system's reward"
+    }
+    fn observation_dim(&self) -> usize {
+        self.observation_dim
+    }
+    fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+    /// The reward of an (observation, action) pair is not known before the system steps.
+    fn reward_batch(&self, _: &[f64], _: &[f64], _: &mut [f64]) -> Result<()> {
+        Err(Error::invalid(
+            "task",
+            "the system's reward",
+            "a task with rewards of its own: this one reads each step's reward from the system",
+        ))
+    }
+    fn is_system_reward(&self) -> bool {
+        true
+    }
+}
+
 /// An episode that ended during a [`VecEnv::step`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeEnd {
@@ -386,17 +428,31 @@ impl VecEnv {
             ));
         }
         let mut rewards = vec![0.0; n];
-        task.reward_batch(&self.observations, actions, &mut rewards)?;
-        check_finite("task rewards", &rewards, n)?;
+        let own = task.is_system_reward();
+        if !own {
+            task.reward_batch(&self.observations, actions, &mut rewards)?;
+            check_finite("task rewards", &rewards, n)?;
+        }
         let seeds: Vec<u64> = (0..n)
             .map(|i| derive(derive(self.seed, i as u64), self.episodes[i] + 1))
             .collect();
         let horizon = self.horizon;
         let lengths = &self.lengths;
-        // (final observation, terminated, truncated, next observation if reset)
+        // (final observation, terminated, truncated, next observation if reset, own reward)
         let outcomes = self.batch.map_each(|i, system| {
             let step = system.step(&actions[i * d_a..(i + 1) * d_a])?;
             check_finite("observation", &step.observation, d_o)?;
+            let reward = match (own, step.reward) {
+                (false, _) => None,
+                (true, Some(r)) if r.is_finite() => Some(r),
+                (true, r) => {
+                    return Err(Error::invalid(
+                        "system reward",
+                        format!("{r:?} from `{}`", system.name()),
+                        "a finite reward from every step (the task reads the system's own)",
+                    ));
+                }
+            };
             let truncated = !step.terminated && lengths[i] + 1 >= horizon;
             let next = if step.terminated || truncated {
                 let first = system.reset(seeds[i])?;
@@ -405,7 +461,7 @@ impl VecEnv {
             } else {
                 None
             };
-            Ok((step.observation, step.terminated, truncated, next))
+            Ok((step.observation, step.terminated, truncated, next, reward))
         })?;
         let mut out = VecStep {
             rewards,
@@ -414,7 +470,10 @@ impl VecEnv {
             final_observations: vec![0.0; n * d_o],
             ended: Vec::new(),
         };
-        for (i, (last, terminated, truncated, next)) in outcomes.into_iter().enumerate() {
+        for (i, (last, terminated, truncated, next, reward)) in outcomes.into_iter().enumerate() {
+            if let Some(r) = reward {
+                out.rewards[i] = r;
+            }
             out.final_observations[i * d_o..(i + 1) * d_o].copy_from_slice(&last);
             out.terminated[i] = terminated;
             out.truncated[i] = truncated;

@@ -26,7 +26,7 @@
 //! #     fn reset(&mut self, _: u64) -> Result<Vec<f64>> { self.x = 1.0; Ok(vec![1.0]) }
 //! #     fn step(&mut self, a: &[f64]) -> Result<Step> {
 //! #         self.x += 0.1 * a[0].clamp(-1.0, 1.0);
-//! #         Ok(Step { observation: vec![self.x], terminated: false })
+//! #         Ok(Step { observation: vec![self.x], terminated: false, reward: None })
 //! #     }
 //! # }
 //! # struct Home;

@@ -51,6 +51,7 @@ impl System for Drift {
         Ok(Step {
             observation: vec![self.x],
             terminated: false,
+            reward: None,
         })
     }
 }

@@ -655,3 +655,77 @@ fn bad_adam_inputs_are_typed_errors() {
     ));
     assert_eq!(adam.steps(), 0);
 }
+
+use rfx_core::rl::env::{SystemReward, VecEnv};
+use rfx_core::{Bounds, Step, System, Task};
+
+/// A world that pays `pay` per step (or nothing of its own, `None`) and ends after 3 steps.
+struct Paying {
+    pay: Option<f64>,
+    t: usize,
+}
+
+impl System for Paying {
+    fn name(&self) -> &str {
+        "paying"
+    }
+    fn observation_dim(&self) -> usize {
+        1
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn action_bounds(&self) -> Bounds {
+        Bounds::symmetric_unit(1)
+    }
+    fn observation_bounds(&self) -> Bounds {
+        Bounds::unbounded(1)
+    }
+    fn dt(&self) -> f64 {
+        1.0
+    }
+    fn reset(&mut self, _: u64) -> rfx_core::Result<Vec<f64>> {
+        self.t = 0;
+        Ok(vec![0.0])
+    }
+    fn step(&mut self, _: &[f64]) -> rfx_core::Result<Step> {
+        self.t += 1;
+        Ok(Step {
+            observation: vec![self.t as f64],
+            terminated: self.t >= 3,
+            reward: self.pay,
+        })
+    }
+}
+
+#[test]
+fn worlds_that_reward_themselves_are_paid_their_own_reward() {
+    let task = SystemReward::new(1, 1);
+    assert!(task.is_system_reward());
+    assert!(task.reward(&[0.0], &[0.0]).is_err());
+    let worlds: Vec<Box<dyn System>> = vec![
+        Box::new(Paying {
+            pay: Some(2.0),
+            t: 0,
+        }),
+        Box::new(Paying {
+            pay: Some(-1.0),
+            t: 0,
+        }),
+    ];
+    let mut env = VecEnv::new(worlds, 10, 0).unwrap();
+    let mut ended = Vec::new();
+    for _ in 0..3 {
+        let step = env.step(&[0.0, 0.0], &task).unwrap();
+        assert_eq!(step.rewards, vec![2.0, -1.0]);
+        ended.extend(step.ended.iter().map(|e| e.reward));
+    }
+    assert_eq!(ended, vec![6.0, -3.0]);
+    // A world with no reward of its own, or a non-finite one, is an error naming it.
+    for pay in [None, Some(f64::NAN)] {
+        let worlds: Vec<Box<dyn System>> = vec![Box::new(Paying { pay, t: 0 })];
+        let mut env = VecEnv::new(worlds, 10, 0).unwrap();
+        let e = env.step(&[0.0], &task).unwrap_err().to_string();
+        assert!(e.contains("system reward") && e.contains("paying"), "{e}");
+    }
+}

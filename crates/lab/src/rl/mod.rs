@@ -29,7 +29,7 @@ use std::path::Path;
 
 use rfx_core::rl::attack::{Alternation, AttackKind};
 use rfx_core::rl::dqn::DqnConfig;
-use rfx_core::rl::env::ActionSpace;
+use rfx_core::rl::env::{ActionSpace, SystemReward};
 use rfx_core::rl::ppo::{Objective, PpoConfig};
 use rfx_core::{System, Task};
 use rfx_sim::{
@@ -42,7 +42,10 @@ pub use compare::{
     CompareReport, Summary, compare, read_rows_csv, rows_csv, summarize, summary_table,
 };
 pub use noise::{RlNoiseTable, check_levels, noise_markdown, noise_table};
-pub use run::{AttackRow, Trained, attack, attack_table, log_header, train, train_attacked};
+pub use run::{
+    AttackRow, Trained, attack, attack_in, attack_table, log_header, train, train_attacked,
+    train_attacked_in,
+};
 
 use crate::error::Result;
 use crate::settings::{Layer, merge};
@@ -58,7 +61,61 @@ rfx_core::name_enum! {
         CartPoleContinuous => "cartpole-continuous",
         /// The pendulum swing-up (Gymnasium's reward), 200 steps.
         Pendulum => "pendulum",
+        /// Worlds a front end supplies (a Gymnasium environment through `rfx.rl`): the
+        /// settings of such a run, which the CLI cannot rebuild.
+        External => "external",
     }
+}
+
+/// The worlds a run learns and is tested in: a built-in environment ([`RlEnv`]) or one a
+/// front end supplies (a Gymnasium environment through `rfx.rl`).
+pub trait Worlds: Sync {
+    /// What the logs call it.
+    fn label(&self) -> String;
+    /// `n` fresh worlds, with Gaussian observation `noise` when given.
+    fn make(&self, n: usize, noise: Option<&ObservationNoise>) -> Result<Vec<Box<dyn System>>>;
+    /// The reward.
+    fn reward(&self) -> Box<dyn Task>;
+    /// The agent's actions.
+    fn actions(&self) -> ActionSpace;
+    /// Steps per episode (the time limit, where learners bootstrap).
+    fn episode_steps(&self) -> usize;
+}
+
+impl Worlds for RlEnv {
+    fn label(&self) -> String {
+        self.to_string()
+    }
+    fn make(&self, n: usize, noise: Option<&ObservationNoise>) -> Result<Vec<Box<dyn System>>> {
+        self.noisy_worlds(n, noise)
+    }
+    fn reward(&self) -> Box<dyn Task> {
+        self.task()
+    }
+    fn actions(&self) -> ActionSpace {
+        self.space()
+    }
+    fn episode_steps(&self) -> usize {
+        self.horizon()
+    }
+}
+
+/// The std of each observation of `worlds` over `episodes` episodes of a uniformly random
+/// policy (the unit of ε).
+pub fn random_std(worlds: &dyn Worlds, episodes: usize, seed: u64) -> Result<Vec<f64>> {
+    let make = || -> rfx_core::Result<Box<dyn System>> {
+        worlds
+            .make(1, None)
+            .map_err(|e| rfx_core::Error::invalid("rl environment", worlds.label(), e.to_string()))?
+            .pop()
+            .ok_or_else(|| rfx_core::Error::invalid("rl environment", worlds.label(), "one world"))
+    };
+    Ok(rfx_core::robust::random_policy_std(
+        &make,
+        episodes,
+        worlds.episode_steps(),
+        seed,
+    )?)
 }
 
 impl RlEnv {
@@ -76,6 +133,14 @@ impl RlEnv {
         (0..n)
             .map(|_| -> Result<Box<dyn System>> {
                 Ok(match self {
+                    RlEnv::External => {
+                        return Err(crate::Error::Config(
+                            "rl env `external`: its worlds come from a front end (rfx.rl.train \
+                             with a Gymnasium environment); the built-in ones are cartpole, \
+                             cartpole-continuous and pendulum"
+                                .into(),
+                        ));
+                    }
                     RlEnv::CartPole | RlEnv::CartPoleContinuous => {
                         Box::new(CartPole::new(CartPoleConfig {
                             noise: noise.cloned(),
@@ -96,6 +161,8 @@ impl RlEnv {
         match self {
             RlEnv::CartPole | RlEnv::CartPoleContinuous => Box::new(CartPoleBalance::default()),
             RlEnv::Pendulum => Box::new(PendulumSwingUp::default()),
+            // Never stepped: an external run's worlds, and so its reward, come with them.
+            RlEnv::External => Box::new(SystemReward::new(0, 0)),
         }
     }
 
@@ -103,7 +170,9 @@ impl RlEnv {
     pub fn space(self) -> ActionSpace {
         match self {
             RlEnv::CartPole => ActionSpace::left_right(),
-            RlEnv::CartPoleContinuous | RlEnv::Pendulum => ActionSpace::Continuous { dim: 1 },
+            RlEnv::CartPoleContinuous | RlEnv::Pendulum | RlEnv::External => {
+                ActionSpace::Continuous { dim: 1 }
+            }
         }
     }
 
@@ -111,25 +180,14 @@ impl RlEnv {
     pub fn horizon(self) -> usize {
         match self {
             RlEnv::CartPole | RlEnv::CartPoleContinuous => 500,
-            RlEnv::Pendulum => 200,
+            RlEnv::Pendulum | RlEnv::External => 200,
         }
     }
 
     /// The std of each observation over `episodes` episodes of a uniformly random policy
     /// (the unit of ε).
     pub fn random_std(self, episodes: usize, seed: u64) -> Result<Vec<f64>> {
-        let make = || -> rfx_core::Result<Box<dyn System>> {
-            self.worlds(1)
-                .map_err(|e| rfx_core::Error::invalid("rl environment", self, e.to_string()))?
-                .pop()
-                .ok_or_else(|| rfx_core::Error::invalid("rl environment", self, "one world"))
-        };
-        Ok(rfx_core::robust::random_policy_std(
-            &make,
-            episodes,
-            self.horizon(),
-            seed,
-        )?)
+        random_std(&self, episodes, seed)
     }
 }
 
@@ -286,6 +344,11 @@ fn invalid(name: &str, value: impl std::fmt::Display, expected: &str) -> crate::
 impl RlConfig {
     /// Checks every setting, before anything is allocated.
     pub fn validate(&self) -> Result<()> {
+        self.validate_in(&self.env)
+    }
+
+    /// [`RlConfig::validate`] for a run in `worlds` rather than the built-in `env`.
+    pub fn validate_in(&self, worlds: &dyn Worlds) -> Result<()> {
         if self.steps == 0 {
             return Err(invalid("rl steps", 0, "at least 1"));
         }
@@ -310,18 +373,22 @@ impl RlConfig {
                 "unset: the algorithm a-ppo sets it from [a_ppo] and epsilon",
             ));
         }
-        let d = self.env.worlds(1)?[0].observation_dim();
+        let d = worlds
+            .make(1, None)?
+            .first()
+            .map(|w| w.observation_dim())
+            .unwrap_or(0);
         self.ppo.validate(d)?;
         self.alternation.adversary.validate(d)?;
         self.dqn.validate(d)?;
-        if self.algorithm.is_q_learning() && !self.env.space().is_discrete() {
+        if self.algorithm.is_q_learning() && !worlds.actions().is_discrete() {
             return Err(invalid(
                 "rl algorithm",
                 self.algorithm,
                 &format!(
                     "a policy-gradient algorithm for the continuous {} (dqn and ddqn need \
                      discrete actions: env = \"cartpole\")",
-                    self.env
+                    worlds.label()
                 ),
             ));
         }

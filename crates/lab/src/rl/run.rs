@@ -12,7 +12,9 @@ use rfx_core::rl::ppo::{self, Iteration, PpoConfig, Regularizer};
 use rfx_core::seed::derive;
 use rfx_sim::ObservationNoise;
 
-use super::{AgentFile, Algorithm, EvalSettings, RlConfig, RlEnv, SavedAgent, dqn_config};
+use super::{
+    AgentFile, Algorithm, EvalSettings, RlConfig, RlEnv, SavedAgent, Worlds, dqn_config, random_std,
+};
 use crate::error::{Error, Result};
 use crate::session::LogTarget;
 
@@ -100,7 +102,14 @@ impl AttackRow {
 /// The `/run/config` of an `rfx rl` log: the settings, the system, the algorithm as the
 /// strategy.
 pub fn log_header(config: &RlConfig) -> Result<RunConfig> {
-    let world = config.env.worlds(1)?.remove(0);
+    header_in(&config.env, config)
+}
+
+fn header_in(worlds: &dyn Worlds, config: &RlConfig) -> Result<RunConfig> {
+    let world = worlds
+        .make(1, None)?
+        .pop()
+        .ok_or_else(|| Error::Config(format!("rl environment {}: no world", worlds.label())))?;
     let bounds = world.action_bounds();
     Ok(RunConfig {
         config: serde_json::to_value(config)
@@ -120,10 +129,10 @@ pub fn log_header(config: &RlConfig) -> Result<RunConfig> {
             action_high: bounds.high().to_vec(),
             action_low: bounds.low().to_vec(),
             dt: world.dt(),
-            name: format!("{}", config.env),
+            name: worlds.label(),
             observation_dim: world.observation_dim(),
         },
-        tasks: vec![config.env.task().name().to_string()],
+        tasks: vec![worlds.reward().name().to_string()],
     })
 }
 
@@ -178,29 +187,44 @@ pub fn train_attacked(
     config: &RlConfig,
     log: Option<&LogTarget>,
     epsilons: &[f64],
+    progress: impl FnMut(&RlIteration) -> rfx_core::Result<()>,
+    on_row: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
+) -> Result<(Trained, Vec<AttackRow>)> {
+    train_attacked_in(&config.env, config, log, epsilons, progress, on_row)
+}
+
+/// [`train_attacked`] in `worlds` (a front end's environment) rather than the built-in
+/// `config.env`.
+pub fn train_attacked_in(
+    worlds: &dyn Worlds,
+    config: &RlConfig,
+    log: Option<&LogTarget>,
+    epsilons: &[f64],
     mut progress: impl FnMut(&RlIteration) -> rfx_core::Result<()>,
     mut on_row: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
 ) -> Result<(Trained, Vec<AttackRow>)> {
-    config.validate()?;
+    config.validate_in(worlds)?;
     let start = Instant::now();
     let mut recorder = log
-        .map(|l| l.create_with(log_header(config)?))
+        .map(|l| l.create_with(header_in(worlds, config)?))
         .transpose()?;
-    let outcome = train_logged(config, recorder.as_mut(), &mut progress, start).and_then(|t| {
-        let rows = if epsilons.is_empty() {
-            Vec::new()
-        } else {
-            attack(
-                &t.file,
-                &config.evaluation,
-                epsilons,
-                config.seed,
-                recorder.as_mut(),
-                &mut on_row,
-            )?
-        };
-        Ok((t, rows))
-    });
+    let outcome =
+        train_logged(worlds, config, recorder.as_mut(), &mut progress, start).and_then(|t| {
+            let rows = if epsilons.is_empty() {
+                Vec::new()
+            } else {
+                attack_in(
+                    worlds,
+                    &t.file,
+                    &config.evaluation,
+                    epsilons,
+                    config.seed,
+                    recorder.as_mut(),
+                    &mut on_row,
+                )?
+            };
+            Ok((t, rows))
+        });
     match recorder {
         Some(r) => {
             let finished = r.finish_message(outcome.as_ref().err().map(|e| e.to_string()));
@@ -213,17 +237,17 @@ pub fn train_attacked(
 }
 
 fn train_logged(
+    worlds: &dyn Worlds,
     config: &RlConfig,
     mut recorder: Option<&mut Recorder>,
     progress: &mut dyn FnMut(&RlIteration) -> rfx_core::Result<()>,
     start: Instant,
 ) -> Result<Trained> {
-    let env = config.env;
-    let sigma = env.random_std(config.evaluation.std_episodes, config.seed)?;
+    let sigma = random_std(worlds, config.evaluation.std_episodes, config.seed)?;
     let radius: Vec<f64> = sigma.iter().map(|s| config.epsilon * s).collect();
-    let task = env.task();
-    let space = env.space();
-    let dt = env.worlds(1)?[0].dt();
+    let task = worlds.reward();
+    let space = worlds.actions();
+    let dt = worlds.make(1, None)?.first().map_or(1.0, |w| w.dt());
     let mut history = Vec::new();
     let mut emit = |m: RlIteration| -> rfx_core::Result<()> {
         if let Some(r) = recorder.as_deref_mut() {
@@ -236,8 +260,8 @@ fn train_logged(
     let noise = (config.noise > 0.0).then(|| ObservationNoise::new(sigma.clone(), config.noise));
     let ppo_env = |n: usize| -> Result<TaskEnv<'_>> {
         let worlds = VecEnv::new(
-            env.noisy_worlds(n, noise.as_ref())?,
-            env.horizon(),
+            worlds.make(n, noise.as_ref())?,
+            worlds.episode_steps(),
             derive(config.seed, 11),
         )?;
         Ok(TaskEnv::new(worlds, task.as_ref(), space.clone())?)
@@ -271,8 +295,9 @@ fn train_logged(
         }
         Algorithm::APpoBlackBox => {
             let make = |n: usize| -> rfx_core::Result<Vec<Box<dyn rfx_core::System>>> {
-                env.noisy_worlds(n, noise.as_ref())
-                    .map_err(|e| rfx_core::Error::invalid("rl environment", env, e.to_string()))
+                worlds.make(n, noise.as_ref()).map_err(|e| {
+                    rfx_core::Error::invalid("rl environment", worlds.label(), e.to_string())
+                })
             };
             let trained = attack::train_alternating(
                 config.ppo.clone(),
@@ -280,7 +305,7 @@ fn train_logged(
                 &make,
                 task.as_ref(),
                 space.clone(),
-                env.horizon(),
+                worlds.episode_steps(),
                 radius.clone(),
                 config.steps,
                 config.seed,
@@ -315,6 +340,7 @@ fn train_logged(
     };
     let file = AgentFile::new(config.clone(), sigma, agent);
     let nominal = evaluate_one(
+        worlds,
         &file,
         &config.evaluation,
         &Attack::none(file.observation_std.len()),
@@ -334,18 +360,18 @@ fn train_logged(
 }
 
 fn evaluate_one(
+    worlds: &dyn Worlds,
     file: &AgentFile,
     eval: &EvalSettings,
     attack: &Attack<'_>,
     epsilon: f64,
     seed: u64,
 ) -> Result<AttackRow> {
-    let env = file.config.env;
     let e = attack::evaluate(
         file.agent.as_agent(),
-        env.worlds(eval.episodes)?,
-        env.task().as_ref(),
-        env.horizon(),
+        worlds.make(eval.episodes, None)?,
+        worlds.reward().as_ref(),
+        worlds.episode_steps(),
         derive(seed, 0xE7A1),
         attack,
     )?;
@@ -367,6 +393,19 @@ pub fn attack(
     eval: &EvalSettings,
     epsilons: &[f64],
     seed: u64,
+    log: Option<&mut Recorder>,
+    progress: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
+) -> Result<Vec<AttackRow>> {
+    attack_in(&file.config.env, file, eval, epsilons, seed, log, progress)
+}
+
+/// [`attack`] in `worlds` (a front end's environment) rather than the agent's built-in one.
+pub fn attack_in(
+    worlds: &dyn Worlds,
+    file: &AgentFile,
+    eval: &EvalSettings,
+    epsilons: &[f64],
+    seed: u64,
     mut log: Option<&mut Recorder>,
     mut progress: impl FnMut(&AttackRow) -> rfx_core::Result<()>,
 ) -> Result<Vec<AttackRow>> {
@@ -376,7 +415,7 @@ pub fn attack(
     if !epsilons.is_empty() {
         checked.evaluation.epsilons = epsilons.to_vec();
     }
-    checked.validate()?;
+    checked.validate_in(worlds)?;
     let d = file.observation_std.len();
     let mut rows = Vec::new();
     let mut emit = |row: AttackRow, rows: &mut Vec<AttackRow>| -> Result<()> {
@@ -387,9 +426,8 @@ pub fn attack(
         rows.push(row);
         Ok(())
     };
-    let nominal = evaluate_one(file, eval, &Attack::none(d), 0.0, seed)?;
+    let nominal = evaluate_one(worlds, file, eval, &Attack::none(d), 0.0, seed)?;
     emit(nominal, &mut rows)?;
-    let env = file.config.env;
     for &epsilon in epsilons {
         let radius: Vec<f64> = file.observation_std.iter().map(|s| epsilon * s).collect();
         for &kind in &eval.attacks {
@@ -397,9 +435,9 @@ pub fn attack(
                 let adv_config = file.config.alternation.adversary.clone();
                 let (policy, _) = attack::train_adversary(
                     file.agent.as_agent(),
-                    env.worlds(adv_config.envs)?,
-                    env.task().as_ref(),
-                    env.horizon(),
+                    worlds.make(adv_config.envs, None)?,
+                    worlds.reward().as_ref(),
+                    worlds.episode_steps(),
                     radius.clone(),
                     eval.p_attack,
                     adv_config,
@@ -418,7 +456,7 @@ pub fn attack(
                 p_attack: eval.p_attack,
                 adversary: adversary.as_ref(),
             };
-            let row = evaluate_one(file, eval, &a, epsilon, seed)?;
+            let row = evaluate_one(worlds, file, eval, &a, epsilon, seed)?;
             emit(row, &mut rows)?;
         }
     }

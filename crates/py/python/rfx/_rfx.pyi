@@ -109,12 +109,34 @@ class RlAgent:
     def to_json(self) -> str: ...
     def act(self, observations: np.ndarray) -> np.ndarray: ...
     def attack(
-        self, epsilons: list[float], evaluation: str = "{}", seed: int = 0, progress: bool = True
+        self,
+        epsilons: list[float],
+        evaluation: str = "{}",
+        seed: int = 0,
+        progress: bool = True,
+        worlds: ExternalWorlds | None = None,
     ) -> str: ...
+
+class ExternalWorlds:
+    """A Gymnasium environment's factory and spaces: the worlds of an ``rfx.rl`` run."""
+
+    def __init__(
+        self,
+        factory: Any,
+        name: str,
+        observation_bounds: tuple[list[float], list[float]],
+        horizon: int,
+        dt: float,
+        discrete: int | None = None,
+        action_bounds: tuple[list[float], list[float]] | None = None,
+    ) -> None: ...
 
 def rl_config(layers: Layers = []) -> str: ...
 def rl_train(
-    layers: Layers = [], log: str | None = None, progress: bool = True
+    layers: Layers = [],
+    log: str | None = None,
+    progress: bool = True,
+    worlds: ExternalWorlds | None = None,
 ) -> tuple[RlAgent, str, str, str | None]: ...
 def rl_compare(
     layers: Layers = [],

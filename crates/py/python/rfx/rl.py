@@ -32,6 +32,51 @@ from rfx import _rfx
 __all__ = ["train", "load", "compare", "rl_config", "Agent", "AttackTable", "RlReport"]
 
 
+_BUILT_IN = ("cartpole", "cartpole-discrete", "cartpole-continuous", "pendulum")
+
+
+def _external(env: Any, horizon: int | None = None):
+    """A Gymnasium environment (an id, an instance, or a function returning a fresh one) as
+    the native worlds of a run: each world is a fresh copy, rewarded by the environment."""
+    import copy
+
+    import gymnasium as gym
+
+    from rfx.errors import ConfigError
+    from rfx.explore import _dt, _episode_steps, _gym, _gym_name
+
+    if callable(env) and not isinstance(env, (str, gym.Env)):
+        factory = env
+        proto = factory()
+    else:
+        proto = _gym(env)
+        spec = getattr(proto, "spec", None)
+        if spec is not None:
+            factory = lambda: gym.make(spec)  # noqa: E731
+        else:
+            factory = lambda: copy.deepcopy(proto)  # noqa: E731
+    obs, act = proto.observation_space, proto.action_space
+    if not isinstance(obs, gym.spaces.Box) or len(obs.shape) != 1:
+        raise TypeError(f"env: the observation space must be a 1-D Box, got {obs}")
+    as64 = lambda a: [float(x) for x in np.asarray(a, dtype=np.float64)]  # noqa: E731
+    discrete, bounds = None, None
+    if isinstance(act, gym.spaces.Discrete):
+        if int(act.start) != 0:
+            raise ConfigError(f"env: a Discrete action space must start at 0, got {act}")
+        discrete = int(act.n)
+    elif isinstance(act, gym.spaces.Box) and len(act.shape) == 1:
+        bounds = (as64(act.low), as64(act.high))
+    else:
+        raise TypeError(f"env: the action space must be Discrete(n) or a 1-D Box, got {act}")
+    steps = horizon or _episode_steps(proto)
+    if steps is None:
+        raise ConfigError(
+            f"env {_gym_name(proto)}: it has no time limit (spec.max_episode_steps); "
+            "pass horizon=, the steps of an episode")
+    return _rfx.ExternalWorlds(factory, _gym_name(proto), (as64(obs.low), as64(obs.high)),
+                               int(steps), _dt(proto), discrete=discrete, action_bounds=bounds)
+
+
 def _options(env, algorithm, steps, seed, epsilon, options: dict) -> dict:
     out = dict(options)
     for key, value in (("env", env), ("algorithm", algorithm), ("steps", steps),
@@ -81,8 +126,10 @@ class Agent:
     (networks, observation statistics, settings and ε's unit)."""
 
     def __init__(self, native: "_rfx.RlAgent", history: list | None = None,
-                 nominal: dict | None = None, log: str | None = None):
+                 nominal: dict | None = None, log: str | None = None, worlds=None):
         self._native = native
+        # The Gymnasium environment it was trained in (not pickled: pass env= again).
+        self._worlds = worlds
         self.history = history or []
         self.nominal = nominal
         self.log = log
@@ -132,10 +179,12 @@ class Agent:
     def attack(self, epsilons: Sequence[float] | float = (0.1, 0.2, 0.3), *,
                attacks: Sequence[str] | None = None, episodes: int | None = None,
                adversary_steps: int | None = None, p_attack: float | None = None,
-               seed: int = 0, progress: bool = True) -> AttackTable:
+               seed: int = 0, progress: bool = True, env: Any = None,
+               horizon: int | None = None) -> AttackTable:
         """The unattacked returns and the returns under each attack (``random``, ``critic``,
-        ``divergence``, ``learned``) at each ε. Runs without the GIL; Ctrl-C raises
-        ``KeyboardInterrupt`` between two evaluations."""
+        ``divergence``, ``learned``) at each ε. ``env``: the Gymnasium environment of an agent
+        trained in one (default: the one it was trained in, in this process). Runs without
+        the GIL; Ctrl-C raises ``KeyboardInterrupt`` between two evaluations."""
         from rfx._settings import settings_json
 
         if isinstance(epsilons, (int, float)):
@@ -147,13 +196,22 @@ class Agent:
                            ("p_attack", p_attack)):
             if value is not None:
                 evaluation[key] = value
+        worlds = _external(env, horizon) if env is not None else self._worlds
+        if worlds is None and self.config["env"] == "external":
+            from rfx.errors import ConfigError
+
+            raise ConfigError("env: this agent was trained in a Gymnasium environment; "
+                              "pass it again (attack(..., env=...))")
         rows = self._native.attack([float(e) for e in epsilons],
-                                   settings_json("evaluation", evaluation), seed, progress)
+                                   settings_json("evaluation", evaluation), seed, progress,
+                                   worlds)
         return AttackTable(json.loads(rows))
 
-    def evaluate(self, *, episodes: int | None = None, seed: int = 0) -> np.ndarray:
-        """The unattacked returns of deterministic episodes."""
-        table = self.attack([], episodes=episodes, seed=seed, progress=False)
+    def evaluate(self, *, episodes: int | None = None, seed: int = 0, env: Any = None,
+                 horizon: int | None = None) -> np.ndarray:
+        """The unattacked returns of deterministic episodes (``env`` as in :meth:`attack`)."""
+        table = self.attack([], episodes=episodes, seed=seed, progress=False, env=env,
+                            horizon=horizon)
         return np.array(table.rows[0]["returns"], dtype=np.float64)
 
     def save(self, path: str | os.PathLike) -> Path:
@@ -173,20 +231,26 @@ def _rebuild(text, history, nominal, log):
     return Agent(_rfx.RlAgent.from_json(text), history, nominal, log)
 
 
-def train(env: str | None = None, algorithm: str | None = None, *, steps: int | None = None,
-          seed: int | None = None, epsilon: float | None = None,
+def train(env: Any = None, algorithm: str | None = None, *, steps: int | None = None,
+          seed: int | None = None, epsilon: float | None = None, horizon: int | None = None,
           log: str | os.PathLike | None = None, progress: bool = True,
           config: dict | str | os.PathLike | None = None, **options: Any) -> Agent:
     """Trains an agent (see the module docstring); ``log`` is a run log's path, or a
-    directory for a dated name. Runs without the GIL; Ctrl-C raises ``KeyboardInterrupt``
+    directory for a dated name. ``env`` is a built-in name or a Gymnasium environment (an
+    id such as ``"CartPole-v1"``, an instance, or a function returning a fresh one) with a
+    1-D ``Box`` observation and ``Discrete(n)`` or bounded ``Box`` actions; its own reward
+    is learned, and episodes last ``horizon`` steps (default: its time limit). Runs without the GIL; Ctrl-C raises ``KeyboardInterrupt``
     after the current iteration, and the log is finished as failed."""
     from rfx._settings import log_path as _log_path
     from rfx.explore import _layers
 
+    worlds = None
+    if env is not None and not (isinstance(env, str) and env in _BUILT_IN):
+        worlds, env = _external(env, horizon), None
     layers = _layers(config, _options(env, algorithm, steps, seed, epsilon, options))
-    native, history, nominal, path = _rfx.rl_train(layers, _log_path(log), progress)
+    native, history, nominal, path = _rfx.rl_train(layers, _log_path(log), progress, worlds)
     return Agent(native, json.loads(history), json.loads(nominal),
-                 os.fspath(path) if path else None)
+                 os.fspath(path) if path else None, worlds)
 
 
 def load(path: str | os.PathLike) -> Agent:
