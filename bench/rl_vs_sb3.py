@@ -3,8 +3,10 @@
     bash bench/setup.sh && bash scripts/test.sh   # bench/.venv (SB3, PyTorch) and .venv (rfx)
     bench/.venv/bin/python bench/rl_vs_sb3.py --rounds 3
 
-Both sides train for the same number of environment steps (100 000 by default) and then
-play 20 deterministic episodes. Each side is timed by wall clock: PyTorch with
+Three sides train for the same number of environment steps (100 000 by default) and then
+play 20 deterministic episodes: rfx on its own CartPole-v1 (`cartpole`: the rapier cart-pole
+with two actions, stepped in Rust), rfx on Gymnasium's CartPole-v1 through `rfx.rl` (the
+environment SB3 steps, one Python call per step), and SB3. Each side is timed by wall clock: PyTorch with
 ``torch.set_num_threads(THREADS)``, rfx with ``RAYON_NUM_THREADS=THREADS``. Per run the script
 reports:
 - the training time and throughput (steps/s);
@@ -40,9 +42,9 @@ SOLVED = 475.0
 RFX_SNIPPET = r"""
 import json, sys, time
 import rfx.rl
-algorithm, steps, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+algorithm, steps, seed, env = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 t0 = time.perf_counter()
-agent = rfx.rl.train("cartpole", algorithm, steps=steps, seed=seed, progress=False,
+agent = rfx.rl.train(env, algorithm, steps=steps, seed=seed, progress=False,
                      config={"evaluation": {"std_episodes": 5}})
 seconds = time.perf_counter() - t0
 solved = None
@@ -55,10 +57,11 @@ print(json.dumps({"seconds": seconds, "solved_steps": solved,
 """
 
 
-def rfx_run(algorithm: str, steps: int, seed: int, threads: int) -> dict:
+def rfx_run(algorithm: str, steps: int, seed: int, threads: int, world: str) -> dict:
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     out = subprocess.run(
-        [str(ROOT / ".venv/bin/python"), "-c", RFX_SNIPPET, algorithm, str(steps), str(seed)],
+        [str(ROOT / ".venv/bin/python"), "-c", RFX_SNIPPET, algorithm, str(steps), str(seed),
+         world],
         check=True, capture_output=True, text=True, env=env,
     )
     r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -136,9 +139,11 @@ def main() -> None:
     p.add_argument("--algorithms", default="ppo,dqn")
     args = p.parse_args()
     for algorithm in args.algorithms.split(","):
-        runs = {"rfx": [], "sb3": []}
+        runs = {"rfx": [], "rfx-gym": [], "sb3": []}
         for seed in range(args.rounds):
-            runs["rfx"].append(rfx_run(algorithm, args.steps, seed, args.threads))
+            runs["rfx"].append(rfx_run(algorithm, args.steps, seed, args.threads, "cartpole"))
+            runs["rfx-gym"].append(
+                rfx_run(algorithm, args.steps, seed, args.threads, "CartPole-v1"))
             runs["sb3"].append(sb3_run(algorithm, args.steps, seed, args.threads))
             print(algorithm, seed, json.dumps({k: v[-1] for k, v in runs.items()}), flush=True)
         print(f"\n{algorithm}, {args.steps} steps, {args.threads} threads, {args.rounds} seeds")
@@ -148,8 +153,9 @@ def main() -> None:
                   f"solved at {spread([r['solved_steps'] for r in rs])} steps / "
                   f"{spread([r['solved_seconds'] for r in rs])} s, "
                   f"final return {spread([r['final'] for r in rs])}")
-        ratio = [s["seconds"] / r["seconds"] for r, s in zip(runs["rfx"], runs["sb3"])]
-        print(f"  training time, SB3 / rfx: {spread(ratio)}")
+        for side in ("rfx", "rfx-gym"):
+            ratio = [s["seconds"] / r["seconds"] for r, s in zip(runs[side], runs["sb3"])]
+            print(f"  training time, SB3 / {side}: {spread(ratio)}")
 
 
 if __name__ == "__main__":
