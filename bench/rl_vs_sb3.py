@@ -1,6 +1,8 @@
 """rfx's PPO and DQN against Stable-Baselines3 on CartPole-v1, in one run.
 
-    bash bench/setup.sh && bash scripts/test.sh   # bench/.venv (SB3, PyTorch) and .venv (rfx)
+    bash bench/setup.sh                            # bench/.venv (SB3, PyTorch)
+    VIRTUAL_ENV=$PWD/.venv PATH=$PWD/.venv/bin:$PATH \
+        .venv/bin/maturin develop --release --locked -m crates/py/Cargo.toml   # rfx, release
     bench/.venv/bin/python bench/rl_vs_sb3.py --rounds 3
 
 Three sides train for the same number of environment steps (100 000 by default) and then
