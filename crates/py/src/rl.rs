@@ -4,11 +4,11 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx_lab::rl::{self, AgentFile, Algorithm, EvalSettings, Worlds};
+use rfx_lab::rl::{self, AgentFile, Algorithm, EvalSettings};
 use rfx_lab::session::LogTarget;
 
 use crate::system::Raised;
-use crate::worlds::{CallWorlds, ExternalWorlds};
+use crate::worlds::{CallWorlds, ExternalWorlds, chosen};
 use crate::{conv, errors, settings};
 
 /// Settings layers as Python passes them: `(source, format, text)`.
@@ -102,15 +102,9 @@ impl RlAgent {
             settings::merged("evaluation", &self.file.config.evaluation, &evaluation)?;
         let raised = Raised::default();
         let file = &self.file;
-        let external = worlds.as_ref().map(|w| CallWorlds {
-            spec: w.get(),
-            raised: raised.clone(),
-        });
+        let external = CallWorlds::of(worlds.as_ref(), &raised);
         let outcome = raised.detach(py, || {
-            let worlds: &dyn Worlds = match &external {
-                Some(w) => w,
-                None => &file.config.env,
-            };
+            let worlds = chosen(&external, &file.config.env);
             rl::attack_in(worlds, file, &eval, &epsilons, seed, None, |row| {
                 if progress {
                     eprintln!(
@@ -178,15 +172,9 @@ pub fn rl_train(
     let raised = Raised::default();
     let every = (config.steps / 10).max(1);
     let mut next = every;
-    let external = worlds.as_ref().map(|w| CallWorlds {
-        spec: w.get(),
-        raised: raised.clone(),
-    });
+    let external = CallWorlds::of(worlds.as_ref(), &raised);
     let outcome = raised.detach(py, || {
-        let worlds: &dyn Worlds = match &external {
-            Some(w) => w,
-            None => &config.env,
-        };
+        let worlds = chosen(&external, &config.env);
         let show = |it: &rfx_core::record::message::RlIteration| {
             if progress && it.learner != "adversary" && it.steps >= next {
                 next = it.steps + every;

@@ -116,13 +116,8 @@ impl PySystem {
         raised: Raised,
     ) -> Self {
         PySystem {
-            env,
-            name,
-            observation,
-            actions: PyActions::Box(action),
-            dt,
             truncation_ends: true,
-            raised,
+            ..Self::for_learner(env, name, observation, PyActions::Box(action), dt, raised)
         }
     }
 

@@ -4,7 +4,7 @@
 use pyo3::prelude::*;
 use rfx_core::rl::env::{ActionSpace, SystemReward};
 use rfx_core::{Bounds, System, Task};
-use rfx_lab::rl::Worlds;
+use rfx_lab::rl::{RlEnv, Worlds};
 use rfx_sim::ObservationNoise;
 
 use crate::errors;
@@ -95,6 +95,24 @@ pub struct CallWorlds<'a> {
     pub spec: &'a ExternalWorlds,
     /// Where its first exception goes.
     pub raised: Raised,
+}
+
+impl<'a> CallWorlds<'a> {
+    /// `spec`'s worlds for one call, or none (the run's built-in environment).
+    pub fn of(spec: Option<&'a Py<ExternalWorlds>>, raised: &Raised) -> Option<Self> {
+        spec.map(|w| CallWorlds {
+            spec: w.get(),
+            raised: raised.clone(),
+        })
+    }
+}
+
+/// The worlds a call runs in: `external` when given, else the built-in `env`.
+pub fn chosen<'a>(external: &'a Option<CallWorlds<'_>>, env: &'a RlEnv) -> &'a dyn Worlds {
+    match external {
+        Some(w) => w,
+        None => env,
+    }
 }
 
 impl Worlds for CallWorlds<'_> {
