@@ -223,7 +223,7 @@ pub enum RlCommand {
         /// The settings (the algorithm and seed are set per run).
         #[command(flatten)]
         settings: RlSettings,
-        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, dqn, ddqn.
+        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, a-ppo-bb-sa, dqn, ddqn.
         #[arg(long, default_value = "ppo,a-ppo,dqn,ddqn", value_delimiter = ',')]
         algorithms: Vec<rfx::lab::rl::Algorithm>,
         /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
@@ -250,7 +250,7 @@ pub enum RlCommand {
         /// The settings (the algorithm, seed and noise are set per run).
         #[command(flatten)]
         settings: RlSettings,
-        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, dqn, ddqn.
+        /// Comma-separated algorithms: ppo, a-ppo, a-ppo-bb, a-ppo-bb-sa, dqn, ddqn.
         #[arg(long, default_value = "ppo,a-ppo", value_delimiter = ',')]
         algorithms: Vec<rfx::lab::rl::Algorithm>,
         /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
@@ -284,7 +284,7 @@ pub struct RlSettings {
     /// cartpole (CartPole-v1, two actions), cartpole-continuous or pendulum [default: cartpole].
     #[arg(long)]
     pub env: Option<rfx::lab::rl::RlEnv>,
-    /// ppo, a-ppo, a-ppo-bb, dqn or ddqn [default: ppo].
+    /// ppo, a-ppo, a-ppo-bb, a-ppo-bb-sa, dqn or ddqn [default: ppo].
     #[arg(long)]
     pub algorithm: Option<rfx::lab::rl::Algorithm>,
     /// Training steps [default: 100000].

@@ -184,7 +184,7 @@ pub fn compare(
                         });
                     }
                 }
-                Algorithm::APpoBlackBox => {
+                Algorithm::APpoBlackBox | Algorithm::APpoBlackBoxSa => {
                     let ps = if p_attacks.is_empty() {
                         vec![config.alternation.p_attack]
                     } else {

@@ -203,6 +203,9 @@ rfx_core::name_enum! {
         /// Black-box A-PPO: PPO trained against a learned observation adversary, in
         /// alternating phases (ATLA).
         APpoBlackBox => "a-ppo-bb" | "atla",
+        /// Black-box A-PPO with A-PPO's regulariser on the protagonist (ATLA-SA): trained
+        /// against the learned adversary and the worst case in B(s) at once.
+        APpoBlackBoxSa => "a-ppo-bb-sa" | "atla-sa",
         /// DQN.
         Dqn => "dqn",
         /// Double DQN.
@@ -214,7 +217,20 @@ impl Algorithm {
     /// Whether the algorithm trains against attacks of radius ε, so that it is trained once
     /// per ε (the others once, and attacked at every ε).
     pub fn trains_at_epsilon(self) -> bool {
-        matches!(self, Algorithm::APpo | Algorithm::APpoBlackBox)
+        matches!(
+            self,
+            Algorithm::APpo | Algorithm::APpoBlackBox | Algorithm::APpoBlackBoxSa
+        )
+    }
+
+    /// Whether it trains in alternating phases against a learned adversary.
+    pub fn is_alternating(self) -> bool {
+        matches!(self, Algorithm::APpoBlackBox | Algorithm::APpoBlackBoxSa)
+    }
+
+    /// Whether its policy carries the state-adversarial regulariser (`[a_ppo]`).
+    pub fn is_regularized(self) -> bool {
+        matches!(self, Algorithm::APpo | Algorithm::APpoBlackBoxSa)
     }
 
     /// Whether it learns a Q-network (discrete actions only).
@@ -409,9 +425,7 @@ impl RlConfig {
                 "a share of training in [0, 1]",
             ));
         }
-        if self.algorithm == Algorithm::APpoBlackBox
-            && self.alternation.adversary.envs != self.ppo.envs
-        {
+        if self.algorithm.is_alternating() && self.alternation.adversary.envs != self.ppo.envs {
             return Err(invalid(
                 "rl alternation.adversary.envs",
                 self.alternation.adversary.envs,

@@ -74,7 +74,7 @@ impl AttackRow {
             } else {
                 0.0
             },
-            train_p_attack: if config.algorithm == Algorithm::APpoBlackBox {
+            train_p_attack: if config.algorithm.is_alternating() {
                 config.alternation.p_attack
             } else {
                 1.0
@@ -236,6 +236,25 @@ pub fn train_attacked_in(
     }
 }
 
+/// The PPO settings of the agent being trained: `[ppo]`, with `[a_ppo]`'s objective and
+/// regulariser (radius `radius`) for the regularised algorithms.
+fn protagonist_config(config: &RlConfig, radius: &[f64]) -> PpoConfig {
+    if config.algorithm.is_regularized() {
+        PpoConfig {
+            objective: config.a_ppo.objective,
+            regularizer: Some(Regularizer {
+                radius: radius.to_vec(),
+                weight: config.a_ppo.weight,
+                steps: config.a_ppo.steps,
+                ramp: config.a_ppo.ramp,
+            }),
+            ..config.ppo.clone()
+        }
+    } else {
+        config.ppo.clone()
+    }
+}
+
 fn train_logged(
     worlds: &dyn Worlds,
     config: &RlConfig,
@@ -268,20 +287,7 @@ fn train_logged(
     };
     let agent = match config.algorithm {
         Algorithm::Ppo | Algorithm::APpo => {
-            let ppo_config = if config.algorithm == Algorithm::APpo {
-                PpoConfig {
-                    objective: config.a_ppo.objective,
-                    regularizer: Some(Regularizer {
-                        radius: radius.clone(),
-                        weight: config.a_ppo.weight,
-                        steps: config.a_ppo.steps,
-                        ramp: config.a_ppo.ramp,
-                    }),
-                    ..config.ppo.clone()
-                }
-            } else {
-                config.ppo.clone()
-            };
+            let ppo_config = protagonist_config(config, &radius);
             let mut tenv = ppo_env(ppo_config.envs)?;
             let (agent, _) = ppo::train(
                 ppo_config,
@@ -293,14 +299,14 @@ fn train_logged(
             )?;
             SavedAgent::Ppo(agent)
         }
-        Algorithm::APpoBlackBox => {
+        Algorithm::APpoBlackBox | Algorithm::APpoBlackBoxSa => {
             let make = |n: usize| -> rfx_core::Result<Vec<Box<dyn rfx_core::System>>> {
                 worlds.make(n, noise.as_ref()).map_err(|e| {
                     rfx_core::Error::invalid("rl environment", worlds.label(), e.to_string())
                 })
             };
             let trained = attack::train_alternating(
-                config.ppo.clone(),
+                protagonist_config(config, &radius),
                 &config.alternation,
                 &make,
                 task.as_ref(),

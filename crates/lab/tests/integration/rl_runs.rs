@@ -92,6 +92,50 @@ fn the_run_log_holds_every_iteration_and_the_attacked_and_unattacked_returns() {
     );
 }
 
+/// ATLA-SA: the black-box protagonist carries A-PPO's regulariser, ATLA's does not; the
+/// adversary never does.
+#[test]
+fn the_regularized_black_box_regularizes_its_protagonist_only() {
+    let regularizer = |algorithm: Algorithm| {
+        let mut config = RlConfig {
+            steps: 256,
+            epsilon: 0.5,
+            ..smoke(algorithm)
+        };
+        // Two short iterations of each learner.
+        config.ppo.envs = 2;
+        config.ppo.steps_per_env = 64;
+        config.alternation.adversary.envs = 2;
+        config.alternation.adversary.steps_per_env = 64;
+        config.alternation.protagonist_iterations = 1;
+        config.alternation.adversary_iterations = 1;
+        let trained = rl::train(&config, None, |_| Ok(())).unwrap();
+        let of = |who: &str| -> Vec<f64> {
+            trained
+                .history
+                .iter()
+                .filter(|m| m.learner == who)
+                .map(|m| m.regularizer)
+                .collect()
+        };
+        assert_eq!(of("protagonist").len(), 2, "{:?}", trained.history);
+        assert!(of("adversary").iter().all(|&r| r == 0.0));
+        of("protagonist")
+    };
+    assert!(
+        regularizer(Algorithm::APpoBlackBoxSa)
+            .iter()
+            .all(|&r| r > 0.0)
+    );
+    assert!(
+        regularizer(Algorithm::APpoBlackBox)
+            .iter()
+            .all(|&r| r == 0.0)
+    );
+    let row = "a-ppo-bb-sa".parse::<Algorithm>().unwrap();
+    assert!(row.trains_at_epsilon() && row.is_alternating() && row.is_regularized());
+}
+
 #[test]
 fn an_interrupted_run_finishes_its_log_as_failed_with_the_iterations_before() {
     let dir = log_dir("rl-interrupt");

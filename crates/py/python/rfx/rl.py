@@ -9,8 +9,8 @@
 
 ``env`` is ``cartpole`` (CartPole-v1: two actions, ±10 N), ``cartpole-continuous`` or
 ``pendulum`` (the swing-up); ``algorithm`` is ``ppo``, ``a-ppo`` (the state-adversarial
-regulariser), ``a-ppo-bb`` (against a learned adversary, in alternating phases), ``dqn`` or
-``ddqn``. ε is in units of each observation's std under a random policy. Settings not given
+regulariser), ``a-ppo-bb`` (against a learned adversary, in alternating phases), ``a-ppo-bb-sa``
+(both at once), ``dqn`` or ``ddqn``. ε is in units of each observation's std under a random policy. Settings not given
 come from the defaults ``rfx rl train --print-config`` shows; ``config`` (a dict, or a TOML
 file) and ``**options`` (the same keys, e.g. ``ppo={"lr": 1e-3}``) override them, and an
 unknown key is a ``ConfigError``. See docs/rl.md.
