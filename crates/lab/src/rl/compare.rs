@@ -29,6 +29,8 @@ pub struct CompareReport {
 pub struct Summary {
     /// The algorithm.
     pub algorithm: Algorithm,
+    /// Its variant ([`RlConfig::variant`]).
+    pub variant: String,
     /// The radius it trained at (0 for the algorithms that do not).
     pub train_epsilon: f64,
     /// Black-box A-PPO's training p_attack (1 for the others).
@@ -61,23 +63,31 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
     let same_agent = |a: &AttackRow, b: &AttackRow| {
         a.algorithm == b.algorithm
+            && a.variant == b.variant
             && a.seed == b.seed
             && a.train_epsilon == b.train_epsilon
             && a.train_p_attack == b.train_p_attack
     };
-    let mut keys: Vec<(Algorithm, f64, f64, f64)> = Vec::new();
+    let mut keys: Vec<(Algorithm, &str, f64, f64, f64)> = Vec::new();
     for r in rows.iter().filter(|r| r.attack != AttackKind::None) {
-        let k = (r.algorithm, r.train_epsilon, r.train_p_attack, r.epsilon);
+        let k = (
+            r.algorithm,
+            r.variant.as_str(),
+            r.train_epsilon,
+            r.train_p_attack,
+            r.epsilon,
+        );
         if !keys.contains(&k) {
             keys.push(k);
         }
     }
     keys.into_iter()
-        .map(|(algorithm, te, tp, epsilon)| {
+        .map(|(algorithm, variant, te, tp, epsilon)| {
             let attacked: Vec<&AttackRow> = rows
                 .iter()
                 .filter(|r| {
                     r.algorithm == algorithm
+                        && r.variant == variant
                         && r.train_epsilon == te
                         && r.train_p_attack == tp
                         && r.epsilon == epsilon
@@ -122,6 +132,7 @@ pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
             let strongest = median(strongest);
             Summary {
                 algorithm,
+                variant: variant.to_string(),
                 train_epsilon: te,
                 train_p_attack: tp,
                 epsilon,
@@ -273,10 +284,17 @@ impl CompareReport {
                     .any(|s| s.per_attack.iter().any(|(a, _)| a == k))
             })
             .collect();
+        let width = self
+            .summaries
+            .iter()
+            .map(|s| display_variant(&s.variant).chars().count())
+            .max()
+            .unwrap_or(0)
+            .max("variant".len());
         let _ = write!(
             out,
-            "{:<9} {:>8} {:>8} {:>6} {:>5} {:>9}",
-            "algorithm", "train ε", "train p", "ε", "seeds", "nominal"
+            "{:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9}",
+            "algorithm", "variant", "train ε", "train p", "ε", "seeds", "nominal"
         );
         for k in &kinds {
             let _ = write!(out, " {:>10}", k.name());
@@ -285,8 +303,9 @@ impl CompareReport {
         for s in &self.summaries {
             let _ = write!(
                 out,
-                "{:<9} {:>8} {:>8} {:>6} {:>5} {:>9.1}",
+                "{:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9.1}",
                 s.algorithm.name(),
+                display_variant(&s.variant),
                 s.train_epsilon,
                 s.train_p_attack,
                 s.epsilon,
@@ -314,8 +333,16 @@ impl CompareReport {
     }
 }
 
+/// A row's variant in the table: `?` for the rows of CSVs written before the column.
+fn display_variant(v: &str) -> &str {
+    if v.is_empty() { "?" } else { v }
+}
+
 /// The header of [`rows_csv`].
-const ROWS_HEADER: &str =
+const ROWS_HEADER: &str = "env,algorithm,variant,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns";
+
+/// The header before the `variant` column, still read (its rows' variant is empty).
+const ROWS_HEADER_V1: &str =
     "env,algorithm,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns";
 
 /// Attack rows as CSV.
@@ -325,9 +352,10 @@ pub fn rows_csv(rows: &[AttackRow]) -> String {
         let returns: Vec<String> = r.returns.iter().map(|x| x.to_string()).collect();
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
             r.env,
             r.algorithm,
+            r.variant,
             r.seed,
             r.train_epsilon,
             r.train_p_attack,
@@ -348,8 +376,9 @@ pub fn read_rows_csv(text: &str, source: &str) -> Result<Vec<AttackRow>> {
     let bad =
         |line: usize, what: String| crate::Error::Config(format!("{source}: line {line}: {what}"));
     let mut lines = text.lines().enumerate();
-    match lines.next() {
-        Some((_, header)) if header.trim() == ROWS_HEADER => {}
+    let with_variant = match lines.next() {
+        Some((_, header)) if header.trim() == ROWS_HEADER => true,
+        Some((_, header)) if header.trim() == ROWS_HEADER_V1 => false,
         other => {
             return Err(bad(
                 1,
@@ -359,20 +388,25 @@ pub fn read_rows_csv(text: &str, source: &str) -> Result<Vec<AttackRow>> {
                 ),
             ));
         }
-    }
+    };
+    let fields = if with_variant { 12 } else { 11 };
     let mut rows = Vec::new();
     for (i, line) in lines {
         let n = i + 1;
         if line.trim().is_empty() {
             continue;
         }
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 11 {
-            return Err(bad(n, format!("{} fields; expected 11", f.len())));
+        let mut f: Vec<&str> = line.split(',').collect();
+        if f.len() != fields {
+            return Err(bad(n, format!("{} fields; expected {fields}", f.len())));
         }
+        let variant = if with_variant { f.remove(2) } else { "" };
         let num = |k: usize| -> Result<f64> {
-            f[k].parse::<f64>()
-                .map_err(|e| bad(n, format!("field {} = {:?}: {e}", k + 1, f[k])))
+            f[k].parse::<f64>().map_err(|e| {
+                // Counted in the line as written, variant column included.
+                let column = k + 1 + usize::from(with_variant && k >= 2);
+                bad(n, format!("field {column} = {:?}: {e}", f[k]))
+            })
         };
         let parse_err = |e: rfx_core::Error| bad(n, e.to_string());
         let returns = if f[10].is_empty() {
@@ -389,6 +423,7 @@ pub fn read_rows_csv(text: &str, source: &str) -> Result<Vec<AttackRow>> {
         rows.push(AttackRow {
             env: f[0].parse().map_err(parse_err)?,
             algorithm: f[1].parse().map_err(parse_err)?,
+            variant: variant.to_string(),
             seed: f[2]
                 .parse()
                 .map_err(|e| bad(n, format!("seed {:?}: {e}", f[2])))?,

@@ -353,6 +353,45 @@ impl Default for RlConfig {
     }
 }
 
+impl RlConfig {
+    /// The training settings that tell this algorithm's variants apart, as a short label
+    /// (`adaptive-kl w1 pgd10`, `clip alt5+5`): the objective; A-PPO's weight, PGD steps and
+    /// ramp; the alternation's phases; training noise. The protocol's medians group agents by
+    /// it, so that two variants' seeds are never pooled. `-` when none apply.
+    pub fn variant(&self) -> String {
+        let mut parts: Vec<String> = Vec::new();
+        if !self.algorithm.is_q_learning() {
+            let objective = if self.algorithm.is_regularized() {
+                self.a_ppo.objective
+            } else {
+                self.ppo.objective
+            };
+            parts.push(objective.kind.name().to_string());
+        }
+        if self.algorithm.is_regularized() {
+            parts.push(format!("w{}", self.a_ppo.weight));
+            parts.push(format!("pgd{}", self.a_ppo.steps));
+            if self.a_ppo.ramp > 0.0 {
+                parts.push(format!("ramp{}", self.a_ppo.ramp));
+            }
+        }
+        if self.algorithm.is_alternating() {
+            parts.push(format!(
+                "alt{}+{}",
+                self.alternation.protagonist_iterations, self.alternation.adversary_iterations
+            ));
+        }
+        if self.noise > 0.0 {
+            parts.push(format!("noise{}", self.noise));
+        }
+        if parts.is_empty() {
+            "-".into()
+        } else {
+            parts.join(" ")
+        }
+    }
+}
+
 fn invalid(name: &str, value: impl std::fmt::Display, expected: &str) -> crate::Error {
     rfx_core::Error::invalid(name, value, expected).into()
 }

@@ -40,6 +40,8 @@ pub struct AttackRow {
     pub env: RlEnv,
     /// The agent's algorithm.
     pub algorithm: Algorithm,
+    /// Its variant ([`RlConfig::variant`]; empty in CSVs written before the column).
+    pub variant: String,
     /// The training seed.
     pub seed: u64,
     /// The radius the agent was trained at (A-PPO and black-box A-PPO; 0 for the others).
@@ -68,6 +70,7 @@ impl AttackRow {
         AttackRow {
             env: config.env,
             algorithm: config.algorithm,
+            variant: config.variant(),
             seed: config.seed,
             train_epsilon: if config.algorithm.trains_at_epsilon() {
                 config.epsilon

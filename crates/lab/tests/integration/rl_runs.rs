@@ -198,6 +198,7 @@ fn row(algorithm: Algorithm, seed: u64, epsilon: f64, attack: AttackKind, mean: 
     AttackRow {
         env: RlEnv::CartPole,
         algorithm,
+        variant: "clip".into(),
         seed,
         train_epsilon: 0.0,
         train_p_attack: 1.0,
@@ -232,6 +233,94 @@ fn the_protocol_reports_medians_of_each_agents_strongest_attack() {
     assert_eq!(s[0].strongest, 200.0);
     assert_eq!(s[0].kept, 0.5);
     assert_eq!(s[0].per_attack, vec![(Random, 250.0), (Divergence, 260.0)]);
+}
+
+#[test]
+fn the_variant_names_the_settings_that_tell_agents_apart() {
+    let of = |algorithm: Algorithm, edit: &dyn Fn(&mut RlConfig)| {
+        let mut c = RlConfig {
+            algorithm,
+            ..RlConfig::default()
+        };
+        edit(&mut c);
+        c.variant()
+    };
+    assert_eq!(of(Algorithm::Ppo, &|_| {}), "clip");
+    assert_eq!(of(Algorithm::APpo, &|_| {}), "adaptive-kl w1 pgd10");
+    assert_eq!(of(Algorithm::Dqn, &|_| {}), "-");
+    assert_eq!(of(Algorithm::APpoBlackBox, &|_| {}), "clip alt5+5");
+    let light = |c: &mut RlConfig| {
+        c.a_ppo.objective = rfx_core::rl::ppo::Objective::clip(0.2);
+        c.a_ppo.weight = 0.1;
+        c.a_ppo.ramp = 0.5;
+        c.noise = 0.25;
+    };
+    assert_eq!(
+        of(Algorithm::APpo, &light),
+        "clip w0.1 pgd10 ramp0.5 noise0.25"
+    );
+    assert_eq!(
+        of(Algorithm::APpoBlackBoxSa, &light),
+        "clip w0.1 pgd10 ramp0.5 alt5+5 noise0.25"
+    );
+    // PPO's own settings are not A-PPO's: its objective is `[ppo]`'s.
+    assert_eq!(of(Algorithm::Ppo, &light), "clip noise0.25");
+}
+
+/// Two variants of one algorithm are summarised apart, and a CSV from before the variant
+/// column still reads (its rows as variant `?`).
+#[test]
+fn variants_of_an_algorithm_are_never_pooled() {
+    use AttackKind::{None, Random};
+    let mut rows = Vec::new();
+    for (variant, nominal, attacked) in [
+        ("clip w0.1 pgd10", 500.0, 300.0),
+        ("clip w1 pgd10", 200.0, 100.0),
+    ] {
+        for seed in 0..2 {
+            for (attack, mean) in [(None, nominal), (Random, attacked)] {
+                rows.push(AttackRow {
+                    variant: variant.into(),
+                    ..row(
+                        Algorithm::APpo,
+                        seed,
+                        if attack == None { 0.0 } else { 0.5 },
+                        attack,
+                        mean,
+                    )
+                });
+            }
+        }
+    }
+    let s = rl::summarize(&rows);
+    let got: Vec<(&str, usize, f64, f64)> = s
+        .iter()
+        .map(|s| (s.variant.as_str(), s.seeds, s.nominal, s.strongest))
+        .collect();
+    assert_eq!(
+        got,
+        vec![
+            ("clip w0.1 pgd10", 2, 500.0, 300.0),
+            ("clip w1 pgd10", 2, 200.0, 100.0)
+        ]
+    );
+    let back = rl::read_rows_csv(&rl::rows_csv(&rows), "t").unwrap();
+    assert_eq!(back, rows);
+    let v1 = "env,algorithm,seed,train_epsilon,train_p_attack,epsilon,attack,p_attack,mean,std,returns\n\
+              cartpole,ppo,0,0,1,0,none,0,500,0,500\n\
+              cartpole,ppo,0,0,1,0.5,random,1,250,0,250\n";
+    let old = rl::read_rows_csv(v1, "old.csv").unwrap();
+    assert_eq!(old.len(), 2);
+    assert!(old.iter().all(|r| r.variant.is_empty()));
+    let table = rl::summary_table(&old);
+    assert!(
+        table.lines().nth(1).is_some_and(|l| l.contains(" ? ")),
+        "{table}"
+    );
+    // A bad number is named by its column in the line as written.
+    let bad = rl::rows_csv(&rows[..1]).replace(",500,0,500", ",x,0,500");
+    let err = rl::read_rows_csv(&bad, "b.csv").unwrap_err().to_string();
+    assert!(err.contains("line 2: field 10"), "{err}");
 }
 
 #[test]

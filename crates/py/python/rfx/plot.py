@@ -424,9 +424,13 @@ def rl_summary(summaries, *, out=None):
                              constrained_layout=True, squeeze=False)
     for ax, eps in zip(axes[0], epsilons):
         at = [s for s in summaries if s["epsilon"] == eps]
+        algorithms = [s["algorithm"] for s in at]
         labels = []
         for s in at:
             label = s["algorithm"]
+            # The variant tells apart an algorithm's settings only where it has several.
+            if algorithms.count(s["algorithm"]) > 1 and s.get("variant"):
+                label += f"\n{s['variant']}"
             if s["train_epsilon"] > 0:
                 label += f"\nε {s['train_epsilon']}"
             if s["train_p_attack"] != 1.0:
