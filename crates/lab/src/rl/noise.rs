@@ -121,36 +121,27 @@ pub fn noise_markdown(tables: &[RlNoiseTable]) -> String {
         let Some(first) = mine.first() else { continue };
         let levels = &first.levels;
         let same: Vec<&&RlNoiseTable> = mine.iter().filter(|t| &t.levels == levels).collect();
-        for (what, pick) in [
-            (
-                "φ",
-                (|t: &RlNoiseTable| &t.phi) as fn(&RlNoiseTable) -> &Vec<Vec<f64>>,
-            ),
-            ("mean return", |t: &RlNoiseTable| &t.returns),
-        ] {
+        let columns: Vec<String> = levels.iter().map(|b| b.to_string()).collect();
+        let phi: fn(&RlNoiseTable) -> &Vec<Vec<f64>> = |t| &t.phi;
+        for (what, pick, digits) in [("φ", phi, 2), ("mean return", |t| &t.returns, 1)] {
+            let tables: Vec<&Vec<Vec<f64>>> = same.iter().map(|t| pick(t)).collect();
+            let rows: Vec<(String, Vec<f64>)> = levels
+                .iter()
+                .enumerate()
+                .map(|(i, test)| {
+                    let mean = (0..levels.len())
+                        .map(|j| tables.iter().map(|t| t[i][j]).sum::<f64>() / tables.len() as f64)
+                        .collect();
+                    (format!("test {test}"), mean)
+                })
+                .collect();
             out.push_str(&format!(
                 "\n{algorithm}, {what} (mean over {} seeds; rows: test noise, columns: training noise)\n\n",
                 same.len()
             ));
-            out.push_str(&format!("| {what} |"));
-            for b in levels {
-                out.push_str(&format!(" {b} |"));
-            }
-            out.push_str("\n|---|");
-            out.push_str(&"---|".repeat(levels.len()));
-            out.push('\n');
-            for (i, test) in levels.iter().enumerate() {
-                out.push_str(&format!("| test {test} |"));
-                for j in 0..levels.len() {
-                    let mean = same.iter().map(|t| pick(t)[i][j]).sum::<f64>() / same.len() as f64;
-                    if what == "φ" {
-                        out.push_str(&format!(" {mean:.2} |"));
-                    } else {
-                        out.push_str(&format!(" {mean:.1} |"));
-                    }
-                }
-                out.push('\n');
-            }
+            out.push_str(&crate::report::markdown_table(
+                what, &columns, &rows, digits,
+            ));
         }
     }
     out.push('\n');

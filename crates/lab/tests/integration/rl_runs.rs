@@ -396,6 +396,45 @@ fn the_noise_table_trains_per_level_and_tests_each_agent_at_every_level() {
     assert!(md.contains("| test 1 |"), "{md}");
 }
 
+/// The markdown averages the seeds' tables entry by entry.
+#[test]
+fn the_noise_markdown_is_the_mean_of_the_seeds_tables() {
+    let table = |seed: u64, returns: Vec<Vec<f64>>| rl::RlNoiseTable {
+        env: RlEnv::CartPole,
+        algorithm: Algorithm::Ppo,
+        seed,
+        levels: vec![0.0, 1.0],
+        std: vec![1.0; 5],
+        phi: returns
+            .iter()
+            .map(|row| (0..2).map(|j| row[j] / returns[j][j]).collect())
+            .collect(),
+        returns,
+        seconds: 0.0,
+    };
+    let md = rl::noise_markdown(&[
+        table(0, vec![vec![500.0, 400.0], vec![250.0, 400.0]]),
+        table(1, vec![vec![300.0, 200.0], vec![300.0, 100.0]]),
+    ]);
+    let expected = "
+ppo, φ (mean over 2 seeds; rows: test noise, columns: training noise)
+
+| φ | 0 | 1 |
+|---|---|---|
+| test 0 | 1.00 | 1.50 |
+| test 1 | 0.75 | 1.00 |
+
+ppo, mean return (mean over 2 seeds; rows: test noise, columns: training noise)
+
+| mean return | 0 | 1 |
+|---|---|---|
+| test 0 | 400.0 | 300.0 |
+| test 1 | 275.0 | 250.0 |
+
+";
+    assert_eq!(md, expected);
+}
+
 #[test]
 fn bad_noise_settings_are_named_before_training() {
     for levels in [vec![], vec![0.0, -0.5], vec![f64::NAN]] {
