@@ -72,7 +72,8 @@ pub enum PyActions {
 }
 
 impl PyActions {
-    fn dim(&self) -> usize {
+    /// The engine's action dimension (1 for `Discrete`: the index).
+    pub fn dim(&self) -> usize {
         match self {
             PyActions::Box(b) | PyActions::Unit(b) => b.dim(),
             PyActions::Discrete(_) => 1,

@@ -156,10 +156,7 @@ impl Worlds for CallWorlds<'_> {
     fn reward(&self) -> Box<dyn Task> {
         Box::new(SystemReward::new(
             self.spec.observation.dim(),
-            match &self.spec.actions {
-                PyActions::Discrete(_) => 1,
-                PyActions::Box(b) | PyActions::Unit(b) => b.dim(),
-            },
+            self.spec.actions.dim(),
         ))
     }
 
