@@ -10,7 +10,8 @@
 //! - [`output`]: output files checked before a run and written whole after it;
 //! - [`robust`]: the robustness experiments, one function and one typed report each;
 //! - [`rl`]: model-free robust RL (PPO, A-PPO, DQN, attacks, the SA-PPO protocol);
-//! - [`simulate`]: rollouts under a fixed policy.
+//! - [`simulate`]: rollouts under a fixed policy;
+//! - [`sweep`]: grids of runs over named axes, resumable from what is on disk.
 //!
 //! # Example
 //! ```
@@ -41,6 +42,7 @@ pub mod robust;
 pub mod session;
 pub mod settings;
 pub mod simulate;
+pub mod sweep;
 pub mod target;
 
 pub use error::{Error, Result};

@@ -83,6 +83,16 @@ impl Layer {
         Ok(Layer { source, value })
     }
 
+    /// Where it came from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// Its keys.
+    pub fn into_value(self) -> Map<String, Value> {
+        self.value
+    }
+
     /// A layer from a TOML file; a file that cannot be read is [`Error::ConfigFile`], naming it.
     pub fn toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::ConfigFile {

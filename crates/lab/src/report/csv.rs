@@ -1,7 +1,7 @@
 //! Metrics as CSV: one row per (run, episode, evaluation set), one column per zero-shot task
 //! named after it.
 
-use rfx_core::explore::EpisodeMetrics;
+use rfx_core::explore::{EpisodeMetrics, ExplorerConfig};
 
 use crate::error::{Error, Result};
 use crate::session::RunResult;
@@ -31,10 +31,36 @@ const TRAILING: [&str; 11] = [
     "exploration_task",
 ];
 
+/// What the metrics CSV reads of a run: a finished [`RunResult`], or a sweep point's record.
+#[derive(Debug, Clone, Copy)]
+pub struct RunView<'a> {
+    /// The system's name.
+    pub env: &'a str,
+    /// The run's settings.
+    pub config: &'a ExplorerConfig,
+    /// Its per-episode metrics.
+    pub episodes: &'a [EpisodeMetrics],
+}
+
+impl<'a> From<&'a RunResult> for RunView<'a> {
+    fn from(r: &'a RunResult) -> Self {
+        RunView {
+            env: &r.env,
+            config: &r.config,
+            episodes: &r.episodes,
+        }
+    }
+}
+
 /// Every zero-shot task of `results`, in order of first appearance.
 pub fn task_names(results: &[RunResult]) -> Vec<String> {
+    let views: Vec<RunView<'_>> = results.iter().map(RunView::from).collect();
+    view_task_names(&views)
+}
+
+fn view_task_names(runs: &[RunView<'_>]) -> Vec<String> {
     let mut names: Vec<String> = Vec::new();
-    let episodes = results.iter().flat_map(|r| &r.episodes);
+    let episodes = runs.iter().flat_map(|r| r.episodes);
     for (name, _) in episodes.flat_map(|m: &EpisodeMetrics| &m.zero_shot) {
         if !names.contains(name) {
             names.push(name.clone());
@@ -63,19 +89,28 @@ pub fn csv_text<R: AsRef<[String]>>(
 /// The CSV text of `results`. Floats are written in full (they read back to the same bits);
 /// a task not evaluated in an episode is an empty cell.
 pub fn csv(results: &[RunResult]) -> Result<String> {
-    let tasks = task_names(results);
-    let header: Vec<&str> = LEADING
+    let views: Vec<RunView<'_>> = results.iter().map(RunView::from).collect();
+    let (header, rows, _) = csv_rows(&views);
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    csv_text(&header, rows)
+}
+
+/// The header and rows of [`csv`] for `runs`, with the index of the run each row is from.
+pub fn csv_rows(runs: &[RunView<'_>]) -> (Vec<String>, Vec<Vec<String>>, Vec<usize>) {
+    let tasks = view_task_names(runs);
+    let header: Vec<String> = LEADING
         .iter()
-        .copied()
-        .chain(tasks.iter().map(String::as_str))
-        .chain(TRAILING)
+        .map(|s| s.to_string())
+        .chain(tasks.iter().cloned())
+        .chain(TRAILING.iter().map(|s| s.to_string()))
         .collect();
     let mut rows = Vec::new();
-    for r in results {
-        for m in &r.episodes {
+    let mut owner = Vec::new();
+    for (index, r) in runs.iter().enumerate() {
+        for m in r.episodes {
             for (set, max, mean) in &m.uncertainty {
                 let mut row: Vec<String> = vec![
-                    r.env.clone(),
+                    r.env.to_string(),
                     r.config.strategy.to_string(),
                     r.config.model.kind.to_string(),
                     r.config.seed.to_string(),
@@ -119,8 +154,9 @@ pub fn csv(results: &[RunResult]) -> Result<String> {
                 // The task a task-planning strategy explored on; empty for reward-free ones.
                 row.push(r.config.exploration_task.clone().unwrap_or_default());
                 rows.push(row);
+                owner.push(index);
             }
         }
     }
-    csv_text(&header, rows)
+    (header, rows, owner)
 }

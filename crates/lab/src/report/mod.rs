@@ -3,7 +3,7 @@
 mod csv;
 mod table;
 
-pub use self::csv::{csv, csv_text, task_names};
+pub use self::csv::{RunView, csv, csv_rows, csv_text, task_names};
 pub use table::{episode_line, episode_table, summary, table};
 
 use crate::error::{Error, Result};

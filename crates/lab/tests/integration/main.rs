@@ -22,3 +22,4 @@ mod robust_model;
 mod safe_exploration;
 mod settings_fuzz;
 mod shipped_configs;
+mod sweeps;
