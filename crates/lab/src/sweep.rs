@@ -595,13 +595,17 @@ impl SweepDir {
         std::fs::create_dir_all(&dir).map_err(|e| Error::file(&dir, e))?;
         let metrics = OutputFile::new("sweep metrics", &dir.join("metrics.json"))?;
         let log = dir.join("run.mcap");
-        if log.exists() {
-            // An attempt that died mid-run: its log is kept beside the new one, not replaced.
-            let kept = (1..)
-                .map(|n| dir.join(format!("run.attempt{n}.mcap")))
-                .find(|p| !p.exists())
-                .unwrap_or_else(|| dir.join("run.attempt.mcap"));
-            std::fs::rename(&log, &kept).map_err(|e| Error::file(&log, e))?;
+        // An attempt that died mid-run left its log (`run.mcap.part` while it was being
+        // written, `run.mcap` if it died after): kept beside the new one, not replaced.
+        for (name, ext) in [("run.mcap", "mcap"), ("run.mcap.part", "mcap.part")] {
+            let old = dir.join(name);
+            if old.exists() {
+                let kept = (1..)
+                    .map(|n| dir.join(format!("run.attempt{n}.{ext}")))
+                    .find(|p| !p.exists())
+                    .unwrap_or_else(|| dir.join(format!("run.attempt.{ext}")));
+                std::fs::rename(&old, &kept).map_err(|e| Error::file(&old, e))?;
+            }
         }
         let target = crate::target::Target::builtin(point.env, point.config.seed)?;
         let result = session::run_target(

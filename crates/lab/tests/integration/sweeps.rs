@@ -235,3 +235,10 @@ fn an_output_that_is_a_file_is_refused_before_any_run() {
     let e = SweepDir::create(&file).unwrap_err().to_string();
     assert!(e.contains("is a file") && e.contains("taken"), "{e}");
 }
+
+#[test]
+fn the_shipped_sweep_files_describe_their_grids() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/sweeps");
+    let sweep = Sweep::from_file(&root.join("pendulum_small.toml")).unwrap();
+    assert_eq!(sweep.points().unwrap().len(), 8);
+}

@@ -9,6 +9,8 @@ The engine is written in Rust (``rfx._rfx``); this package is its Python face:
 - :mod:`rfx.models` the models on numpy arrays;
 - :mod:`rfx.rl` trains model-free agents (PPO, A-PPO, DQN, Double DQN) and attacks their
   observations (``rfx rl``);
+- :func:`sweep` runs a grid of runs (axes over the settings), one process per run,
+  resumable (``python -m rfx.sweep FILE``);
 - :func:`robust` runs the robustness experiments of ``rfx robust`` (φ table, parameter
   sweep, worst case against a trained adversary, RH-UCRL on a learned model);
 - :mod:`rfx.logs` reads run logs, :mod:`rfx.plot` draws them (needs matplotlib).
@@ -28,6 +30,7 @@ from rfx.errors import (
 from rfx import envs, logs, models, rl
 from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
 from rfx.robust import RobustReport, robust, robust_config
+from rfx._sweep import SweepResult, sweep
 
 __all__ = [
     "__version__",
@@ -40,6 +43,8 @@ __all__ = [
     "robust",
     "robust_config",
     "RobustReport",
+    "sweep",
+    "SweepResult",
     "envs",
     "models",
     "rl",

@@ -1,0 +1,133 @@
+"""rfx.sweep: a grid of runs in worker processes, resumed from disk, workers retried."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+import rfx
+
+# Seconds-long pendulum runs.
+SETTINGS = {"episodes": 2, "steps": 20, "zero_shot_every": 0,
+            "model": {"ensemble": {"epochs": 2, "hidden": [16]}}}
+
+
+def spec(**axes):
+    return {"sweep": {"name": "t"}, "settings": SETTINGS,
+            "axes": axes or {"strategy": ["opax", "random"], "seeds": 2}}
+
+
+def without_seconds(value):
+    if isinstance(value, dict):
+        return {k: without_seconds(v) for k, v in value.items() if not k.endswith("seconds")}
+    if isinstance(value, list):
+        return [without_seconds(v) for v in value]
+    return value
+
+
+def test_every_point_runs_once_in_its_directory_and_a_rerun_runs_only_the_missing(tmp_path):
+    out = tmp_path / "s"
+    result = rfx.sweep(spec(), out=out, workers=2, progress=False)
+    names = ["pendulum-opax-ensemble-s0", "pendulum-opax-ensemble-s1",
+             "pendulum-random-ensemble-s0", "pendulum-random-ensemble-s1"]
+    assert result.finished == names and sorted(result.ran) == names and not result.failed
+    for name in names:
+        assert (out / "runs" / name / "run.mcap").is_file()
+    df = result.to_pandas()
+    assert list(df["point"].unique()) == names
+    assert set(df["strategy"]) == {"opax", "random"}
+    # Each run is the run rfx.explore makes with the same settings, bit for bit.
+    direct = rfx.explore(config=SETTINGS, strategy="random", seed=1, progress=False, log=None)
+    assert without_seconds(result.records[names[3]]["episodes"]) == without_seconds(
+        direct.episodes)
+    # Started again: nothing runs. With one point's metrics gone, only that one runs, to
+    # the same bits.
+    assert rfx.sweep(spec(), out=out, workers=2, progress=False).ran == []
+    before = result.records[names[1]]
+    os.remove(out / "runs" / names[1] / "metrics.json")
+    again = rfx.sweep(spec(), out=out, workers=2, progress=False)
+    assert again.ran == [names[1]]
+    assert without_seconds(again.records[names[1]]) == without_seconds(before)
+
+
+def test_a_killed_worker_is_retried_and_its_metrics_equal_an_undisturbed_run(tmp_path):
+    # One point long enough to be killed mid-run.
+    long = spec(seeds=[5])
+    long["settings"] = dict(SETTINGS, episodes=4, steps=60)
+    name = "pendulum-opax-ensemble-s5"
+    out = tmp_path / "killed"
+    killed = []
+
+    def kill_once():
+        pid_file = out / "runs" / name / "worker.pid"
+        deadline = time.monotonic() + 120
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        pid = int(pid_file.read_text())
+        os.kill(pid, signal.SIGKILL)
+        killed.append(pid)
+
+    killer = threading.Thread(target=kill_once)
+    killer.start()
+    result = rfx.sweep(long, out=out, workers=1, retries=2, progress=False)
+    killer.join()
+    assert killed and result.finished == [name] and not result.failed
+    # The killed attempt's log (still being written: `.part`) is kept beside the finished one.
+    assert (out / "runs" / name / "run.attempt1.mcap.part").is_file()
+    calm = rfx.sweep(long, out=tmp_path / "calm", workers=1, progress=False)
+    assert without_seconds(result.records[name]) == without_seconds(calm.records[name])
+
+
+def test_a_worker_that_keeps_dying_is_reported_and_the_rest_completes(tmp_path, monkeypatch):
+    import rfx._sweep as s
+
+    real = s._run_worker
+
+    def dying(out, point, threads, running, lock, stopping):
+        if point["name"].endswith("s1"):
+            return -signal.SIGKILL, ""
+        return real(out, point, threads, running, lock, stopping)
+
+    monkeypatch.setattr(s, "_run_worker", dying)
+    result = rfx.sweep(spec(seeds=2), out=tmp_path / "d", workers=2, retries=1, progress=False)
+    assert result.finished == ["pendulum-opax-ensemble-s0"]
+    assert "died 2 times" in result.failed["pendulum-opax-ensemble-s1"]
+
+
+def test_bad_sweeps_are_refused_naming_the_axis_before_anything_runs(tmp_path):
+    out = tmp_path / "bad"
+    with pytest.raises(rfx.ConfigError, match="axis `mpc.icem.horizn`"):
+        rfx.sweep(spec(**{"mpc.icem.horizn": [5]}), out=out)
+    with pytest.raises(rfx.ConfigError, match=r"axis `strategy` = \[\]"):
+        rfx.sweep(spec(strategy=[]), out=out)
+    with pytest.raises(TypeError, match="axis `mpc.icem.horizon` = \"long\""):
+        rfx.sweep(spec(**{"mpc.icem.horizon": [5, "long"]}), out=out)
+    assert not out.exists()
+    with pytest.raises(rfx.ConfigError, match="workers = 0"):
+        rfx.sweep(spec(), out=out, workers=0)
+    with pytest.raises(rfx.ConfigError, match="backend = 'slurm'"):
+        rfx.sweep(spec(), out=out, backend="slurm")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OSError, match="is a file"):
+        rfx.sweep(spec(), out=tmp_path / "file")
+
+
+def test_the_shell_entry_point_runs_a_sweep_file(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        '[sweep]\nname = "shell"\n[settings]\nepisodes = 2\nsteps = 20\nzero_shot_every = 0\n'
+        '[settings.model.ensemble]\nepochs = 2\nhidden = [16]\n[axes]\nseeds = [0]\n')
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", "rfx.sweep", str(f), "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "sweep shell: 1 runs, 0 finished, 1 to run" in p.stderr
+    assert (out / "results.csv").read_text().startswith("point,")
+    saved = json.loads((out / "sweep.json").read_text())
+    assert saved["spec"]["axes"] == {"seeds": [0]}
