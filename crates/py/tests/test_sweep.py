@@ -100,6 +100,23 @@ def test_a_worker_that_keeps_dying_is_reported_and_the_rest_completes(tmp_path, 
     assert "died 2 times" in result.failed["pendulum-opax-ensemble-s1"]
 
 
+def test_ctrl_c_stops_the_sweep_and_keeps_every_finished_run(tmp_path, ctrl_c):
+    grid = spec(seeds=4)
+    grid["settings"] = dict(SETTINGS, episodes=3, steps=40)
+    out = tmp_path / "c"
+    with ctrl_c(), pytest.raises(KeyboardInterrupt):
+        rfx.sweep(grid, out=out, workers=1, progress=False)
+    names = [f"pendulum-opax-ensemble-s{i}" for i in range(4)]
+    done = [n for n in names if (out / "runs" / n / "metrics.json").exists()]
+    assert len(done) < 4
+    # The table holds exactly the finished runs; started again, only the rest run.
+    table = (out / "results.csv").read_text().splitlines()[1:]
+    assert sorted({row.split(",")[0] for row in table}) == done
+    again = rfx.sweep(grid, out=out, workers=1, progress=False)
+    assert again.ran == [n for n in names if n not in done]
+    assert again.finished == names
+
+
 def test_bad_sweeps_are_refused_naming_the_axis_before_anything_runs(tmp_path):
     out = tmp_path / "bad"
     with pytest.raises(rfx.ConfigError, match="axis `mpc.icem.horizn`"):

@@ -192,10 +192,21 @@ def sweep(spec: Any, *, out: str | os.PathLike | None = None, backend: str = "lo
             f.result()
     except KeyboardInterrupt:
         stopping.set()
-        with lock:
-            for proc in running.values():
-                proc.send_signal(signal.SIGINT)
-        pool.shutdown(wait=True, cancel_futures=True)
+
+        def forward():
+            with lock:
+                for proc in running.values():
+                    proc.send_signal(signal.SIGINT)
+
+        forward()
+        # The running workers finish their logs as interrupted; a second Ctrl-C meanwhile
+        # is forwarded too rather than leaving them behind.
+        while True:
+            try:
+                pool.shutdown(wait=True, cancel_futures=True)
+                break
+            except KeyboardInterrupt:
+                forward()
         _rfx.sweep_table(source, spec_json, out)
         say(f"sweep {name} interrupted: {len(records)} of {len(points)} runs finished, kept "
             f"in {out}; run it again to finish the rest")
