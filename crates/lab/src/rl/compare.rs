@@ -7,7 +7,7 @@ use std::path::Path;
 
 use rfx_core::rl::attack::AttackKind;
 
-use super::{Algorithm, AttackRow, RlConfig, run::train_attacked};
+use super::{Algorithm, AttackRow, RlConfig, RlEnv, run::train_attacked};
 use crate::error::Result;
 use crate::session::LogTarget;
 
@@ -27,6 +27,8 @@ pub struct CompareReport {
 /// The medians over seeds of one algorithm and training setting, at one ε.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
+    /// The environment.
+    pub env: RlEnv,
     /// The algorithm.
     pub algorithm: Algorithm,
     /// Its variant ([`RlConfig::variant`]).
@@ -59,39 +61,39 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Groups `rows` into [`Summary`]s.
+/// What tells agents' settings apart: the rows of one key and one attack radius are
+/// summarised together, over seeds.
+type GroupKey<'a> = (RlEnv, Algorithm, &'a str, f64, f64);
+
+fn group_key(r: &AttackRow) -> GroupKey<'_> {
+    (
+        r.env,
+        r.algorithm,
+        r.variant.as_str(),
+        r.train_epsilon,
+        r.train_p_attack,
+    )
+}
+
+/// Groups `rows` into [`Summary`]s: per environment, algorithm, variant, training ε and
+/// p_attack, and attack radius.
 pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
-    let same_agent = |a: &AttackRow, b: &AttackRow| {
-        a.algorithm == b.algorithm
-            && a.variant == b.variant
-            && a.seed == b.seed
-            && a.train_epsilon == b.train_epsilon
-            && a.train_p_attack == b.train_p_attack
-    };
-    let mut keys: Vec<(Algorithm, &str, f64, f64, f64)> = Vec::new();
+    let same_agent =
+        |a: &AttackRow, b: &AttackRow| group_key(a) == group_key(b) && a.seed == b.seed;
+    let mut keys: Vec<(GroupKey<'_>, f64)> = Vec::new();
     for r in rows.iter().filter(|r| r.attack != AttackKind::None) {
-        let k = (
-            r.algorithm,
-            r.variant.as_str(),
-            r.train_epsilon,
-            r.train_p_attack,
-            r.epsilon,
-        );
+        let k = (group_key(r), r.epsilon);
         if !keys.contains(&k) {
             keys.push(k);
         }
     }
     keys.into_iter()
-        .map(|(algorithm, variant, te, tp, epsilon)| {
+        .map(|(key, epsilon)| {
+            let (env, algorithm, variant, te, tp) = key;
             let attacked: Vec<&AttackRow> = rows
                 .iter()
                 .filter(|r| {
-                    r.algorithm == algorithm
-                        && r.variant == variant
-                        && r.train_epsilon == te
-                        && r.train_p_attack == tp
-                        && r.epsilon == epsilon
-                        && r.attack != AttackKind::None
+                    group_key(r) == key && r.epsilon == epsilon && r.attack != AttackKind::None
                 })
                 .collect();
             let mut seeds: Vec<u64> = attacked.iter().map(|r| r.seed).collect();
@@ -131,6 +133,7 @@ pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
             let nominal = median(nominal);
             let strongest = median(strongest);
             Summary {
+                env,
                 algorithm,
                 variant: variant.to_string(),
                 train_epsilon: te,
@@ -293,8 +296,8 @@ impl CompareReport {
             .max("variant".len());
         let _ = write!(
             out,
-            "{:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9}",
-            "algorithm", "variant", "train ε", "train p", "ε", "seeds", "nominal"
+            "{:<19} {:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9}",
+            "env", "algorithm", "variant", "train ε", "train p", "ε", "seeds", "nominal"
         );
         for k in &kinds {
             let _ = write!(out, " {:>10}", k.name());
@@ -303,7 +306,8 @@ impl CompareReport {
         for s in &self.summaries {
             let _ = write!(
                 out,
-                "{:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9.1}",
+                "{:<19} {:<11} {:<width$} {:>8} {:>8} {:>6} {:>5} {:>9.1}",
+                s.env.name(),
                 s.algorithm.name(),
                 display_variant(&s.variant),
                 s.train_epsilon,

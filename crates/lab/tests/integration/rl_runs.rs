@@ -267,7 +267,7 @@ fn the_variant_names_the_settings_that_tell_agents_apart() {
     assert_eq!(of(Algorithm::Ppo, &light), "clip noise0.25");
 }
 
-/// Two variants of one algorithm are summarised apart, and a CSV from before the variant
+/// Two variants of one algorithm, or one in two environments, are summarised apart, and a CSV from before the variant
 /// column still reads (its rows as variant `?`).
 #[test]
 fn variants_of_an_algorithm_are_never_pooled() {
@@ -292,16 +292,31 @@ fn variants_of_an_algorithm_are_never_pooled() {
             }
         }
     }
+    // One seed of the first variant in another environment: its own group too.
+    for (attack, mean) in [(None, 400.0), (Random, 50.0)] {
+        rows.push(AttackRow {
+            env: RlEnv::CartPoleContinuous,
+            variant: "clip w0.1 pgd10".into(),
+            ..row(
+                Algorithm::APpo,
+                0,
+                if attack == None { 0.0 } else { 0.5 },
+                attack,
+                mean,
+            )
+        });
+    }
     let s = rl::summarize(&rows);
-    let got: Vec<(&str, usize, f64, f64)> = s
+    let got: Vec<(RlEnv, &str, usize, f64, f64)> = s
         .iter()
-        .map(|s| (s.variant.as_str(), s.seeds, s.nominal, s.strongest))
+        .map(|s| (s.env, s.variant.as_str(), s.seeds, s.nominal, s.strongest))
         .collect();
     assert_eq!(
         got,
         vec![
-            ("clip w0.1 pgd10", 2, 500.0, 300.0),
-            ("clip w1 pgd10", 2, 200.0, 100.0)
+            (RlEnv::CartPole, "clip w0.1 pgd10", 2, 500.0, 300.0),
+            (RlEnv::CartPole, "clip w1 pgd10", 2, 200.0, 100.0),
+            (RlEnv::CartPoleContinuous, "clip w0.1 pgd10", 1, 400.0, 50.0),
         ]
     );
     let back = rl::read_rows_csv(&rl::rows_csv(&rows), "t").unwrap();
