@@ -134,13 +134,10 @@ impl Sweep {
         Sweep::from_map(source, layer.into_value())
     }
 
-    /// A sweep from a TOML file.
+    /// A sweep from a TOML file (read as a settings file is).
     pub fn from_file(path: &Path) -> Result<Sweep> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::ConfigFile {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Sweep::from_toml(path.display().to_string(), &text)
+        let layer = Layer::toml_file(path)?;
+        Sweep::from_map(layer.source().to_string(), layer.into_value())
     }
 
     /// A sweep from JSON-like data (a Python dict): the tables `sweep`, `settings`, `axes`.

@@ -217,10 +217,7 @@ impl Algorithm {
     /// Whether the algorithm trains against attacks of radius ε, so that it is trained once
     /// per ε (the others once, and attacked at every ε).
     pub fn trains_at_epsilon(self) -> bool {
-        matches!(
-            self,
-            Algorithm::APpo | Algorithm::APpoBlackBox | Algorithm::APpoBlackBoxSa
-        )
+        self.is_regularized() || self.is_alternating()
     }
 
     /// Whether it trains in alternating phases against a learned adversary.
