@@ -562,16 +562,7 @@ impl SweepDir {
                 format!("not a finished run's metrics ({e}); delete it to run the point again"),
             )
         })?;
-        if record.format != RUN_FORMAT || record.config != point.config {
-            return Err(bad(
-                &path.display().to_string(),
-                format!(
-                    "holds a run of other settings than point `{}`; expected this sweep's \
-                     (another output directory, or delete the point's directory)",
-                    point.name
-                ),
-            ));
-        }
+        check_record(&path.display().to_string(), point, &record)?;
         Ok(Some(record))
     }
 
@@ -643,15 +634,38 @@ impl SweepDir {
     /// evaluation set), the point's name and setting axes before `rfx compare`'s columns.
     pub fn write_table(&self, sweep: &Sweep, points: &[Point]) -> Result<PathBuf> {
         let records = self.records(points)?;
-        let text = table_csv(sweep, &records)?;
+        self.write_records(sweep, &records.iter().collect::<Vec<_>>())
+    }
+
+    /// Rewrites `results.csv` from `records` (a driver that collects them as runs finish
+    /// keeps them rather than reading every point's metrics again).
+    pub fn write_records(&self, sweep: &Sweep, records: &[&RunRecord]) -> Result<PathBuf> {
+        let text = table_csv(sweep, records)?;
         let out = OutputFile::new("sweep table", &self.root.join("results.csv"))?;
         out.write(&text)?;
         Ok(out.path().to_path_buf())
     }
 }
 
+/// Checks that `record` (read from `source`) is `point`'s: a record of other settings under
+/// the point's name (another sweep's output, or a file edited since) is an error rather than
+/// a result, since reusing it would report other runs.
+pub fn check_record(source: &str, point: &Point, record: &RunRecord) -> Result<()> {
+    if record.format != RUN_FORMAT || record.config != point.config {
+        return Err(bad(
+            source,
+            format!(
+                "holds a run of other settings than point `{}`; expected this sweep's \
+                 (another output directory, or delete the point's directory)",
+                point.name
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The merged table of `records` (see [`SweepDir::write_table`]).
-pub fn table_csv(sweep: &Sweep, records: &[RunRecord]) -> Result<String> {
+pub fn table_csv(sweep: &Sweep, records: &[&RunRecord]) -> Result<String> {
     let paths: Vec<&str> = sweep
         .settings_axes
         .iter()

@@ -50,10 +50,8 @@ fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rl::rl_config, m)?)?;
     m.add_function(wrap_pyfunction!(rl::rl_train, m)?)?;
     m.add_function(wrap_pyfunction!(rl::rl_compare, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep::sweep_points, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep::sweep_run, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep::sweep_table, m)?)?;
-    m.add_function(wrap_pyfunction!(sweep::sweep_records, m)?)?;
+    m.add_class::<sweep::PySweep>()?;
+    m.add_class::<sweep::SweepTable>()?;
     m.add_class::<rl::RlAgent>()?;
     m.add_class::<worlds::ExternalWorlds>()?;
     m.add_class::<env::Env>()?;

@@ -91,7 +91,7 @@ def test_a_worker_that_keeps_dying_is_reported_and_the_rest_completes(tmp_path, 
 
     def dying(out, point, threads, running, lock, stopping):
         if point["name"].endswith("s1"):
-            return -signal.SIGKILL, ""
+            return -signal.SIGKILL, "", None
         return real(out, point, threads, running, lock, stopping)
 
     monkeypatch.setattr(s, "_run_worker", dying)

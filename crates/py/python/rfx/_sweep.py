@@ -1,6 +1,7 @@
-"""Sweeps: a grid of exploration runs, one process per run, resumable.
+"""Sweeps: a grid of exploration runs on a process pool or a Ray cluster, resumable.
 
     result = rfx.sweep("study.toml", out="sweeps/study", workers=2)
+    result = rfx.sweep("study.toml", out="/shared/study", backend="ray", address="auto")
     result.to_pandas()
 
 A sweep file (or the same as a dict) names the axes over the settings of one run::
@@ -17,20 +18,30 @@ A sweep file (or the same as a dict) names the axes over the settings of one run
 
 Every point is checked before anything runs. Each run writes ``runs/<point>/run.mcap`` and,
 once finished, ``runs/<point>/metrics.json`` under ``out``; ``results.csv`` is rewritten after
-every finished run. Started again, a sweep runs only the points without metrics. A worker that
-dies is retried up to ``retries`` times; a run that fails on its own (a bad model fit, say) is
-reported, not retried, and the rest of the sweep completes. Ctrl-C stops the sweep and keeps
-every finished run.
+every finished run (and ``results.parquet`` at the end, when pyarrow is installed). Started
+again, a sweep runs only the points without metrics. A worker that dies is retried up to
+``retries`` times; a run that fails on its own (a bad model fit, say) is reported, not
+retried, and the rest of the sweep completes. Ctrl-C stops the sweep and keeps every finished
+run.
 
-From a shell: ``python -m rfx.sweep study.toml --out sweeps/study --workers 2``.
+Backends: ``local`` runs each point in its own process on this machine, ``workers`` at a time;
+``ray`` runs each point as a Ray task of ``cpus_per_run`` CPUs on the cluster at ``address``
+(``None``: Ray's own lookup, starting a local instance when it finds no cluster; ``"auto"``: an
+existing cluster only; ``"local"``: a new local instance of ``workers × cpus_per_run`` CPUs).
+Either way a run has ``cpus_per_run`` engine threads, and its results do not depend on the
+backend, the thread count or the node it ran on.
+
+From a shell: ``python -m rfx.sweep study.toml --out sweeps/study --backend ray``.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -39,7 +50,7 @@ import tomllib
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from rfx import _rfx
 from rfx.errors import ConfigError
@@ -47,13 +58,13 @@ from rfx.errors import ConfigError
 #: The worker's exit status when the run failed on its own: reported, not retried.
 RUN_FAILED = 3
 
-BACKENDS = ("local",)
+BACKENDS = ("local", "ray")
 
 
 @dataclass
 class SweepResult:
     """What a sweep left under ``out``: every point, the finished ones' records, the failed
-    ones' reasons, and the merged table."""
+    ones' reasons, where each run of this call ran, and the merged table."""
 
     name: str
     out: Path
@@ -62,6 +73,8 @@ class SweepResult:
     failed: dict[str, str]
     table: Path
     ran: list[str] = field(repr=False, default_factory=list)
+    #: For each point run by this call: the host, process and (on Ray) node that ran it.
+    placement: dict[str, dict] = field(repr=False, default_factory=dict)
 
     @property
     def finished(self) -> list[str]:
@@ -114,73 +127,204 @@ def _check_count(name: str, value: Any, least: int) -> int:
     return value
 
 
+class _Progress:
+    """A bar over runs on a terminal, one line per event elsewhere (a log file, CI)."""
+
+    def __init__(self, name: str, total: int, done: int, enabled: bool):
+        self.name, self.total, self.done, self.failed = name, total, done, 0
+        self.enabled = enabled
+        self.bar = enabled and sys.stderr.isatty()
+        self.start = time.monotonic()
+        self.ran = 0
+
+    def say(self, line: str) -> None:
+        if self.enabled:
+            print(("\r\x1b[2K" if self.bar else "") + line, file=sys.stderr, flush=True)
+            self.draw()
+
+    def finished(self, point: str, seconds: float, where: str) -> None:
+        self.done += 1
+        self.ran += 1
+        if not self.bar:
+            self.say(f"[{self.done}/{self.total}] {point}: {seconds:.1f} s{where} "
+                     f"({time.monotonic() - self.start:.0f} s in)")
+        self.draw()
+
+    def draw(self) -> None:
+        if not self.bar:
+            return
+        width = 30
+        filled = width * (self.done + self.failed) // max(1, self.total)
+        elapsed = time.monotonic() - self.start
+        left = self.total - self.done - self.failed
+        eta = f", ~{elapsed / self.ran * left:.0f} s left" if self.ran and left else ""
+        failed = f", {self.failed} failed" if self.failed else ""
+        print(f"\r\x1b[2K{self.name} [{'#' * filled}{'.' * (width - filled)}] "
+              f"{self.done}/{self.total}{failed} · {elapsed:.0f} s{eta}",
+              end="", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar:
+            print(file=sys.stderr, flush=True)
+            self.bar = False
+
+
+class _Collector:
+    """The driver's side of a sweep: records in memory as runs finish, the table rewritten
+    from them, failures and placements noted. Backends call it from any thread."""
+
+    def __init__(self, table, points: list[dict], progress: _Progress):
+        self.table, self.points, self.progress = table, points, progress
+        self.lock = threading.Lock()
+        self.records: dict[str, dict] = {}
+        for p, done in zip(points, json.loads(table.records_json())):
+            if done is not None:
+                self.records[p["name"]] = done
+        self.failed: dict[str, str] = {}
+        self.ran: list[str] = []
+        self.placement: dict[str, dict] = {}
+
+    def finish(self, point: dict, record_json: str, where: dict) -> None:
+        record = json.loads(record_json)
+        with self.lock:
+            self.table.add(point["index"], record_json)
+            self.records[point["name"]] = record
+            self.ran.append(point["name"])
+            self.placement[point["name"]] = where
+            self.table.write()
+            node = f" on node {where['node'][:8]}" if "node" in where else ""
+            self.progress.finished(point["name"], record["seconds"], node)
+
+    def fail(self, point: dict, reason: str) -> None:
+        with self.lock:
+            self.failed[point["name"]] = reason
+            self.progress.failed += 1
+            self.progress.say(f"failed {point['name']}: {reason}")
+
+
 def sweep(spec: Any, *, out: str | os.PathLike | None = None, backend: str = "local",
-          workers: int | None = None, cpus_per_run: int = 1, retries: int = 2,
-          progress: bool = True) -> SweepResult:
+          address: str | None = None, workers: int | None = None, cpus_per_run: int = 1,
+          retries: int = 2, progress: bool = True) -> SweepResult:
     """Runs every point of ``spec`` (a TOML file or a dict) not yet finished under ``out``
-    (default ``sweeps/<name>``), ``workers`` at a time (default: CPUs / ``cpus_per_run``),
-    each with ``cpus_per_run`` engine threads. See the module documentation."""
+    (default ``sweeps/<name>``; on a cluster, a directory every node reaches), with
+    ``cpus_per_run`` engine threads each: ``workers`` at a time on the ``local`` backend
+    (default: CPUs / ``cpus_per_run``), as Ray tasks of ``cpus_per_run`` CPUs on the ``ray``
+    backend (``workers`` then caps the tasks in flight, default none). See the module
+    documentation."""
     if backend not in BACKENDS:
         raise ConfigError(f"sweep: backend = {backend!r}: expected one of {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ConfigError(f"sweep: address = {address!r} is for backend = 'ray', "
+                          f"not {backend!r}")
+    if address is not None and not isinstance(address, str):
+        raise TypeError(f"sweep: address = {address!r}: expected a string ('auto', 'local' "
+                        "or host:port)")
+    if backend == "ray":
+        _ray()  # named before any output is made
     cpus_per_run = _check_count("cpus_per_run", cpus_per_run, 1)
     retries = _check_count("retries", retries, 0)
-    if workers is None:
+    if workers is None and backend == "local":
         workers = max(1, (os.cpu_count() or 1) // cpus_per_run)
-    workers = _check_count("workers", workers, 1)
+    if workers is not None:
+        workers = _check_count("workers", workers, 1)
     source, tables = _spec(spec)
     spec_json = json.dumps(tables)
-    name, points_json = _rfx.sweep_points(source, spec_json)
-    points = json.loads(points_json)
-    out = Path(out) if out is not None else Path("sweeps") / name
+    plan = _rfx.Sweep(source, spec_json)
+    points = json.loads(plan.points_json())
+    # Workers elsewhere (another process, another node) must find the same directory.
+    out = (Path(out) if out is not None else Path("sweeps") / plan.name).absolute()
     # The output is checked (and the table written) before the first run.
-    _rfx.sweep_table(source, spec_json, out)
+    table = plan.table(out)
+    table.write()
     (out / "sweep.json").write_text(json.dumps({"source": source, "spec": tables}, indent=1))
+    bar = _Progress(plan.name, len(points), table.finished, progress)
+    got = _Collector(table, points, bar)
+    todo = [p for p in points if p["name"] not in got.records]
+    where = (f"{min(workers, max(1, len(todo)))} worker(s)" if backend == "local"
+             else f"Ray ({address or 'default address'})")
+    bar.say(f"sweep {plan.name}: {len(points)} runs, {len(got.records)} finished, "
+            f"{len(todo)} to run on {where} → {out}")
+    run = _run_local if backend == "local" else _run_ray
+    try:
+        if todo:
+            run(source, spec_json, out, todo, got, workers=workers, cpus=cpus_per_run,
+                retries=retries, address=address)
+    except KeyboardInterrupt:
+        with got.lock:
+            table.write()
+            _write_parquet(out)
+        bar.close()
+        print(f"sweep {plan.name} interrupted: {len(got.records)} of {len(points)} runs "
+              f"finished, kept in {out}; run it again to finish the rest", file=sys.stderr)
+        raise
+    path = table.write()
+    _write_parquet(out)
+    bar.close()
+    bar.say(f"sweep {plan.name}: {len(got.records)} of {len(points)} finished"
+            + (f", {len(got.failed)} failed" if got.failed else "") + f"; table {path}")
+    return SweepResult(name=plan.name, out=out, points=points, records=got.records,
+                       failed=got.failed, table=Path(path), ran=got.ran,
+                       placement=got.placement)
 
-    records: dict[str, dict] = {}
-    todo = []
-    on_disk = json.loads(_rfx.sweep_records(source, spec_json, out))
-    for p, done in zip(points, on_disk):
-        if done is not None:
-            records[p["name"]] = done
-        else:
-            todo.append(p)
-    say = (lambda line: print(line, file=sys.stderr, flush=True)) if progress else (lambda _: None)
-    say(f"sweep {name}: {len(points)} runs, {len(records)} finished, {len(todo)} to run "
-        f"on {min(workers, max(1, len(todo)))} worker(s) → {out}")
-    failed: dict[str, str] = {}
-    ran: list[str] = []
-    lock = threading.Lock()
+
+def _write_parquet(out: Path) -> None:
+    """``results.parquet`` beside ``results.csv`` (the same frame ``to_pandas()`` reads),
+    when pandas and pyarrow are installed."""
+    try:
+        import pandas as pd
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return
+    tmp = out / "results.parquet.part"
+    pd.read_csv(out / "results.csv").to_parquet(tmp, index=False)
+    os.replace(tmp, out / "results.parquet")
+
+
+def _status(code: int) -> str:
+    if code < 0:
+        try:
+            return f"signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit status {code}"
+
+
+def _last_line(err: str, fallback: str) -> str:
+    return err.strip().splitlines()[-1] if err.strip() else fallback
+
+
+def _here() -> dict:
+    return {"host": socket.gethostname(), "pid": os.getpid()}
+
+
+# --- local: a process per run ---------------------------------------------------------------
+
+def _run_local(source: str, spec_json: str, out: Path, todo: list[dict], got: _Collector, *,
+               workers: int, cpus: int, retries: int, address: str | None) -> None:
     stopping = threading.Event()
     running: dict[str, subprocess.Popen] = {}
-    start = time.monotonic()
+    lock = threading.Lock()
 
     def one(point: dict) -> None:
         attempts = 0
         while not stopping.is_set():
             attempts += 1
-            code, err = _run_worker(out, point, cpus_per_run, running, lock, stopping)
+            code, err, pid = _run_worker(out, point, cpus, running, lock, stopping)
             if code == 0:
                 metrics = out / "runs" / point["name"] / "metrics.json"
-                record = json.loads(metrics.read_text())
-                with lock:
-                    records[point["name"]] = record
-                    ran.append(point["name"])
-                    _rfx.sweep_table(source, spec_json, out)
-                    say(f"[{len(records)}/{len(points)}] {point['name']}: "
-                        f"{record['seconds']:.1f} s ({time.monotonic() - start:.0f} s in)")
+                got.finish(point, metrics.read_text(), {"host": socket.gethostname(),
+                                                        "pid": pid})
                 return
             if stopping.is_set():
                 return
             if code == RUN_FAILED or attempts > retries:
-                reason = err.strip().splitlines()[-1] if err.strip() else f"exit status {code}"
+                reason = _last_line(err, _status(code))
                 if code != RUN_FAILED:
                     reason = f"worker died {attempts} times (last: {_status(code)}); {reason}"
-                with lock:
-                    failed[point["name"]] = reason
-                say(f"failed {point['name']}: {reason}")
+                got.fail(point, reason)
                 return
-            say(f"retrying {point['name']}: its worker died ({_status(code)}), "
-                f"attempt {attempts + 1} of {retries + 1}")
+            got.progress.say(f"retrying {point['name']}: its worker died ({_status(code)}), "
+                             f"attempt {attempts + 1} of {retries + 1}")
 
     pool = ThreadPoolExecutor(max(1, min(workers, len(todo))))
     try:
@@ -207,33 +351,17 @@ def sweep(spec: Any, *, out: str | os.PathLike | None = None, backend: str = "lo
                 break
             except KeyboardInterrupt:
                 forward()
-        _rfx.sweep_table(source, spec_json, out)
-        say(f"sweep {name} interrupted: {len(records)} of {len(points)} runs finished, kept "
-            f"in {out}; run it again to finish the rest")
         raise
     pool.shutdown(wait=True)
-    table, _ = _rfx.sweep_table(source, spec_json, out)
-    say(f"sweep {name}: {len(records)} of {len(points)} finished"
-        + (f", {len(failed)} failed" if failed else "") + f"; table {table}")
-    return SweepResult(name=name, out=out, points=points, records=records, failed=failed,
-                       table=Path(table), ran=ran)
-
-
-def _status(code: int) -> str:
-    if code < 0:
-        try:
-            return f"signal {signal.Signals(-code).name}"
-        except ValueError:
-            return f"signal {-code}"
-    return f"exit status {code}"
 
 
 def _run_worker(out: Path, point: dict, threads: int, running: dict, lock, stopping):
-    """One attempt at ``point`` in its own process: its exit status and standard error."""
+    """One attempt at ``point`` in its own process: its exit status, standard error and
+    process id."""
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     with lock:
         if stopping.is_set():
-            return 1, ""
+            return 1, "", None
         proc = subprocess.Popen(
             [sys.executable, "-m", "rfx.sweep", "--worker", str(out), str(point["index"])],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -246,29 +374,138 @@ def _run_worker(out: Path, point: dict, threads: int, running: dict, lock, stopp
     finally:
         with lock:
             running.pop(point["name"], None)
-    return proc.returncode, err
+    return proc.returncode, err, proc.pid
+
+
+def _run_point(plan, out: Path, index: int, name: str) -> str:
+    """Runs one point in this process (a local worker or a Ray task): its record as JSON
+    text. Writes the process id first, for whoever must stop it (a test kills it mid-run)."""
+    point_dir = out / "runs" / name
+    point_dir.mkdir(parents=True, exist_ok=True)
+    (point_dir / "worker.pid").write_text(str(os.getpid()))
+    record_json, _ = plan.run(index, out)
+    return record_json
 
 
 def _worker(out: str, index: int) -> int:
     """Runs point ``index`` of the sweep recorded in ``out/sweep.json``."""
-    root = Path(out)
-    saved = json.loads((root / "sweep.json").read_text())
-    (root / "runs").mkdir(parents=True, exist_ok=True)
     from rfx.errors import RfxError
 
-    points = json.loads(_rfx.sweep_points(saved["source"], json.dumps(saved["spec"]))[1])
-    point_dir = root / "runs" / points[index]["name"]
-    point_dir.mkdir(parents=True, exist_ok=True)
-    # Who runs the point, for whoever must stop it (a test kills it mid-run).
-    (point_dir / "worker.pid").write_text(str(os.getpid()))
+    root = Path(out)
+    saved = json.loads((root / "sweep.json").read_text())
     try:
-        _rfx.sweep_run(saved["source"], json.dumps(saved["spec"]), index, root)
+        plan = _rfx.Sweep(saved["source"], json.dumps(saved["spec"]))
+        name = json.loads(plan.points_json())[index]["name"]
+        _run_point(plan, root, index, name)
     except KeyboardInterrupt:
         return 130
     except RfxError as e:
         print(f"{type(e).__name__}: {e}", file=sys.stderr)
         return RUN_FAILED
     return 0
+
+
+# --- ray: a task per run --------------------------------------------------------------------
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("sweep: backend = 'ray' needs Ray: pip install 'rfx[ray]' "
+                          "(or pip install ray) on the driver and on every node") from None
+    return ray
+
+
+def connect_ray(address: str | None, cpus: int | None) -> Callable[[], None]:
+    """Connects to Ray at ``address`` unless this process already is; ``cpus`` sizes a new
+    local instance. Returns what undoes it (nothing when the caller had connected)."""
+    ray = _ray()
+    if ray.is_initialized():
+        return lambda: None
+    options: dict[str, Any] = {"address": address, "include_dashboard": False}
+    if address == "local" and cpus is not None:
+        options["num_cpus"] = cpus
+    try:
+        ray.init(**options)
+    except ConnectionError as e:
+        raise ConfigError(f"sweep: no Ray cluster at address = {address!r}: {e}") from None
+    return ray.shutdown
+
+
+def _ray_task(source: str, spec_json: str, out: str, index: int, name: str):
+    """One point as a Ray task: its record (or the run's own error) and where it ran."""
+    import ray
+
+    from rfx.errors import RfxError
+
+    where = dict(_here(), node=ray.get_runtime_context().get_node_id())
+    try:
+        plan = _rfx.Sweep(source, spec_json)
+        return _run_point(plan, Path(out), index, name), None, where
+    except RfxError as e:
+        return None, f"{type(e).__name__}: {e}", where
+
+
+def _run_ray(source: str, spec_json: str, out: Path, todo: list[dict], got: _Collector, *,
+             workers: int | None, cpus: int, retries: int, address: str | None) -> None:
+    ray = _ray()
+    disconnect = connect_ray(address, None if workers is None else workers * cpus)
+    try:
+        task = ray.remote(_ray_task).options(
+            num_cpus=cpus,
+            # A dead worker or node is retried by Ray; a run's own error is a result.
+            max_retries=retries, retry_exceptions=False,
+            runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(cpus)}},
+        )
+        queue = collections.deque(todo)
+        pending: dict[Any, dict] = {}
+
+        def submit():
+            while queue and (workers is None or len(pending) < workers):
+                p = queue.popleft()
+                pending[task.remote(source, spec_json, str(out), p["index"], p["name"])] = p
+
+        def collect(refs):
+            for ref in refs:
+                point = pending.pop(ref)
+                try:
+                    record_json, error, where = ray.get(ref)
+                except ray.exceptions.TaskCancelledError:
+                    continue
+                except ray.exceptions.RayError as e:
+                    first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+                    got.fail(point, f"{type(e).__name__} after {retries + 1} attempt(s): "
+                                    f"{first}")
+                    continue
+                if error is not None:
+                    got.fail(point, error)
+                else:
+                    got.finish(point, record_json, where)
+
+        submit()
+        try:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+                collect(done)
+                submit()
+        except KeyboardInterrupt:
+            queue.clear()
+            # Queued tasks are dropped, running ones interrupted: each ends its log as
+            # interrupted, and a run that finished meanwhile is kept.
+            for ref in list(pending):
+                ray.cancel(ref)
+            while pending:
+                try:
+                    done, _ = ray.wait(list(pending), num_returns=len(pending), timeout=30)
+                    if not done:
+                        break
+                    collect(done)
+                except KeyboardInterrupt:
+                    for ref in list(pending):
+                        ray.cancel(ref, force=True)
+            raise
+    finally:
+        disconnect()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -279,7 +516,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("index", nargs="?", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--out", help="the output directory (default sweeps/<name>)")
     parser.add_argument("--backend", default="local", choices=BACKENDS)
-    parser.add_argument("--workers", type=int, help="runs at a time (default: CPUs / cpus)")
+    parser.add_argument("--address", help="Ray: 'auto', 'local' or host:port "
+                                          "(default: Ray's own lookup)")
+    parser.add_argument("--workers", type=int,
+                        help="runs at a time (local default: CPUs / cpus; Ray: no cap)")
     parser.add_argument("--cpus-per-run", type=int, default=1)
     parser.add_argument("--retries", type=int, default=2)
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
@@ -287,8 +527,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.worker:
         return _worker(args.file, args.index)
     try:
-        result = sweep(args.file, out=args.out, backend=args.backend, workers=args.workers,
-                       cpus_per_run=args.cpus_per_run, retries=args.retries)
+        result = sweep(args.file, out=args.out, backend=args.backend, address=args.address,
+                       workers=args.workers, cpus_per_run=args.cpus_per_run,
+                       retries=args.retries)
     except KeyboardInterrupt:
         return 130
     except (ConfigError, TypeError) as e:

@@ -337,17 +337,30 @@ def compare(
     seeds: int | Iterable[int] = 3,
     processes: int | None = None,
     log_dir: str | os.PathLike | None = None,
+    backend: str = "local",
+    address: str | None = None,
     **kwargs: Any,
 ) -> Comparison:
     """Runs every strategy on every seed, in parallel over ``processes`` worker processes
-    (default: the CPU count), with the other arguments of :func:`explore`. ``env`` must be a
-    name (built-in or Gymnasium id) so workers can build it. Results come back in
-    strategy-then-seed order whatever the scheduling; each run is deterministic. An
+    (default: the CPU count), with the other arguments of :func:`explore`. With
+    ``backend="ray"`` each run is instead a one-CPU Ray task on the cluster at ``address``
+    (as in :func:`rfx.sweep`; ``processes`` then caps the tasks in flight, and ``log_dir``
+    must be a directory every node reaches). ``env`` must be a name (built-in or Gymnasium
+    id) so workers can build it. Results come back in strategy-then-seed order whatever the
+    scheduling; each run is deterministic, the same bits on either backend. An
     ``exploration_task`` (a keyword or in ``config``) is given to the strategies that plan a
     task (``hucrl``) only, so that one comparison can hold both kinds, as ``rfx compare``.
     """
     if not isinstance(env, str):
         raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
+    if backend not in ("local", "ray"):
+        from rfx.errors import ConfigError
+
+        raise ConfigError(f"compare: backend = {backend!r}: expected one of local, ray")
+    if address is not None and backend != "ray":
+        from rfx.errors import ConfigError
+
+        raise ConfigError(f"compare: address = {address!r} is for backend = 'ray'")
     if isinstance(strategies, str):
         strategies = [s for s in strategies.split(",") if s]
     strategies = list(strategies)
@@ -377,8 +390,10 @@ def compare(
                 # A keyword layer over ``config``: a reward-free strategy takes no task.
                 job["exploration_task"] = None
             if log_dir is not None:
-                job["log"] = str(Path(log_dir) / f"{env}_{strategy}_s{seed}.mcap")
+                job["log"] = str(Path(log_dir).absolute() / f"{env}_{strategy}_s{seed}.mcap")
             jobs.append(job)
+    if backend == "ray":
+        return Comparison(_compare_on_ray(jobs, address, processes))
     workers = processes or os.cpu_count() or 1
     if workers <= 1 or len(jobs) <= 1:
         return Comparison([explore(**job) for job in jobs])
@@ -389,6 +404,35 @@ def compare(
 
 def _explore_job(job: dict) -> ExploreResult:
     return explore(**job)
+
+
+def _compare_on_ray(jobs: list[dict], address: str | None, cap: int | None):
+    from rfx._sweep import _ray, connect_ray
+
+    ray = _ray()
+    disconnect = connect_ray(address, cap)
+    try:
+        task = ray.remote(_explore_job).options(
+            num_cpus=1, max_retries=2, retry_exceptions=False,
+            runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})
+        results: list = [None] * len(jobs)
+        pending: dict = {}
+        for i, job in enumerate(jobs):
+            while cap is not None and len(pending) >= cap:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    results[pending.pop(ref)] = ray.get(ref)
+            pending[task.remote(job)] = i
+        for ref, i in pending.items():
+            results[i] = ray.get(ref)
+        return results
+    except ray.exceptions.RayTaskError as e:
+        # A run's own error (a bad setting, say) as the same exception as on one machine.
+        if isinstance(e.cause, Exception):
+            raise e.cause from None
+        raise
+    finally:
+        disconnect()
 
 
 def _layers(config: Any, *dicts: dict) -> list[tuple[str, str, str]]:
