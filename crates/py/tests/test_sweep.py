@@ -45,6 +45,14 @@ def test_every_point_runs_once_in_its_directory_and_a_rerun_runs_only_the_missin
     direct = rfx.explore(config=SETTINGS, strategy="random", seed=1, progress=False, log=None)
     assert without_seconds(result.records[names[3]]["episodes"]) == without_seconds(
         direct.episodes)
+    # Where each ran, and the driver's time around each run's own.
+    for name in names:
+        where = result.placement[name]
+        assert where["pid"] > 0 and where["wall"] >= result.records[name]["seconds"]
+    # The comparison figure from the finished runs' logs.
+    figure = tmp_path / "sigma.png"
+    result.plot(figure)
+    assert figure.stat().st_size > 0
     # Started again: nothing runs. With one point's metrics gone, only that one runs, to
     # the same bits.
     assert rfx.sweep(spec(), out=out, workers=2, progress=False).ran == []

@@ -73,7 +73,10 @@ class SweepResult:
     failed: dict[str, str]
     table: Path
     ran: list[str] = field(repr=False, default_factory=list)
-    #: For each point run by this call: the host, process and (on Ray) node that ran it.
+    #: For each point run by this call: the host, process and (on Ray) node that ran it, and
+    #: ``wall``, the driver's seconds from dispatching it to holding its record (on the
+    #: local backend, of the last attempt; on Ray, of every attempt and any time queued),
+    #: against the record's own ``seconds``: the difference is the scheduling's cost.
     placement: dict[str, dict] = field(repr=False, default_factory=dict)
 
     @property
@@ -309,11 +312,13 @@ def _run_local(source: str, spec_json: str, out: Path, todo: list[dict], got: _C
         attempts = 0
         while not stopping.is_set():
             attempts += 1
+            began = time.monotonic()
             code, err, pid = _run_worker(out, point, cpus, running, lock, stopping)
             if code == 0:
                 metrics = out / "runs" / point["name"] / "metrics.json"
-                got.finish(point, metrics.read_text(), {"host": socket.gethostname(),
-                                                        "pid": pid})
+                got.finish(point, metrics.read_text(), {
+                    "host": socket.gethostname(), "pid": pid,
+                    "wall": time.monotonic() - began})
                 return
             if stopping.is_set():
                 return
@@ -460,9 +465,12 @@ def _run_ray(source: str, spec_json: str, out: Path, todo: list[dict], got: _Col
         queue = collections.deque(todo)
         pending: dict[Any, dict] = {}
 
+        submitted: dict[str, float] = {}
+
         def submit():
             while queue and (workers is None or len(pending) < workers):
                 p = queue.popleft()
+                submitted[p["name"]] = time.monotonic()
                 pending[task.remote(source, spec_json, str(out), p["index"], p["name"])] = p
 
         def collect(refs):
@@ -480,6 +488,7 @@ def _run_ray(source: str, spec_json: str, out: Path, todo: list[dict], got: _Col
                 if error is not None:
                     got.fail(point, error)
                 else:
+                    where["wall"] = time.monotonic() - submitted[point["name"]]
                     got.finish(point, record_json, where)
 
         submit()
