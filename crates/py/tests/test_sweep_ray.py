@@ -153,3 +153,17 @@ def test_ray_options_are_checked_and_a_missing_ray_is_named(tmp_path, monkeypatc
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(rfx.ConfigError, match=r"needs Ray: pip install 'rfx\[ray\]'"):
         rfx.sweep(spec(), out=tmp_path / "b", backend="ray", progress=False)
+
+
+def test_the_shell_entry_point_runs_on_ray(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        '[sweep]\nname = "shell"\n[settings]\nepisodes = 1\nsteps = 20\nzero_shot_every = 0\n'
+        '[settings.model.ensemble]\nepochs = 2\nhidden = [16]\n[axes]\nseeds = [0, 1]\n')
+    out = tmp_path / "o"
+    p = subprocess.run([sys.executable, "-m", "rfx.sweep", str(f), "--out", str(out),
+                        "--backend", "ray", "--address", "local", "--workers", "2"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert "2 to run on Ray (local)" in p.stderr
+    assert (out / "runs" / "pendulum-opax-ensemble-s1" / "metrics.json").is_file()
