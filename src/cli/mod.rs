@@ -156,6 +156,10 @@ pub enum Command {
         /// Read every complete chunk of an unfinished or damaged file.
         #[arg(long)]
         recover: bool,
+        /// Print only where the run's time went, per episode: planning, fitting, evaluating
+        /// σ, the zero-shot tasks, logging and the rest.
+        #[arg(long)]
+        timing: bool,
     },
 }
 

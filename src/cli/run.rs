@@ -67,6 +67,9 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 print!("{}", report::table(&result));
             }
             println!("explore: {:.1} s", result.seconds);
+            if let Some(line) = report::timing_line(&result.episodes) {
+                println!("{line} (rfx inspect --timing LOG: per episode)");
+            }
             if let Some(path) = &result.log {
                 let bytes = std::fs::metadata(path).map_or(0, |m| m.len());
                 println!(
@@ -190,13 +193,22 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             Ok(())
         }
         Command::Rl { command } => run_rl(command),
-        Command::Inspect { path, recover } => {
+        Command::Inspect {
+            path,
+            recover,
+            timing,
+        } => {
             let log = if recover {
                 RunLog::recover(&path)?
             } else {
                 RunLog::open(&path)?
             };
-            print!("{}", rfx::lab::inspect::inspect(&log)?);
+            if timing {
+                println!("run {}: seconds per episode", log.path.display());
+                print!("{}", report::timing_table(&log.episodes));
+            } else {
+                print!("{}", rfx::lab::inspect::inspect(&log)?);
+            }
             Ok(())
         }
         Command::Simulate {

@@ -67,6 +67,9 @@ pub fn untimed(m: &[EpisodeMetrics]) -> Vec<EpisodeMetrics> {
             plan_seconds: 0.0,
             fit_seconds: 0.0,
             zero_shot_seconds: 0.0,
+            evaluation_seconds: 0.0,
+            event_seconds: 0.0,
+            seconds: 0.0,
             ..e.clone()
         })
         .collect()

@@ -100,6 +100,12 @@ fn three_episodes(d: &std::path::Path) -> (std::path::PathBuf, Vec<u8>) {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // The run's time split, in one line after the table.
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("time: plan ") && stdout.contains("logging"),
+        "{stdout}"
+    );
     let bytes = std::fs::read(&path).unwrap();
     (path, bytes)
 }
@@ -225,5 +231,39 @@ fn inspect_recover_keeps_the_episodes_before_a_message_that_is_not_json() {
     std::fs::write(&path, rewritten(&bytes, "/metrics", 99, b"")).unwrap();
     let log = RunLog::open(&path).unwrap();
     assert_eq!(log.episodes.len(), 3);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn inspect_timing_splits_each_episode_into_its_parts() {
+    let d = log_dir("timing");
+    let (path, _) = three_episodes(&d);
+    let out = rfx(&["inspect", "--timing", path.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].ends_with("seconds per episode"), "{text}");
+    for part in ["plan", "fit", "evaluate", "zero-shot", "logging", "other"] {
+        assert!(lines[1].contains(part), "{text}");
+    }
+    // One row per episode and the run's total; each row's parts add up to its whole.
+    assert_eq!(lines.len(), 2 + 3 + 1, "{text}");
+    let log = RunLog::open(&path).unwrap();
+    for (row, m) in lines[2..5].iter().zip(&log.episodes) {
+        let cells: Vec<f64> = row
+            .split_whitespace()
+            .map(|c| c.trim_end_matches('%').parse().unwrap())
+            .collect();
+        assert_eq!(cells[0] as usize, m.episode);
+        let parts: f64 = cells[2..].iter().step_by(2).sum();
+        assert!((parts - cells[1]).abs() <= 0.03, "{row}");
+        assert!(m.seconds >= m.plan_seconds + m.fit_seconds + m.evaluation_seconds);
+        assert!(m.event_seconds > 0.0, "the log's own recording is timed");
+    }
+    assert!(lines[5].trim_start().starts_with("all"));
     std::fs::remove_dir_all(&d).ok();
 }

@@ -392,6 +392,17 @@ pub struct EpisodeMetrics {
     pub fit_seconds: f64,
     /// Seconds of the zero-shot evaluation.
     pub zero_shot_seconds: f64,
+    /// Seconds measuring σ and the error against the truth on the evaluation sets (absent,
+    /// 0, in logs written before rfx measured it).
+    #[serde(default)]
+    pub evaluation_seconds: f64,
+    /// Seconds in the run's event handler during the episode: logging and progress display.
+    #[serde(default)]
+    pub event_seconds: f64,
+    /// Wall-clock seconds of the whole episode; what the parts above leave is the system's
+    /// own steps and the per-step bookkeeping (data, information gain, task rewards).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 impl EpisodeMetrics {
@@ -616,6 +627,8 @@ impl Explorer {
         episode: usize,
         on_event: &mut impl FnMut(Event<'_>) -> Result<()>,
     ) -> Result<EpisodeMetrics> {
+        let episode_start = Instant::now();
+        let mut event_seconds = 0.0;
         let c = &self.config;
         let strategy = if self.fitted {
             c.strategy
@@ -702,6 +715,7 @@ impl Explorer {
                 &mut self.train
             };
             target.push(&obs, &decision.action, &next.observation)?;
+            let event_start = Instant::now();
             on_event(Event::Step {
                 episode,
                 step,
@@ -715,6 +729,7 @@ impl Explorer {
                 rewards: &rewards,
                 bodies: &self.system.bodies(&next.observation),
             })?;
+            event_seconds += event_start.elapsed().as_secs_f64();
             obs = next.observation;
             if next.terminated {
                 break;
@@ -737,10 +752,13 @@ impl Explorer {
             self.alpha = cal.alpha.clone();
         }
         let fit_seconds = fit_start.elapsed().as_secs_f64();
+        let event_start = Instant::now();
         on_event(Event::Fitted {
             episode,
             model: self.model.as_model(),
         })?;
+        event_seconds += event_start.elapsed().as_secs_f64();
+        let evaluation_start = Instant::now();
 
         let mut uncertainty = Vec::new();
         let mut uncertainty_normalized = Vec::new();
@@ -779,6 +797,7 @@ impl Explorer {
             }
         }
 
+        let evaluation_seconds = evaluation_start.elapsed().as_secs_f64();
         let zs_start = Instant::now();
         let last = episode + 1 == c.episodes;
         let due = c.zero_shot_every > 0 && (episode.is_multiple_of(c.zero_shot_every) || last);
@@ -826,6 +845,9 @@ impl Explorer {
             plan_seconds,
             fit_seconds,
             zero_shot_seconds: zs_start.elapsed().as_secs_f64(),
+            evaluation_seconds,
+            event_seconds,
+            seconds: episode_start.elapsed().as_secs_f64(),
         })
     }
 }

@@ -35,6 +35,13 @@ def test_explore_returns_metrics_and_the_fitted_model(tmp_path):
     df = r.to_pandas()
     assert len(df) == 6 and set(df["set"]) == {"reference", "wide"}
     assert "seed 1: 3 episodes" in r.summary()
+    # Where each episode's time went: the parts never exceed the whole.
+    t = r.timings()
+    parts = sum(t[k] for k in ("plan_seconds", "fit_seconds", "evaluation_seconds",
+                               "zero_shot_seconds", "event_seconds"))
+    assert np.all(t["seconds"] > 0) and np.all(parts <= t["seconds"])
+    assert np.all(t["event_seconds"] > 0)  # the log's recording
+    assert np.array_equal(df[df["set"] == "reference"]["episode_seconds"], t["seconds"])
 
 
 def test_same_seed_same_result():

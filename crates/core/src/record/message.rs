@@ -232,6 +232,17 @@ pub struct EpisodeMetrics {
     pub zero_shot: Vec<ZeroShotReturn>,
     /// Wall-clock seconds of the zero-shot evaluation.
     pub zero_shot_seconds: f64,
+    /// Wall-clock seconds measuring σ and the error on the evaluation sets (absent in older
+    /// logs).
+    #[serde(default)]
+    pub evaluation_seconds: f64,
+    /// Wall-clock seconds in the run's event handler (logging, progress) during the episode
+    /// (absent in older logs).
+    #[serde(default)]
+    pub event_seconds: f64,
+    /// Wall-clock seconds of the whole episode (absent in older logs).
+    #[serde(default)]
+    pub seconds: f64,
 }
 
 impl EpisodeMetrics {
@@ -257,6 +268,9 @@ impl EpisodeMetrics {
                 })
                 .collect(),
             zero_shot_seconds: m.zero_shot_seconds,
+            evaluation_seconds: m.evaluation_seconds,
+            event_seconds: m.event_seconds,
+            seconds: m.seconds,
         }
     }
 
@@ -292,6 +306,9 @@ impl EpisodeMetrics {
             plan_seconds: self.plan_seconds,
             fit_seconds: fit.fit_seconds,
             zero_shot_seconds: self.zero_shot_seconds,
+            evaluation_seconds: self.evaluation_seconds,
+            event_seconds: self.event_seconds,
+            seconds: self.seconds,
         }
     }
 }

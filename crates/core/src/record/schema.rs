@@ -168,6 +168,9 @@ mod tests {
                     task: "swing-up".into(),
                 }],
                 zero_shot_seconds: 0.3,
+                evaluation_seconds: 0.05,
+                event_seconds: 0.02,
+                seconds: 1.1,
             }),
             sample(SigmaMap {
                 episode: 1,

@@ -17,11 +17,14 @@ const LEADING: [&str; 9] = [
     "max_sigma",
     "mean_sigma",
 ];
-const TRAILING: [&str; 11] = [
+const TRAILING: [&str; 14] = [
     "information_gain",
     "plan_seconds",
     "fit_seconds",
     "zero_shot_seconds",
+    "evaluation_seconds",
+    "event_seconds",
+    "episode_seconds",
     "violations",
     "max_error",
     "mean_error",
@@ -134,6 +137,9 @@ pub fn csv_rows(runs: &[RunView<'_>]) -> (Vec<String>, Vec<Vec<String>>, Vec<usi
                     m.plan_seconds.to_string(),
                     m.fit_seconds.to_string(),
                     m.zero_shot_seconds.to_string(),
+                    m.evaluation_seconds.to_string(),
+                    m.event_seconds.to_string(),
+                    m.seconds.to_string(),
                     m.violations.map(|v| v.to_string()).unwrap_or_default(),
                 ]);
                 // Against the truth, where the set has it: empty cells otherwise.

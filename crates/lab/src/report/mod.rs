@@ -2,9 +2,11 @@
 
 mod csv;
 mod table;
+mod timing;
 
 pub use self::csv::{RunView, csv, csv_rows, csv_text, task_names};
 pub use table::{episode_line, episode_table, summary, table};
+pub use timing::{timing_line, timing_table};
 
 use crate::error::{Error, Result};
 use crate::output::{Format, OutputFile};

@@ -145,8 +145,13 @@ class ExploreResult:
         return np.array([m["alpha"] for m in self.episodes])
 
     def timings(self) -> dict[str, np.ndarray]:
-        keys = ("plan_seconds", "fit_seconds", "zero_shot_seconds")
-        return {k: np.array([m[k] for m in self.episodes]) for k in keys}
+        """Per episode, seconds planning, fitting, measuring σ on the evaluation sets
+        (``evaluation_seconds``), solving the zero-shot tasks, in the event handler (logging,
+        ``event_seconds``), and the whole episode (``seconds``; 0 in logs from before rfx
+        measured it)."""
+        keys = ("plan_seconds", "fit_seconds", "evaluation_seconds", "zero_shot_seconds",
+                "event_seconds", "seconds")
+        return {k: np.array([m.get(k, 0.0) for m in self.episodes]) for k in keys}
 
     def to_pandas(self):
         """One row per episode and evaluation set (the CLI's CSV columns, tasks by name)."""
@@ -172,6 +177,9 @@ class ExploreResult:
                     "plan_seconds": m["plan_seconds"],
                     "fit_seconds": m["fit_seconds"],
                     "zero_shot_seconds": m["zero_shot_seconds"],
+                    "evaluation_seconds": m.get("evaluation_seconds", 0.0),
+                    "event_seconds": m.get("event_seconds", 0.0),
+                    "episode_seconds": m.get("seconds", 0.0),
                     "max_error": np.nan if error is None else error["max"],
                     "mean_error": np.nan if error is None else error["mean"],
                     "coverage": np.nan if error is None else error["coverage_joint"],
