@@ -19,6 +19,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::accuracy::SetError;
 use crate::data::Dataset;
 use crate::error::{Error, Result};
@@ -803,16 +805,26 @@ impl Explorer {
         let due = c.zero_shot_every > 0 && (episode.is_multiple_of(c.zero_shot_every) || last);
         let mut zero_shot = Vec::new();
         if due {
-            for (k, z) in self.zero_shot.iter_mut().enumerate() {
-                let run = solve_zero_shot(
-                    self.model.as_model(),
-                    z,
-                    c.zero_shot_planner,
-                    &self.alpha,
-                    &c.zero_shot_mpc,
-                    c.zero_shot_steps,
-                    zero_shot_seed(c.seed, k),
-                )?;
+            // The tasks are independent (each its own system, seed and planner, the model
+            // only read), so they run side by side; each result is the same bits as alone.
+            let model = self.model.as_model();
+            let runs = self
+                .zero_shot
+                .par_iter_mut()
+                .enumerate()
+                .map(|(k, z)| {
+                    solve_zero_shot(
+                        model,
+                        z,
+                        c.zero_shot_planner,
+                        &self.alpha,
+                        &c.zero_shot_mpc,
+                        c.zero_shot_steps,
+                        zero_shot_seed(c.seed, k),
+                    )
+                })
+                .collect::<Result<Vec<_>>>()?;
+            for (z, run) in self.zero_shot.iter().zip(runs) {
                 let name = z.task.name().to_string();
                 // The states the task's controller reached, with what really followed them.
                 if !run.targets.is_empty() {
