@@ -11,11 +11,8 @@
 //!
 //! Each timing is the median of the repeats, after one warm-up call.
 
-use std::time::Instant;
+mod timing;
 
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
-use rayon::prelude::*;
 use rfx::core::model::Bootstrap;
 use rfx::core::{Ensemble, EnsembleConfig, Model, Prediction, Samples};
 
@@ -38,19 +35,6 @@ fn data(rows: usize) -> (Vec<f64>, Vec<f64>) {
     (x, y)
 }
 
-fn median_seconds(repeats: usize, mut f: impl FnMut()) -> f64 {
-    f();
-    let mut times: Vec<f64> = (0..repeats)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed().as_secs_f64()
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let repeats: usize = match std::env::args().nth(1) {
         Some(arg) => arg.parse()?,
@@ -68,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     })?;
     let samples = Samples::new(&x, &y, INPUTS, OUTPUTS)?;
     let mut fit_error = None;
-    let epoch_s = median_seconds(repeats, || {
+    let epoch_s = timing::median_seconds(repeats, || {
         if let Err(e) = model.fit(samples) {
             fit_error = Some(e);
         }
@@ -80,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (query, _) = data(ROWS);
     let mut out = Prediction::default();
     let mut predict_error = None;
-    let forward_s = median_seconds(repeats, || {
+    let forward_s = timing::median_seconds(repeats, || {
         if let Err(e) = model.predict_into(&query, &mut out) {
             predict_error = Some(e);
         }
@@ -91,37 +75,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let macs = INPUTS * HIDDEN + 2 * HIDDEN * HIDDEN + HIDDEN * 2 * OUTPUTS;
     let forward_flops = 2.0 * (macs * ROWS * MEMBERS) as f64;
 
-    let (m, k, n) = (256, HIDDEN, HIDDEN);
-    let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.1).sin()).collect();
-    let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.3).cos()).collect();
-    let mut dst = vec![vec![0.0f32; m * n]; threads];
-    let gemm = |d: &mut Vec<f32>| {
-        matmul(
-            MatMut::from_row_major_slice_mut(d, m, n),
-            Accum::Replace,
-            MatRef::from_row_major_slice(&a, m, k),
-            MatRef::from_row_major_slice(&b, k, n),
-            1.0f32,
-            Par::Seq,
-        )
-    };
-    // Enough products per timing that the clock's resolution does not matter.
-    let calls = 200;
-    let seq_s = median_seconds(repeats, || {
-        for _ in 0..calls {
-            gemm(&mut dst[0]);
-        }
-    });
-    let par_s = median_seconds(repeats, || {
-        dst.par_iter_mut().for_each(|d| {
-            for _ in 0..calls {
-                gemm(d);
-            }
-        })
-    });
-    let gemm_flops = 2.0 * (m * k * n * calls) as f64;
-    let gemm_seq = gemm_flops / seq_s / 1e9;
-    let gemm_par = gemm_flops * threads as f64 / par_s / 1e9;
+    // One hidden layer on one prediction chunk, and on one training batch.
+    let (gemm_seq, gemm_par) = timing::gemm_gflops(256, HIDDEN, HIDDEN, repeats);
+    let (batch_gemm_seq, batch_gemm_par) = timing::gemm_gflops(BATCH, HIDDEN, HIDDEN, repeats);
+    // A training step: forward, then the gradients of the inputs and of the weights, each
+    // a product of the forward's size, for every member on one batch.
+    let epoch_flops = 3.0 * 2.0 * (macs * MEMBERS) as f64 * SAMPLES as f64;
     let forward_gflops = forward_flops / forward_s / 1e9;
     println!(
         "{{\"threads\": {threads}, \"repeats\": {repeats}, \"members\": {MEMBERS}, \
@@ -129,8 +88,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
          \"forward_s\": {forward_s:.6}, \"forward_gflops\": {forward_gflops:.2}, \
          \"epoch_s\": {epoch_s:.6}, \"gemm_seq_gflops\": {gemm_seq:.2}, \
          \"gemm_parallel_gflops\": {gemm_par:.2}, \
-         \"forward_fraction_of_gemm_peak\": {:.3}}}",
-        forward_gflops / gemm_par
+         \"forward_fraction_of_gemm_peak\": {:.3}, \"epoch_gflop\": {:.3}, \
+         \"epoch_gflops\": {:.2}, \"batch_gemm_seq_gflops\": {batch_gemm_seq:.2}, \
+         \"batch_gemm_parallel_gflops\": {batch_gemm_par:.2}}}",
+        forward_gflops / gemm_par,
+        epoch_flops / 1e9,
+        epoch_flops / epoch_s / 1e9,
     );
     Ok(())
 }

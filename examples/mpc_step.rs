@@ -10,7 +10,12 @@
 //! epoch on synthetic transitions: the time of a step does not depend on the weights. The
 //! step is `Mpc::act` with the information-gain objective from a fixed observation; its
 //! warm start shifts between steps as in a real run. The timing is the median over
-//! `--repeats` steps after one warm-up step.
+//! `--repeats` steps after one warm-up step. Also printed: the step's forward-pass FLOPs
+//! (every candidate, particle, time step and member through the network) and faer's f32 GEMM
+//! rate on one hidden layer of one prediction chunk (256 rows), the roofline of
+//! BENCHMARKS.md.
+
+mod timing;
 
 use std::time::Instant;
 
@@ -96,11 +101,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     times.sort_by(f64::total_cmp);
     let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
+    // Multiply-adds of one row through one member: inputs → hidden → … → mean and log-variance.
+    let widths: Vec<usize> = std::iter::once(OBS + ACT)
+        .chain(args.hidden.iter().copied())
+        .chain(std::iter::once(2 * OBS))
+        .collect();
+    let macs: usize = widths.windows(2).map(|w| w[0] * w[1]).sum();
+    let rows = evaluated * args.particles * args.horizon * args.members;
+    let flops = 2.0 * (rows * macs) as f64;
+    let hidden = args.hidden.first().copied().unwrap_or(1);
+    let next = args.hidden.get(1).copied().unwrap_or(hidden);
+    let (gemm_seq, gemm_par) = timing::gemm_gflops(256, hidden, next, 3);
     println!(
         "{{\"strategy\": \"{}\", \"threads\": {}, \"population\": {}, \"elites\": {}, \
          \"iterations\": {}, \"horizon\": {}, \"decay\": {}, \"particles\": {}, \
          \"members\": {}, \"hidden\": {:?}, \"candidates_evaluated\": {evaluated}, \
-         \"step_s\": {median:.6}}}",
+         \"step_s\": {median:.6}, \"forward_gflop\": {:.3}, \"gflops\": {:.2}, \
+         \"gemm_seq_gflops\": {gemm_seq:.2}, \"gemm_parallel_gflops\": {gemm_par:.2}}}",
         args.strategy,
         rayon::current_num_threads(),
         args.population,
@@ -111,6 +128,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.particles,
         args.members,
         args.hidden,
+        flops / 1e9,
+        flops / median / 1e9,
     );
     Ok(())
 }

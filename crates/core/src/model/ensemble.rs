@@ -422,6 +422,11 @@ impl Ensemble {
     }
 
     /// Predicts chunk `x` (`rows × input_dim`) into the output slices.
+    /// One chunk of rows through every member. `members_in_parallel` runs the members side
+    /// by side (for a call whose rows fill one chunk, which would otherwise use one thread):
+    /// each member writes its own slots and the reduction runs in member order after, so the
+    /// bits are the same either way.
+    #[allow(clippy::too_many_arguments)]
     fn predict_chunk(
         &self,
         fitted: &Fitted,
@@ -430,45 +435,78 @@ impl Ensemble {
         mean: &mut [f64],
         epistemic: &mut [f64],
         aleatoric: &mut [f64],
+        members_in_parallel: bool,
     ) {
         let d = fitted.targets.dim();
         let n = mean.len();
         let rows = n / d;
         scratch.normalise(&fitted.inputs, x);
         let k = self.members.len();
-        scratch.var_sum[..n].fill(0.0);
-        for (m, member) in self.members.iter().enumerate() {
-            member.net.forward(&scratch.x, rows, &mut scratch.ws, false);
-            let means = &mut scratch.means[m * scratch.stride..m * scratch.stride + n];
-            for (dst, src) in means.iter_mut().zip(&scratch.ws.mean[..n]) {
+        let Scratch {
+            x: xs,
+            ws,
+            stride,
+            means,
+            variances,
+        } = scratch;
+        let stride = *stride;
+        let one = |((member, ws), (means, variances)): MemberSlots<'_>| {
+            member.net.forward(xs, rows, ws, false);
+            for (dst, src) in means[..n].iter_mut().zip(&ws.mean[..n]) {
                 *dst = *src as f64;
             }
-            for (acc, lv) in scratch.var_sum[..n].iter_mut().zip(&scratch.ws.logvar[..n]) {
+            for (dst, lv) in variances[..n].iter_mut().zip(&ws.logvar[..n]) {
                 // The log-variance is bounded, so the f32 exponential cannot overflow.
-                *acc += fast_exp(*lv) as f64;
+                *dst = fast_exp(*lv) as f64;
+            }
+        };
+        if members_in_parallel {
+            self.members
+                .par_iter()
+                .zip(ws.par_iter_mut())
+                .zip(
+                    means
+                        .par_chunks_mut(stride)
+                        .zip(variances.par_chunks_mut(stride)),
+                )
+                .for_each(one);
+        } else if let Some(shared) = ws.first_mut() {
+            // One after another, through one workspace: it stays in cache.
+            for (member, slots) in self
+                .members
+                .iter()
+                .zip(means.chunks_mut(stride).zip(variances.chunks_mut(stride)))
+            {
+                one(((member, &mut *shared), slots));
             }
         }
         let (shift, scale) = (fitted.targets.mean(), fitted.targets.scale());
         let inv_k = 1.0 / k as f64;
         for i in 0..n {
-            let member_means = (0..k).map(|m| scratch.means[m * scratch.stride + i]);
+            let member_means = (0..k).map(|m| means[m * stride + i]);
             let mu = member_means.clone().sum::<f64>() * inv_k;
             let spread = member_means.map(|v| (v - mu) * (v - mu)).sum::<f64>() * inv_k;
+            let var_sum = (0..k).fold(0.0, |acc, m| acc + variances[m * stride + i]);
             let j = i % d;
             mean[i] = mu * scale[j] + shift[j];
             epistemic[i] = spread.sqrt() * scale[j];
-            aleatoric[i] = (scratch.var_sum[i] * inv_k).sqrt() * scale[j];
+            aleatoric[i] = (var_sum * inv_k).sqrt() * scale[j];
         }
     }
 }
 
+/// A member, the workspace it runs in, and where it writes its means and variances.
+type MemberSlots<'a> = ((&'a Member, &'a mut Workspace), (&'a mut [f64], &'a mut [f64]));
+
 /// Per-task buffers for prediction, sized for one chunk.
 struct Scratch {
     x: Vec<f32>,
-    ws: Workspace,
+    /// One workspace per member, so that members can run side by side.
+    ws: Vec<Workspace>,
     stride: usize,
+    /// Per member, its means and its aleatoric variances (`stride` each).
     means: Vec<f64>,
-    var_sum: Vec<f64>,
+    variances: Vec<f64>,
 }
 
 impl Scratch {
@@ -477,16 +515,19 @@ impl Scratch {
         let stride = chunk * net.output_dim();
         Scratch {
             x: vec![0.0; chunk * net.input_dim()],
-            ws: Workspace::new(net, chunk),
+            ws: (0..members.max(1))
+                .map(|_| Workspace::new(net, chunk))
+                .collect(),
             stride,
             means: vec![0.0; members * stride],
-            var_sum: vec![0.0; stride],
+            variances: vec![0.0; members * stride],
         }
     }
 
     /// Whether this buffer serves `members` copies of `net`'s shape.
     fn fits(&self, net: &Mlp, members: usize) -> bool {
-        self.ws.fits(net, PREDICT_CHUNK)
+        self.ws.len() == members.max(1)
+            && self.ws.iter().all(|ws| ws.fits(net, PREDICT_CHUNK))
             && self.x.len() == PREDICT_CHUNK * net.input_dim()
             && self.stride == PREDICT_CHUNK * net.output_dim()
             && self.means.len() == members * self.stride
@@ -744,6 +785,8 @@ impl Model for Ensemble {
             return Ok(());
         }
         let k = self.members.len();
+        // A call whose rows fill one chunk has nothing to split but its members.
+        let one_chunk = rows <= PREDICT_CHUNK && rayon::current_num_threads() > 1;
         inputs
             .par_chunks(PREDICT_CHUNK * din)
             .zip(out.mean.par_chunks_mut(PREDICT_CHUNK * dout))
@@ -756,7 +799,7 @@ impl Model for Ensemble {
                 },
                 |pooled, (((x, mean), ep), al)| {
                     if let Some(scratch) = pooled.scratch.as_mut() {
-                        self.predict_chunk(fitted, scratch, x, mean, ep, al);
+                        self.predict_chunk(fitted, scratch, x, mean, ep, al, one_chunk);
                     }
                 },
             );
@@ -799,7 +842,12 @@ impl Model for Ensemble {
                     scratch.normalise(&fitted.inputs, x);
                     for member in &self.members {
                         let net = &member.net;
-                        net.mean_jacobian(&scratch.x, x.len() / din, &mut scratch.ws, member_jac);
+                        net.mean_jacobian(
+                            &scratch.x,
+                            x.len() / din,
+                            &mut scratch.ws[0],
+                            member_jac,
+                        );
                         for (acc, g) in jac.iter_mut().zip(member_jac.iter()) {
                             *acc += *g as f64;
                         }
@@ -843,11 +891,12 @@ impl Model for Ensemble {
                             let n = mean.len();
                             member
                                 .net
-                                .forward(&scratch.x, n / dout, &mut scratch.ws, false);
+                                .forward(&scratch.x, n / dout, &mut scratch.ws[0], false);
                             for i in 0..n {
                                 let j = i % dout;
-                                mean[i] = scratch.ws.mean[i] as f64 * scale[j] + shift[j];
-                                std[i] = fast_exp(0.5 * scratch.ws.logvar[i]) as f64 * scale[j];
+                                let ws = &scratch.ws[0];
+                                mean[i] = ws.mean[i] as f64 * scale[j] + shift[j];
+                                std[i] = fast_exp(0.5 * ws.logvar[i]) as f64 * scale[j];
                             }
                         },
                     );
