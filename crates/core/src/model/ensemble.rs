@@ -496,7 +496,10 @@ impl Ensemble {
 }
 
 /// A member, the workspace it runs in, and where it writes its means and variances.
-type MemberSlots<'a> = ((&'a Member, &'a mut Workspace), (&'a mut [f64], &'a mut [f64]));
+type MemberSlots<'a> = (
+    (&'a Member, &'a mut Workspace),
+    (&'a mut [f64], &'a mut [f64]),
+);
 
 /// Per-task buffers for prediction, sized for one chunk.
 struct Scratch {
