@@ -205,6 +205,17 @@ impl ModelFit {
 pub struct EpisodeMetrics {
     /// Episode index.
     pub episode: usize,
+    /// Wall-clock seconds of the whole episode (absent in older logs).
+    #[serde(default)]
+    pub episode_seconds: f64,
+    /// Wall-clock seconds measuring σ and the error on the evaluation sets (absent in older
+    /// logs).
+    #[serde(default)]
+    pub evaluation_seconds: f64,
+    /// Wall-clock seconds in the run's event handler (logging, progress) during the episode
+    /// (absent in older logs).
+    #[serde(default)]
+    pub event_seconds: f64,
     /// The episode's summed information gain.
     pub information_gain: f64,
     /// Safety-filter interventions (`null` without safe exploration).
@@ -232,17 +243,6 @@ pub struct EpisodeMetrics {
     pub zero_shot: Vec<ZeroShotReturn>,
     /// Wall-clock seconds of the zero-shot evaluation.
     pub zero_shot_seconds: f64,
-    /// Wall-clock seconds measuring σ and the error on the evaluation sets (absent in older
-    /// logs).
-    #[serde(default)]
-    pub evaluation_seconds: f64,
-    /// Wall-clock seconds in the run's event handler (logging, progress) during the episode
-    /// (absent in older logs).
-    #[serde(default)]
-    pub event_seconds: f64,
-    /// Wall-clock seconds of the whole episode (absent in older logs).
-    #[serde(default)]
-    pub seconds: f64,
 }
 
 impl EpisodeMetrics {
@@ -270,7 +270,7 @@ impl EpisodeMetrics {
             zero_shot_seconds: m.zero_shot_seconds,
             evaluation_seconds: m.evaluation_seconds,
             event_seconds: m.event_seconds,
-            seconds: m.seconds,
+            episode_seconds: m.seconds,
         }
     }
 
@@ -308,7 +308,7 @@ impl EpisodeMetrics {
             zero_shot_seconds: self.zero_shot_seconds,
             evaluation_seconds: self.evaluation_seconds,
             event_seconds: self.event_seconds,
-            seconds: self.seconds,
+            seconds: self.episode_seconds,
         }
     }
 }

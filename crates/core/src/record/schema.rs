@@ -170,7 +170,7 @@ mod tests {
                 zero_shot_seconds: 0.3,
                 evaluation_seconds: 0.05,
                 event_seconds: 0.02,
-                seconds: 1.1,
+                episode_seconds: 1.1,
             }),
             sample(SigmaMap {
                 episode: 1,
@@ -263,6 +263,9 @@ mod tests {
         "/system/action_high",
         "/system/action_low",
         "/interventions",
+        "/evaluation_seconds",
+        "/event_seconds",
+        "/episode_seconds",
         "/model_error",
         "/target_std",
         "/uncertainty_normalized",
