@@ -63,12 +63,19 @@ def test_every_point_runs_once_in_its_directory_and_a_rerun_runs_only_the_missin
     assert without_seconds(again.records[names[1]]) == without_seconds(before)
 
 
-def test_a_killed_worker_is_retried_and_its_metrics_equal_an_undisturbed_run(tmp_path):
-    # One point long enough to be killed mid-run.
+# One point long enough to be killed mid-run.
+LONG_POINT = "pendulum-opax-ensemble-s5"
+
+
+def long_spec():
     long = spec(seeds=[5])
     long["settings"] = dict(SETTINGS, episodes=4, steps=60)
-    name = "pendulum-opax-ensemble-s5"
-    out = tmp_path / "killed"
+    return long
+
+
+def killing_once(out, name):
+    """A started thread that SIGKILLs the worker running ``name`` under ``out`` once, half a
+    second into its run; join it, then read its list of the pid killed."""
     killed = []
 
     def kill_once():
@@ -83,6 +90,12 @@ def test_a_killed_worker_is_retried_and_its_metrics_equal_an_undisturbed_run(tmp
 
     killer = threading.Thread(target=kill_once)
     killer.start()
+    return killer, killed
+
+
+def test_a_killed_worker_is_retried_and_its_metrics_equal_an_undisturbed_run(tmp_path):
+    long, name, out = long_spec(), LONG_POINT, tmp_path / "killed"
+    killer, killed = killing_once(out, name)
     result = rfx.sweep(long, out=out, workers=1, retries=2, progress=False)
     killer.join()
     assert killed and result.finished == [name] and not result.failed

@@ -1,20 +1,16 @@
 """rfx.sweep and rfx.compare on Ray: a local instance and a two-node cluster on loopback."""
 
-import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
 
 import rfx
 from quick import quick
-from test_sweep import SETTINGS, spec, without_seconds
+from test_sweep import LONG_POINT, SETTINGS, killing_once, long_spec, spec, without_seconds
 
 ray = pytest.importorskip("ray", reason="the Ray backend's tests need Ray (requirements-test)")
 
@@ -44,24 +40,8 @@ def test_local_and_ray_give_the_same_bits_per_run(tmp_path):
 
 
 def test_a_killed_ray_worker_is_retried_and_its_metrics_equal_an_undisturbed_run(tmp_path):
-    long = spec(seeds=[5])
-    long["settings"] = dict(SETTINGS, episodes=4, steps=60)
-    name = "pendulum-opax-ensemble-s5"
-    out = tmp_path / "killed"
-    killed = []
-
-    def kill_once():
-        pid_file = out / "runs" / name / "worker.pid"
-        deadline = time.monotonic() + 120
-        while not pid_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.5)
-        pid = int(pid_file.read_text())
-        os.kill(pid, signal.SIGKILL)
-        killed.append(pid)
-
-    killer = threading.Thread(target=kill_once)
-    killer.start()
+    long, name, out = long_spec(), LONG_POINT, tmp_path / "killed"
+    killer, killed = killing_once(out, name)
     result = rfx.sweep(long, out=out, backend="ray", address="local", workers=1, retries=2,
                        progress=False)
     killer.join()
