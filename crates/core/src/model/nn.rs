@@ -249,23 +249,33 @@ impl Mlp {
 
     fn head_forward(&self, rows: usize, ws: &mut Workspace) {
         let d = self.output_dim;
-        for r in 0..rows {
-            let raw = &ws.head_raw[r * 2 * d..(r + 1) * 2 * d];
-            let mean = &mut ws.mean[r * d..(r + 1) * d];
-            let logvar = &mut ws.logvar[r * d..(r + 1) * d];
-            mean.copy_from_slice(&raw[..d]);
-            match self.bounds {
-                Some(b) => {
-                    let (max, min) = (&self.params[b..b + d], &self.params[b + d..b + 2 * d]);
-                    for j in 0..d {
-                        let upper = max[j] - softplus(max[j] - raw[d + j]);
-                        logvar[j] = min[j] + softplus(upper - min[j]);
-                    }
+        let n = rows * d;
+        for (r, raw) in ws.head_raw[..rows * 2 * d].chunks_exact(2 * d).enumerate() {
+            ws.mean[r * d..(r + 1) * d].copy_from_slice(&raw[..d]);
+            ws.logvar[r * d..(r + 1) * d].copy_from_slice(&raw[d..]);
+        }
+        let logvar = &mut ws.logvar[..n];
+        match self.bounds {
+            Some(b) => {
+                let (max, min) = (&self.params[b..b + d], &self.params[b + d..b + 2 * d]);
+                let (hi, lo) = (&mut ws.bound_hi[..n], &mut ws.bound_lo[..n]);
+                for (h, l) in hi.chunks_exact_mut(d).zip(lo.chunks_exact_mut(d)) {
+                    h.copy_from_slice(max);
+                    l.copy_from_slice(min);
                 }
-                None => {
-                    for j in 0..d {
-                        logvar[j] = 2.0 * (softplus(raw[d + j]) + SOFTPLUS_MIN_STD).ln();
+                // One flat loop over rows × dimensions, the bounds repeated per row, so that
+                // it vectorises (the per-row loop over a few dimensions did not); the same
+                // operations per element, so the same bits.
+                pulp::Arch::new().dispatch(|| {
+                    for ((lv, &h), &l) in logvar.iter_mut().zip(hi.iter()).zip(lo.iter()) {
+                        let upper = h - softplus(h - *lv);
+                        *lv = l + softplus(upper - l);
                     }
+                });
+            }
+            None => {
+                for lv in logvar.iter_mut() {
+                    *lv = 2.0 * (softplus(*lv) + SOFTPLUS_MIN_STD).ln();
                 }
             }
         }
@@ -489,6 +499,9 @@ pub struct Workspace {
     pub mean: Vec<f32>,
     /// Predicted log-variances of the last forward pass, `rows × output_dim`.
     pub logvar: Vec<f32>,
+    /// The learned log-variance bounds repeated per row, `rows × output_dim` each.
+    bound_hi: Vec<f32>,
+    bound_lo: Vec<f32>,
     delta: [Vec<f32>; 2],
     /// Gradient of the last [`Mlp::loss_and_grad`], laid out like [`Mlp::params`].
     pub grads: Vec<f32>,
@@ -509,6 +522,8 @@ impl Workspace {
             head_raw: vec![0.0; rows * 2 * d],
             mean: vec![0.0; rows * d],
             logvar: vec![0.0; rows * d],
+            bound_hi: vec![0.0; rows * d],
+            bound_lo: vec![0.0; rows * d],
             delta: [vec![0.0; wide], vec![0.0; wide]],
             grads: vec![0.0; net.params.len()],
         }
@@ -571,19 +586,27 @@ impl AdamW {
         let c2 = 1.0 - Self::BETA2.powi(t);
         let step = lr / c1;
         let c2_sqrt = c2.sqrt();
-        for (i, ((p, g), (m, v))) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(self.m.iter_mut().zip(self.v.iter_mut()))
-            .enumerate()
-        {
-            if i < decay_len {
-                *p *= 1.0 - lr * wd;
-            }
-            *m = Self::BETA1 * *m + (1.0 - Self::BETA1) * g;
-            *v = Self::BETA2 * *v + (1.0 - Self::BETA2) * g * g;
-            *p -= step * *m / (v.sqrt() / c2_sqrt + Self::EPS);
-        }
+        let decay_len = decay_len.min(params.len());
+        let update =
+            |params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], decay: f32| {
+                for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+                    *p *= decay;
+                    *m = Self::BETA1 * *m + (1.0 - Self::BETA1) * g;
+                    *v = Self::BETA2 * *v + (1.0 - Self::BETA2) * g * g;
+                    *p -= step * *m / (v.sqrt() / c2_sqrt + Self::EPS);
+                }
+            };
+        let (m, v) = (&mut self.m[..], &mut self.v[..]);
+        let (p_decay, p_rest) = params.split_at_mut(decay_len);
+        let (g_decay, g_rest) = grads.split_at(decay_len.min(grads.len()));
+        let (m_decay, m_rest) = m.split_at_mut(decay_len.min(m.len()));
+        let (v_decay, v_rest) = v.split_at_mut(decay_len.min(v.len()));
+        // Two branch-free loops (with and without decay) that vectorise; `p · 1` is exact, so
+        // the bounds' updates are what they were.
+        pulp::Arch::new().dispatch(|| {
+            update(p_decay, g_decay, m_decay, v_decay, 1.0 - lr * wd);
+            update(p_rest, g_rest, m_rest, v_rest, 1.0);
+        });
     }
 }
 
@@ -889,6 +912,65 @@ mod tests {
         assert!((p[0] - (0.95 - 0.1)).abs() < 1e-6, "{}", p[0]);
         assert_eq!(p[1], 1.0);
         assert_eq!(opt.steps(), 1);
+    }
+
+    #[test]
+    fn adamw_gives_the_bits_of_the_plain_per_parameter_loop() {
+        let len = 37;
+        let decay_len = 29;
+        let grads: Vec<f32> = (0..len).map(|i| (i as f32 * 0.7).sin()).collect();
+        let mut fast: Vec<f32> = (0..len).map(|i| (i as f32 * 0.3).cos()).collect();
+        let mut plain = fast.clone();
+        let (mut m, mut v) = (vec![0.0f32; len], vec![0.0f32; len]);
+        let mut opt = AdamW::new(len);
+        let (lr, wd) = (3e-3f32, 0.1f32);
+        for t in 1..=5 {
+            opt.step(&mut fast, &grads, lr, wd, decay_len);
+            let c1 = 1.0 - AdamW::BETA1.powi(t);
+            let c2 = 1.0 - AdamW::BETA2.powi(t);
+            for i in 0..len {
+                if i < decay_len {
+                    plain[i] *= 1.0 - lr * wd;
+                }
+                m[i] = AdamW::BETA1 * m[i] + (1.0 - AdamW::BETA1) * grads[i];
+                v[i] = AdamW::BETA2 * v[i] + (1.0 - AdamW::BETA2) * grads[i] * grads[i];
+                plain[i] -= lr / c1 * m[i] / (v[i].sqrt() / c2.sqrt() + AdamW::EPS);
+            }
+        }
+        let bits = |p: &[f32]| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fast), bits(&plain));
+    }
+
+    #[test]
+    fn the_variance_head_gives_each_row_the_scalar_formula() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let (din, dout, rows) = (3, 5, 23);
+        let mut net = Mlp::new(din, &[8], dout, VarianceHead::default(), &mut rng).unwrap();
+        let b = net.bounds_offset().unwrap();
+        // Bounds that differ per dimension, so a mis-repeated bound shows.
+        for j in 0..dout {
+            net.params_mut()[b + j] = 0.5 - 0.3 * j as f32;
+            net.params_mut()[b + dout + j] = -8.0 + j as f32;
+        }
+        let x: Vec<f32> = (0..rows * din)
+            .map(|i| (i as f32 * 0.9).sin() * 4.0)
+            .collect();
+        let mut ws = Workspace::new(&net, rows);
+        net.forward(&x, rows, &mut ws, false);
+        for r in 0..rows {
+            for j in 0..dout {
+                let raw = ws.head_raw[r * 2 * dout + dout + j];
+                let (max, min) = (net.params()[b + j], net.params()[b + dout + j]);
+                let upper = max - softplus(max - raw);
+                let want = min + softplus(upper - min);
+                assert_eq!(
+                    ws.logvar[r * dout + j].to_bits(),
+                    want.to_bits(),
+                    "row {r}, dim {j}"
+                );
+                assert_eq!(ws.mean[r * dout + j], ws.head_raw[r * 2 * dout + j]);
+            }
+        }
     }
 
     #[test]
