@@ -16,7 +16,8 @@ PyTorch runs with ``torch.set_num_threads(THREADS)``; rfx with a rayon pool of t
 member in a loop; ratios are against the faster of the two. rfx's numbers come from
 ``cargo run --release --example ensemble_timings``. Rounds alternate between rfx and the two
 PyTorch layouts, so that load from other processes hits all of them alike; each number is the
-median over the rounds of the per-round medians.
+median over the rounds of the per-round medians, with the smallest and largest round beside
+it; the speed-ups are taken per round (rounds alternate) and given the same way.
 """
 
 import argparse
@@ -186,27 +187,45 @@ def main() -> None:
     rfx = {key: statistics.median(r[key] for r in runs["rfx"])
            for key, value in runs["rfx"][0].items() if isinstance(value, float)}
     rfx["threads"] = runs["rfx"][0]["threads"]
-    batched = tuple(statistics.median(r[i] for r in runs["batched"]) for i in range(2))
-    looped = tuple(statistics.median(r[i] for r in runs["looped"]) for i in range(2))
+    per_round = {
+        "rfx": [(r["forward_s"], r["epoch_s"]) for r in runs["rfx"]],
+        "batched": runs["batched"],
+        "looped": runs["looped"],
+    }
     flops = rfx["forward_gflops"] * rfx["forward_s"]
     print(f"torch {torch.__version__}, {args.threads} threads, "
-          f"median of {args.rounds} alternating rounds x {args.repeats} repeats")
+          f"median [min, max] of {args.rounds} alternating rounds x {args.repeats} repeats")
     print(f"network {MEMBERS} x {INPUTS}->{HIDDEN}->{HIDDEN}->{HIDDEN}->{2 * OUTPUTS}; "
           f"forward {ROWS} rows ({flops:.2f} GFLOP), epoch {SAMPLES} samples batch {BATCH}")
-    print(f"{'':26}{'forward (ms)':>14}{'GFLOP/s':>10}{'epoch (ms)':>12}")
-    rows = [("rfx", rfx["forward_s"], rfx["epoch_s"]),
-            ("torch batched (baddbmm)", *batched),
-            ("torch per-member loop", *looped)]
-    for name, fwd, ep in rows:
-        print(f"{name:26}{fwd * 1e3:14.2f}{flops / fwd:10.1f}{ep * 1e3:12.1f}")
-    best_fwd = min(batched[0], looped[0])
-    best_ep = min(batched[1], looped[1])
-    print(f"{'speed-up of rfx':26}{best_fwd / rfx['forward_s']:13.2f}x{'':10}"
-          f"{best_ep / rfx['epoch_s']:11.2f}x   (against the faster torch layout)")
+    print(f"{'':26}{'forward (ms)':>26}{'GFLOP/s':>9}{'epoch (ms)':>26}")
+    names = {"rfx": "rfx", "batched": "torch batched (baddbmm)", "looped": "torch per-member loop"}
+    for key, name in names.items():
+        fwd = [r[0] for r in per_round[key]]
+        ep = [r[1] for r in per_round[key]]
+        print(f"{name:26}{spread_ms(fwd):>26}{flops / statistics.median(fwd):9.1f}"
+              f"{spread_ms(ep):>26}")
+    # Speed-ups per round, against the faster torch layout of that round (rounds alternate,
+    # so each ratio compares runs made seconds apart).
+    fwd_up = [min(b[0], l[0]) / r[0]
+              for r, b, l in zip(per_round["rfx"], runs["batched"], runs["looped"])]
+    ep_up = [min(b[1], l[1]) / r[1]
+             for r, b, l in zip(per_round["rfx"], runs["batched"], runs["looped"])]
+    print(f"{'speed-up of rfx':26}{spread_x(fwd_up):>26}{'':9}{spread_x(ep_up):>26}"
+          "   (per round, against the faster torch layout)")
     print(f"faer f32 GEMM 256x200x200: {rfx['gemm_seq_gflops']:.1f} GFLOP/s on one thread, "
           f"{rfx['gemm_parallel_gflops']:.1f} on {rfx['threads']}; the rfx forward reaches "
           f"{100 * rfx['forward_fraction_of_gemm_peak']:.0f}% of the latter")
 
+
+def spread_ms(seconds: list[float]) -> str:
+    """`median [min, max]` in milliseconds."""
+    return (f"{statistics.median(seconds) * 1e3:.1f} "
+            f"[{min(seconds) * 1e3:.1f}, {max(seconds) * 1e3:.1f}]")
+
+
+def spread_x(ratios: list[float]) -> str:
+    """`median× [min, max]`."""
+    return f"{statistics.median(ratios):.2f}x [{min(ratios):.2f}, {max(ratios):.2f}]"
 
 if __name__ == "__main__":
     main()

@@ -21,7 +21,8 @@ Two settings are timed:
   aleatoric sampling, 7 x 4->256->256->6 (the reference implementation's pendulum settings).
 
 Rounds alternate between the tools so that load from other processes hits all of them alike;
-each number is the median over rounds of per-round medians. rfx runs as
+each number is the median over rounds of per-round medians, with the smallest and largest
+round; speed-ups are per round (rounds alternate) and given the same way. rfx runs as
 `cargo run --release --example mpc_step` with `RAYON_NUM_THREADS=THREADS`; PyTorch with
 `torch.set_num_threads(THREADS)`; NumPy with its BLAS limited to THREADS threads.
 """
@@ -194,11 +195,14 @@ def main():
             rounds["rfx"].append(rfx_step(s, a.threads, a.repeats))
             rounds["numpy"].append(median_time(lambda: numpy_step(s, rng, nw, nb), a.repeats))
             rounds["torch"].append(median_time(lambda: torch_step(s, gen, tw, tb), a.repeats))
-        med = {k: statistics.median(v) for k, v in rounds.items()}
         print(f"{name}: {json.dumps(s)}")
+        print(f"  median [min, max] over {a.rounds} alternating rounds; speed-ups per round")
         for k in ("rfx", "numpy", "torch"):
-            print(f"  {k:6s} {med[k] * 1e3:9.1f} ms per MPC step  (rfx speed-up "
-                  f"{med[k] / med['rfx']:.2f}x)")
+            v = rounds[k]
+            up = [t / r for t, r in zip(v, rounds["rfx"])]
+            print(f"  {k:6s} {statistics.median(v) * 1e3:9.1f} ms [{min(v) * 1e3:.1f}, "
+                  f"{max(v) * 1e3:.1f}] per MPC step  (rfx speed-up "
+                  f"{statistics.median(up):.2f}x [{min(up):.2f}, {max(up):.2f}])")
 
 
 if __name__ == "__main__":

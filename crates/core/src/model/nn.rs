@@ -266,12 +266,7 @@ impl Mlp {
                 // One flat loop over rows × dimensions, the bounds repeated per row, so that
                 // it vectorises (the per-row loop over a few dimensions did not); the same
                 // operations per element, so the same bits.
-                pulp::Arch::new().dispatch(|| {
-                    for ((lv, &h), &l) in logvar.iter_mut().zip(hi.iter()).zip(lo.iter()) {
-                        let upper = h - softplus(h - *lv);
-                        *lv = l + softplus(upper - l);
-                    }
-                });
+                pulp::Arch::new().dispatch(SoftBounds { logvar, hi, lo });
             }
             None => {
                 for lv in logvar.iter_mut() {
@@ -587,26 +582,81 @@ impl AdamW {
         let step = lr / c1;
         let c2_sqrt = c2.sqrt();
         let decay_len = decay_len.min(params.len());
-        let update =
-            |params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32], decay: f32| {
-                for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
-                    *p *= decay;
-                    *m = Self::BETA1 * *m + (1.0 - Self::BETA1) * g;
-                    *v = Self::BETA2 * *v + (1.0 - Self::BETA2) * g * g;
-                    *p -= step * *m / (v.sqrt() / c2_sqrt + Self::EPS);
-                }
-            };
         let (m, v) = (&mut self.m[..], &mut self.v[..]);
         let (p_decay, p_rest) = params.split_at_mut(decay_len);
         let (g_decay, g_rest) = grads.split_at(decay_len.min(grads.len()));
         let (m_decay, m_rest) = m.split_at_mut(decay_len.min(m.len()));
         let (v_decay, v_rest) = v.split_at_mut(decay_len.min(v.len()));
-        // Two branch-free loops (with and without decay) that vectorise; `p · 1` is exact, so
-        // the bounds' updates are what they were.
-        pulp::Arch::new().dispatch(|| {
-            update(p_decay, g_decay, m_decay, v_decay, 1.0 - lr * wd);
-            update(p_rest, g_rest, m_rest, v_rest, 1.0);
+        // Two branch-free loops (with and without decay) that vectorise.
+        let arch = pulp::Arch::new();
+        let moments = (step, c2_sqrt);
+        arch.dispatch(AdamWUpdate {
+            params: p_decay,
+            grads: g_decay,
+            m: m_decay,
+            v: v_decay,
+            decay: 1.0 - lr * wd,
+            moments,
         });
+        arch.dispatch(AdamWUpdate {
+            params: p_rest,
+            grads: g_rest,
+            m: m_rest,
+            v: v_rest,
+            decay: 1.0,
+            moments,
+        });
+    }
+}
+
+/// `lv = min + softplus(max − softplus(max − raw) − min)` over rows × dimensions in place,
+/// with the bounds repeated per row. A [`pulp::WithSimd`] rather than a closure: its body is
+/// inlined into the dispatched function and compiles for the CPU's vector width, where a
+/// closure that is not inlined stays at SSE2.
+struct SoftBounds<'a> {
+    logvar: &'a mut [f32],
+    hi: &'a [f32],
+    lo: &'a [f32],
+}
+
+impl pulp::WithSimd for SoftBounds<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for ((lv, &h), &l) in self.logvar.iter_mut().zip(self.hi).zip(self.lo) {
+            let upper = h - softplus(h - *lv);
+            *lv = l + softplus(upper - l);
+        }
+    }
+}
+
+/// AdamW's update of one parameter range, `decay` multiplying the parameters first (1 for
+/// none: `p · 1` is exact). `moments` = (`lr / (1 − β₁ᵗ)`, `√(1 − β₂ᵗ)`). A
+/// [`pulp::WithSimd`] for the reason given at [`SoftBounds`].
+struct AdamWUpdate<'a> {
+    params: &'a mut [f32],
+    grads: &'a [f32],
+    m: &'a mut [f32],
+    v: &'a mut [f32],
+    decay: f32,
+    moments: (f32, f32),
+}
+
+impl pulp::WithSimd for AdamWUpdate<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let (step, c2_sqrt) = self.moments;
+        let decay = self.decay;
+        let moments = self.m.iter_mut().zip(self.v.iter_mut());
+        for ((p, g), (m, v)) in self.params.iter_mut().zip(self.grads).zip(moments) {
+            *p *= decay;
+            *m = AdamW::BETA1 * *m + (1.0 - AdamW::BETA1) * g;
+            *v = AdamW::BETA2 * *v + (1.0 - AdamW::BETA2) * g * g;
+            *p -= step * *m / (v.sqrt() / c2_sqrt + AdamW::EPS);
+        }
     }
 }
 
