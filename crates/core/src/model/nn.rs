@@ -379,11 +379,8 @@ impl Mlp {
                 MatRef::from_row_major_slice(input, rows, k).transpose(),
                 MatRef::from_row_major_slice(dz, rows, n),
             );
-            for row in dz.chunks_exact(n) {
-                for (g, v) in db.iter_mut().zip(row) {
-                    *g += v;
-                }
-            }
+            let arch = pulp::Arch::new();
+            arch.dispatch(SumRows { rows: dz, sum: db });
             if l > 0 {
                 let da = &mut da[..rows * k];
                 gemm(
@@ -393,11 +390,8 @@ impl Mlp {
                     MatRef::from_row_major_slice(&self.params[layer.weights..layer.biases], k, n)
                         .transpose(),
                 );
-                // swish'(z) = σ(z) (1 + z (1 − σ(z))).
                 let (z, s) = (&ws.pre[l - 1][..rows * k], &ws.sig[l - 1][..rows * k]);
-                for ((g, z), s) in da.iter_mut().zip(z).zip(s) {
-                    *g *= s * (1.0 + z * (1.0 - s));
-                }
+                arch.dispatch(SwishGrad { grad: da, z, s });
                 current = 1 - current;
             }
         }
@@ -433,11 +427,8 @@ impl Mlp {
                     (second, first)
                 };
                 let da = &mut da[..rows * n];
-                // swish'(z) = σ(z) (1 + z (1 − σ(z))), as in the backward pass.
                 let (z, s) = (&ws.pre[l][..rows * n], &ws.sig[l][..rows * n]);
-                for ((g, z), s) in da.iter_mut().zip(z).zip(s) {
-                    *g *= s * (1.0 + z * (1.0 - s));
-                }
+                pulp::Arch::new().dispatch(SwishGrad { grad: da, z, s });
                 gemm(
                     &mut dprev[..rows * k],
                     Accum::Replace,
@@ -627,6 +618,43 @@ impl pulp::WithSimd for SoftBounds<'_> {
         for ((lv, &h), &l) in self.logvar.iter_mut().zip(self.hi).zip(self.lo) {
             let upper = h - softplus(h - *lv);
             *lv = l + softplus(upper - l);
+        }
+    }
+}
+
+/// `sum += Σ rows`, row by row in order (a bias gradient).
+struct SumRows<'a> {
+    rows: &'a [f32],
+    sum: &'a mut [f32],
+}
+
+impl pulp::WithSimd for SumRows<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for row in self.rows.chunks_exact(self.sum.len()) {
+            for (g, v) in self.sum.iter_mut().zip(row) {
+                *g += v;
+            }
+        }
+    }
+}
+
+/// `grad ·= swish'(z) = σ(z) (1 + z (1 − σ(z)))`, from the kept `z` and `σ(z)`.
+struct SwishGrad<'a> {
+    grad: &'a mut [f32],
+    z: &'a [f32],
+    s: &'a [f32],
+}
+
+impl pulp::WithSimd for SwishGrad<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for ((g, z), s) in self.grad.iter_mut().zip(self.z).zip(self.s) {
+            *g *= s * (1.0 + z * (1.0 - s));
         }
     }
 }
