@@ -633,6 +633,9 @@ impl pulp::WithSimd for SumRows<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
+        if self.sum.is_empty() {
+            return;
+        }
         for row in self.rows.chunks_exact(self.sum.len()) {
             for (g, v) in self.sum.iter_mut().zip(row) {
                 *g += v;
