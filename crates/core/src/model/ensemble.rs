@@ -450,34 +450,55 @@ impl Ensemble {
             variances,
         } = scratch;
         let stride = *stride;
-        let one = |((member, ws), (means, variances)): MemberSlots<'_>| {
-            member.net.forward(xs, rows, ws, false);
-            for (dst, src) in means[..n].iter_mut().zip(&ws.mean[..n]) {
+        let din = fitted.inputs.dim();
+        // Rows `x` of one member through `ws`, into that member's `means` / `variances`.
+        let one = |member: &Member,
+                   x: &[f32],
+                   ws: &mut Workspace,
+                   means: &mut [f64],
+                   vars: &mut [f64]| {
+            let r = x.len() / din.max(1);
+            member.net.forward(x, r, ws, false);
+            for (dst, src) in means.iter_mut().zip(&ws.mean[..r * d]) {
                 *dst = *src as f64;
             }
-            for (dst, lv) in variances[..n].iter_mut().zip(&ws.logvar[..n]) {
+            for (dst, lv) in vars.iter_mut().zip(&ws.logvar[..r * d]) {
                 // The log-variance is bounded, so the f32 exponential cannot overflow.
                 *dst = fast_exp(*lv) as f64;
             }
         };
         if members_in_parallel {
+            // Each member's rows in halves, so that 5 members on 2 threads make 10 tasks
+            // rather than 3 rounds of 2. Rows are independent, so the bits do not change.
+            let halves = if rows >= 2 * MIN_HALF_ROWS { HALVES } else { 1 };
+            let half = rows.div_ceil(halves);
             self.members
                 .par_iter()
-                .zip(ws.par_iter_mut())
+                .zip(ws.par_chunks_mut(HALVES))
                 .zip(
                     means
                         .par_chunks_mut(stride)
                         .zip(variances.par_chunks_mut(stride)),
                 )
-                .for_each(one);
+                .for_each(|((member, wss), (means, vars))| {
+                    xs[..rows * din]
+                        .par_chunks(half * din)
+                        .zip(wss.par_iter_mut())
+                        .zip(
+                            means[..n]
+                                .par_chunks_mut(half * d)
+                                .zip(vars[..n].par_chunks_mut(half * d)),
+                        )
+                        .for_each(|((x, ws), (m, v))| one(member, x, ws, m, v));
+                });
         } else if let Some(shared) = ws.first_mut() {
             // One after another, through one workspace: it stays in cache.
-            for (member, slots) in self
+            for (member, (m, v)) in self
                 .members
                 .iter()
                 .zip(means.chunks_mut(stride).zip(variances.chunks_mut(stride)))
             {
-                one(((member, &mut *shared), slots));
+                one(member, &xs[..rows * din], shared, &mut m[..n], &mut v[..n]);
             }
         }
         let (shift, scale) = (fitted.targets.mean(), fitted.targets.scale());
@@ -495,16 +516,16 @@ impl Ensemble {
     }
 }
 
-/// A member, the workspace it runs in, and where it writes its means and variances.
-type MemberSlots<'a> = (
-    (&'a Member, &'a mut Workspace),
-    (&'a mut [f64], &'a mut [f64]),
-);
+/// Workspaces per member in a prediction's scratch: one per half of a chunk's rows.
+const HALVES: usize = 2;
+/// A chunk splits its rows in halves across members' tasks from this many rows a half.
+const MIN_HALF_ROWS: usize = 16;
 
 /// Per-task buffers for prediction, sized for one chunk.
 struct Scratch {
     x: Vec<f32>,
-    /// One workspace per member, so that members can run side by side.
+    /// [`HALVES`] workspaces per member, so that members and halves of their rows can run
+    /// side by side.
     ws: Vec<Workspace>,
     stride: usize,
     /// Per member, its means and its aleatoric variances (`stride` each).
@@ -518,7 +539,7 @@ impl Scratch {
         let stride = chunk * net.output_dim();
         Scratch {
             x: vec![0.0; chunk * net.input_dim()],
-            ws: (0..members.max(1))
+            ws: (0..members.max(1) * HALVES)
                 .map(|_| Workspace::new(net, chunk))
                 .collect(),
             stride,
@@ -529,7 +550,7 @@ impl Scratch {
 
     /// Whether this buffer serves `members` copies of `net`'s shape.
     fn fits(&self, net: &Mlp, members: usize) -> bool {
-        self.ws.len() == members.max(1)
+        self.ws.len() == members.max(1) * HALVES
             && self.ws.iter().all(|ws| ws.fits(net, PREDICT_CHUNK))
             && self.x.len() == PREDICT_CHUNK * net.input_dim()
             && self.stride == PREDICT_CHUNK * net.output_dim()

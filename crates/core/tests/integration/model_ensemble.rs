@@ -139,11 +139,14 @@ fn fit_and_predict(config: &EnsembleConfig, x: &[f64], y: &[f64]) -> (Vec<u64>, 
     let mut all = bits(&p.mean);
     all.extend(bits(&p.epistemic_std));
     all.extend(bits(&p.aleatoric_std));
-    // 200 rows fill one chunk, whose members run side by side on more than one thread.
-    let one_chunk = model.predict(&query[..400]).unwrap();
-    all.extend(bits(&one_chunk.mean));
-    all.extend(bits(&one_chunk.epistemic_std));
-    all.extend(bits(&one_chunk.aleatoric_std));
+    // 200 rows fill one chunk, whose members run side by side on more than one thread, each
+    // in two halves of its rows; 201 rows make uneven halves.
+    for rows in [200, 201] {
+        let one_chunk = model.predict(&query[..2 * rows]).unwrap();
+        all.extend(bits(&one_chunk.mean));
+        all.extend(bits(&one_chunk.epistemic_std));
+        all.extend(bits(&one_chunk.aleatoric_std));
+    }
     (all, bits(&members.mean))
 }
 
