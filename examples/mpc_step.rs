@@ -17,8 +17,6 @@
 
 mod timing;
 
-use std::time::Instant;
-
 use clap::Parser;
 use rfx::core::model::Bootstrap;
 use rfx::core::plan::{IcemConfig, Mpc, MpcConfig, Objective, Strategy};
@@ -89,18 +87,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut mpc = Mpc::new(args.strategy, config, OBS, Bounds::symmetric_unit(ACT), 0)?;
     let observation = [-1.0, 0.0, 0.0];
     let scale = [1.0; OBS];
-    let mut times = Vec::with_capacity(args.repeats);
     let mut evaluated = 0;
-    for k in 0..=args.repeats {
-        let start = Instant::now();
-        let d = mpc.act(&model, &scale, &observation, Objective::InformationGain)?;
-        if k > 0 {
-            times.push(start.elapsed().as_secs_f64());
+    let mut error = None;
+    let median = timing::median_seconds(args.repeats, || {
+        match mpc.act(&model, &scale, &observation, Objective::InformationGain) {
+            Ok(d) => evaluated = d.evaluated,
+            Err(e) => error = Some(e),
         }
-        evaluated = d.evaluated;
+    });
+    if let Some(e) = error {
+        return Err(e.into());
     }
-    times.sort_by(f64::total_cmp);
-    let median = times.get(times.len() / 2).copied().unwrap_or(f64::NAN);
     // Multiply-adds of one row through one member: inputs → hidden → … → mean and log-variance.
     let widths: Vec<usize> = std::iter::once(OBS + ACT)
         .chain(args.hidden.iter().copied())

@@ -421,11 +421,11 @@ impl Ensemble {
             .collect()
     }
 
-    /// Predicts chunk `x` (`rows × input_dim`) into the output slices.
-    /// One chunk of rows through every member. `members_in_parallel` runs the members side
-    /// by side (for a call whose rows fill one chunk, which would otherwise use one thread):
-    /// each member writes its own slots and the reduction runs in member order after, so the
-    /// bits are the same either way.
+    /// Predicts chunk `x` (`rows × input_dim`) through every member into the output slices.
+    /// `members_in_parallel` (for a call whose rows fill one chunk, which would otherwise use
+    /// one thread) runs the members, each in two halves of its rows, side by side: every task
+    /// writes its own slots and the reduction runs in member order after, so the bits are
+    /// the same either way.
     #[allow(clippy::too_many_arguments)]
     fn predict_chunk(
         &self,
@@ -468,6 +468,12 @@ impl Ensemble {
             }
         };
         if members_in_parallel {
+            // The first parallel call of a pooled scratch grows its workspaces to one per
+            // task; the chunked path, which runs members one after another, keeps one.
+            if let (Some(first), Some(member)) = (ws.first(), self.members.first()) {
+                let chunk = first.rows();
+                ws.resize_with(k * HALVES, || Workspace::new(&member.net, chunk));
+            }
             // Each member's rows in halves, so that 5 members on 2 threads make 10 tasks
             // rather than 3 rounds of 2. Rows are independent, so the bits do not change.
             let halves = if rows >= 2 * MIN_HALF_ROWS { HALVES } else { 1 };
@@ -524,8 +530,8 @@ const MIN_HALF_ROWS: usize = 16;
 /// Per-task buffers for prediction, sized for one chunk.
 struct Scratch {
     x: Vec<f32>,
-    /// [`HALVES`] workspaces per member, so that members and halves of their rows can run
-    /// side by side.
+    /// One workspace; [`HALVES`] per member once the scratch has served a call whose members
+    /// run side by side.
     ws: Vec<Workspace>,
     stride: usize,
     /// Per member, its means and its aleatoric variances (`stride` each).
@@ -539,9 +545,7 @@ impl Scratch {
         let stride = chunk * net.output_dim();
         Scratch {
             x: vec![0.0; chunk * net.input_dim()],
-            ws: (0..members.max(1) * HALVES)
-                .map(|_| Workspace::new(net, chunk))
-                .collect(),
+            ws: vec![Workspace::new(net, chunk)],
             stride,
             means: vec![0.0; members * stride],
             variances: vec![0.0; members * stride],
@@ -550,7 +554,7 @@ impl Scratch {
 
     /// Whether this buffer serves `members` copies of `net`'s shape.
     fn fits(&self, net: &Mlp, members: usize) -> bool {
-        self.ws.len() == members.max(1) * HALVES
+        !self.ws.is_empty()
             && self.ws.iter().all(|ws| ws.fits(net, PREDICT_CHUNK))
             && self.x.len() == PREDICT_CHUNK * net.input_dim()
             && self.stride == PREDICT_CHUNK * net.output_dim()

@@ -572,30 +572,14 @@ impl AdamW {
         let c2 = 1.0 - Self::BETA2.powi(t);
         let step = lr / c1;
         let c2_sqrt = c2.sqrt();
-        let decay_len = decay_len.min(params.len());
-        let (m, v) = (&mut self.m[..], &mut self.v[..]);
-        let (p_decay, p_rest) = params.split_at_mut(decay_len);
-        let (g_decay, g_rest) = grads.split_at(decay_len.min(grads.len()));
-        let (m_decay, m_rest) = m.split_at_mut(decay_len.min(m.len()));
-        let (v_decay, v_rest) = v.split_at_mut(decay_len.min(v.len()));
-        // Two branch-free loops (with and without decay) that vectorise.
-        let arch = pulp::Arch::new();
-        let moments = (step, c2_sqrt);
-        arch.dispatch(AdamWUpdate {
-            params: p_decay,
-            grads: g_decay,
-            m: m_decay,
-            v: v_decay,
+        pulp::Arch::new().dispatch(AdamWUpdate {
+            params,
+            grads,
+            m: &mut self.m,
+            v: &mut self.v,
+            decay_len,
             decay: 1.0 - lr * wd,
-            moments,
-        });
-        arch.dispatch(AdamWUpdate {
-            params: p_rest,
-            grads: g_rest,
-            m: m_rest,
-            v: v_rest,
-            decay: 1.0,
-            moments,
+            moments: (step, c2_sqrt),
         });
     }
 }
@@ -662,14 +646,16 @@ impl pulp::WithSimd for SwishGrad<'_> {
     }
 }
 
-/// AdamW's update of one parameter range, `decay` multiplying the parameters first (1 for
-/// none: `p · 1` is exact). `moments` = (`lr / (1 − β₁ᵗ)`, `√(1 − β₂ᵗ)`). A
-/// [`pulp::WithSimd`] for the reason given at [`SoftBounds`].
+/// AdamW's update: `params[..decay_len]` multiplied by `decay` first, then the Adam step
+/// on every parameter; `moments` = (`lr / (1 − β₁ᵗ)`, `√(1 − β₂ᵗ)`). Two ranges without a
+/// per-parameter branch, so that both loops vectorise. A [`pulp::WithSimd`] for the reason given
+/// at [`SoftBounds`].
 struct AdamWUpdate<'a> {
     params: &'a mut [f32],
     grads: &'a [f32],
     m: &'a mut [f32],
     v: &'a mut [f32],
+    decay_len: usize,
     decay: f32,
     moments: (f32, f32),
 }
@@ -679,15 +665,31 @@ impl pulp::WithSimd for AdamWUpdate<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
-        let (step, c2_sqrt) = self.moments;
-        let decay = self.decay;
-        let moments = self.m.iter_mut().zip(self.v.iter_mut());
-        for ((p, g), (m, v)) in self.params.iter_mut().zip(self.grads).zip(moments) {
-            *p *= decay;
-            *m = AdamW::BETA1 * *m + (1.0 - AdamW::BETA1) * g;
-            *v = AdamW::BETA2 * *v + (1.0 - AdamW::BETA2) * g * g;
-            *p -= step * *m / (v.sqrt() / c2_sqrt + AdamW::EPS);
-        }
+        let at = self.decay_len.min(self.params.len());
+        let (p_decay, p_rest) = self.params.split_at_mut(at);
+        let (g_decay, g_rest) = self.grads.split_at(at.min(self.grads.len()));
+        let (m_decay, m_rest) = self.m.split_at_mut(at.min(self.m.len()));
+        let (v_decay, v_rest) = self.v.split_at_mut(at.min(self.v.len()));
+        adamw_range(p_decay, g_decay, m_decay, v_decay, self.decay, self.moments);
+        // `p · 1` is exact: the parameters past `decay_len` are not decayed.
+        adamw_range(p_rest, g_rest, m_rest, v_rest, 1.0, self.moments);
+    }
+}
+
+#[inline(always)]
+fn adamw_range(
+    params: &mut [f32],
+    grads: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    decay: f32,
+    (step, c2_sqrt): (f32, f32),
+) {
+    for (((p, g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        *p *= decay;
+        *m = AdamW::BETA1 * *m + (1.0 - AdamW::BETA1) * g;
+        *v = AdamW::BETA2 * *v + (1.0 - AdamW::BETA2) * g * g;
+        *p -= step * *m / (v.sqrt() / c2_sqrt + AdamW::EPS);
     }
 }
 
