@@ -1,5 +1,5 @@
 //! Sizes this machine cannot hold end the command with a clear error naming the setting and
-//! the memory, never with a signal (issue 17, group 1). Nothing large is allocated: a
+//! the memory, never with a signal. Nothing large is allocated: a
 //! regression aborts (SIGABRT) or runs out of memory instead of failing here quickly.
 
 use std::os::unix::process::ExitStatusExt;
@@ -17,15 +17,9 @@ fn refused(out: &std::process::Output, setting: &str) -> String {
     stderr
 }
 
-fn linux() -> bool {
-    rfx::core::memory::total_memory().is_some()
-}
-
 #[test]
+#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
 fn a_billion_episodes_exit_with_an_error_not_a_signal() {
-    if !linux() {
-        return;
-    }
     let dir = cli_dir("memory-episodes");
     let out = rfx(&[
         "explore",
@@ -43,10 +37,8 @@ fn a_billion_episodes_exit_with_an_error_not_a_signal() {
 }
 
 #[test]
+#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
 fn a_huge_planning_horizon_in_a_config_exits_with_an_error() {
-    if !linux() {
-        return;
-    }
     let dir = cli_dir("memory-horizon");
     let config = dir.join("horizon.toml");
     std::fs::write(&config, "[mpc.icem]\nhorizon = 100000000\n").unwrap();
@@ -67,10 +59,8 @@ fn a_huge_planning_horizon_in_a_config_exits_with_an_error() {
 }
 
 #[test]
+#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
 fn a_huge_ensemble_in_a_config_exits_with_an_error() {
-    if !linux() {
-        return;
-    }
     let dir = cli_dir("memory-ensemble");
     let config = dir.join("ensemble.toml");
     std::fs::write(&config, "[model.ensemble]\nhidden = [1000000000000]\n").unwrap();
@@ -79,10 +69,8 @@ fn a_huge_ensemble_in_a_config_exits_with_an_error() {
 }
 
 #[test]
+#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
 fn a_huge_robust_search_exits_with_an_error() {
-    if !linux() {
-        return;
-    }
     let dir = cli_dir("memory-robust");
     let config = dir.join("robust.toml");
     std::fs::write(&config, "[search]\npopulation = 1000000000000000\n").unwrap();

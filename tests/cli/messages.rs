@@ -1,4 +1,4 @@
-//! What the CLI says about bad input (issue 17, "messages that mislead"): every message names
+//! What the CLI says about bad input: every message names
 //! the flag or setting, the value and what is valid.
 
 use clap::CommandFactory;

@@ -1,6 +1,6 @@
 """Sizes this machine cannot hold raise a MemoryError naming the setting, before anything
-large is allocated, and the interpreter keeps working (issue 17, group 1). Before the fix
-these calls aborted the interpreter or grew its memory without limit."""
+large is allocated, and the interpreter keeps working. Without these checks
+these calls would abort the interpreter or grow its memory without limit."""
 
 from __future__ import annotations
 

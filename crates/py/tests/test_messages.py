@@ -1,4 +1,4 @@
-"""What rfx says about bad input from Python (issue 17, "messages that mislead"): each error
+"""What rfx says about bad input from Python: each error
 names the argument or setting, the value and what is valid; wrong types are TypeErrors."""
 
 import gymnasium as gym

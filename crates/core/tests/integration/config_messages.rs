@@ -1,5 +1,5 @@
 //! What `validate` says about a bad setting: its path from the settings' root, the value and
-//! the valid range itself (issue 17, "messages that mislead").
+//! the valid range itself.
 
 use rfx_core::Error;
 use rfx_core::explore::ExplorerConfig;

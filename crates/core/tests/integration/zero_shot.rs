@@ -55,7 +55,9 @@ fn a_well_fitted_model_swings_the_true_pendulum_up() {
     )
     .unwrap();
     eprintln!("zero-shot swing-up return over 200 steps: {:.1}", run.value);
-    assert!(run.value > -600.0, "{}", run.value);
+    // Measured −369 on this data. The paper's random-exploration model swings up to ≈ −420;
+    // a model fitted on the whole reachable set must do better than that.
+    assert!(run.value > -420.0, "{}", run.value);
     // The visited transitions come back, each with what truly followed it.
     assert_eq!(run.inputs.len(), 200 * 4);
     assert_eq!(run.targets.len(), 200 * 3);

@@ -1,4 +1,4 @@
-//! Property tests of the settings parser (issue 17): random TOML text, random bytes, and
+//! Property tests of the settings parser: random TOML text, random bytes, and
 //! mutations of the presets' TOML fed to `rfx_lab::settings`. Whatever the input, nothing
 //! panics; the result is settings that validate, or a typed error whose message names what
 //! was wrong (for an unknown key, the key) in words rather than Rust's types.
