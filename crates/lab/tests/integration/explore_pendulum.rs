@@ -1,9 +1,9 @@
 //! Exploration on the true pendulum with a GP model (the preset's hyperparameter policy:
-//! re-optimised every episode with restarts): after 5 episodes OpAX leaves a model with less
-//! epistemic uncertainty and a smaller error against the true transitions on the reference
-//! set than random actions, and so does ORX, for 3 seeds. Budget: 5 episodes of 100
-//! steps, iCEM with horizon 10, 60 candidates and 3 iterations, hyperparameters on ≤ 300
-//! points; the slowest test of the suite.
+//! re-optimised every episode with restarts): after 5 episodes OpAX leaves a model with at
+//! least 5× less epistemic uncertainty and 5× less error against the true transitions on
+//! the reference set than random actions, and so does ORX, for 3 seeds. Budget: 5 episodes
+//! of 100 steps, iCEM with horizon 10, 60 candidates and 3 iterations, hyperparameters on
+//! ≤ 300 points; the slowest test of the suite.
 
 use rfx_core::explore::{EpisodeMetrics, Explorer, ExplorerConfig};
 use rfx_core::model::ModelKind;
@@ -75,10 +75,13 @@ fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
         );
         // Episode 0 is random for every strategy: the same data, the same model.
         assert_eq!(opax[0].uncertainty, random[0].uncertainty);
-        assert!(max(&opax) < max(&random), "seed {seed}");
-        assert!(error(&opax) < error(&random), "seed {seed}");
-        assert!(max(&orx) < max(&random), "seed {seed}");
-        assert!(error(&orx) < error(&random), "seed {seed}");
+        // Measured 20–40× below random on σ and error; 5× is the claim this test holds to.
+        for (name, run) in [("opax", &opax), ("orx", &orx)] {
+            let (s, e) = (max(run), error(run));
+            let (rs, re) = (max(&random), error(&random));
+            assert!(5.0 * s < rs, "seed {seed}: {name} max σ {s:.4}, random {rs:.4}");
+            assert!(5.0 * e < re, "seed {seed}: {name} error {e:.5}, random {re:.5}");
+        }
     }
 }
 

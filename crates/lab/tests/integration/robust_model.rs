@@ -1,7 +1,11 @@
 //! RH-UCRL as policy search on a learned model of the cart-pole pushed by a known bounded
-//! force: its policy's worst-case return on the true cart-pole is at least H-UCRL's, in three
-//! seeds. Also: the search does not depend on the thread count, and bad settings are typed
-//! errors.
+//! force: its policy's worst-case return on the true cart-pole is at least H-UCRL's in each
+//! of three seeds, and above it wherever H-UCRL's falls below the 200-step cap. Also: the
+//! search does not depend on the thread count, and bad settings are typed errors.
+//!
+//! Only ARS is tested: at this budget (15 iterations of 8 candidates) CEM and GA find no
+//! balancing policy against an adversary on the model for either strategy (worst cases
+//! 32–152 for both), so their order is noise.
 
 use rfx_core::plan::RobustStrategy;
 use rfx_core::robust::{ModelSearchConfig, search_on_model};
@@ -51,7 +55,20 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
             "seed {seed}: worst case rh-ucrl {rh:.1} h-ucrl {h:.1}; average {rh_avg:.1} {h_avg:.1}"
         );
         assert!(rh >= h, "seed {seed}: rh-ucrl {rh} < h-ucrl {h}");
+        // Returns are capped at 200 (one per step); below the cap the order must be strict.
+        if *h < 200.0 {
+            assert!(rh > h, "seed {seed}: rh-ucrl {rh} does not beat h-ucrl {h}");
+        }
     }
+    let below_cap = results.iter().filter(|r| r.1 < 200.0).count();
+    assert!(
+        below_cap > 0,
+        "h-ucrl held the cap in every seed: the test shows nothing"
+    );
+    // Measured with 20 evaluation episodes: 200 in every seed against 79.5, 197.2, 159.6.
+    let mean = |f: fn(&(f64, f64, f64, f64)) -> f64| results.iter().map(f).sum::<f64>() / 3.0;
+    let (rh, h) = (mean(|r| r.0), mean(|r| r.1));
+    assert!(rh >= h + 20.0, "mean worst case rh-ucrl {rh:.1}, h-ucrl {h:.1}");
 }
 
 /// Δs = 0.1 (a + d): the agent and the adversary push equally hard; the model knows it, with
