@@ -16,7 +16,7 @@ less, not more.
 Two settings are timed:
 
 * `torch-goal`: 500 candidates, 50 elites, 5 iterations, horizon 20, 5 x 4->200->200->200->6
-  (the issue's PyTorch comparison);
+  (the settings of the PyTorch speed goal in BENCHMARKS.md);
 * `reference`: 500 candidates, 50 elites, 10 iterations, horizon 20, 10 particles with
   aleatoric sampling, 7 x 4->256->256->6 (the reference implementation's pendulum settings).
 

@@ -1,4 +1,4 @@
-"""Why the default A-PPO's short seeds fail at ε = 0.5 (RESULTS.md): trains seed 0 (nominal
+"""Why the default A-PPO's short seeds fail at ε = 0.5 (docs/results/rl.md): trains seed 0 (nominal
 148.7) and replays it in three upright episodes of the built-in cart-pole with CartPole-v1's
 limits, printing each episode's length and last observation (x, ẋ, cos θ, sin θ, θ̇).
 

@@ -1,4 +1,4 @@
-"""The per-strategy tables of RESULTS.md from a `rfx compare` CSV (standard library only).
+"""The per-strategy tables of docs/results/ from a `rfx compare` CSV (standard library only).
 
     python3 scripts/summarize.py results/pendulum_ensemble_25ep.csv 0.03 swing-up keep-down
 

@@ -1,13 +1,13 @@
-"""The time-to-quality rows of RESULTS.md from a `rfx compare` CSV (standard library only).
+"""The time-to-quality rows of docs/results/paper.md from a `rfx compare` CSV (standard library only).
 
     python3 scripts/time_to_quality.py results/pendulum_ensemble_25ep.csv [column]
 
 Per run on the reference set: the first episode whose max Σσ_ep is ≤ 0.03 (by default the raw
-`max_sigma`, the reference's own metric, REFERENCE.md §6; `max_sigma_normalized` gives the
+`max_sigma`, the reference's own metric (docs/results/paper.md); `max_sigma_normalized` gives the
 older, per-output normalised reading), with the number of episodes of data behind it (the
 CSV's episode e is the model after e + 1 episodes), and, for runs whose last episode meets it
 with a swing-up ≥ −380, the seconds of plan + fit over the run plus the last episode's
-zero-shot evaluation, and the reference's 940 min (10 episodes × 94 min, REFERENCE.md §6)
+zero-shot evaluation, and the reference's 940 min (10 episodes × 94 min, docs/results/paper.md)
 over them.
 """
 import csv
