@@ -2,8 +2,8 @@
 //! refit the data of the first k episodes offline from several single starts (the previous
 //! k's best, and fixed starts at lengthscale = variance = 1, 10, 100, and lengthscale 3) and
 //! print each start's negative log marginal likelihood, hyperparameters and mean error
-//! against the true transitions of the reference set (RESULTS.md, "GP hyperparameters
-//! during exploration").
+//! against the true transitions of the reference set (docs/results/exploration.md, "GP
+//! hyperparameters during exploration").
 //!
 //! ```sh
 //! cargo run --release --example gp_restarts_study -- opax 0 3   # STRATEGY SEED EPISODES

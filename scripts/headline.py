@@ -8,11 +8,89 @@ the reference set: max Σσ_ep (`max_sigma`, raw Δs units), the mean true error
 (`mean_error`, Σ_j |μ_j − Δs_j|) and the coverage of the calibrated intervals (`coverage`),
 each as the mean over seeds with the seeds' range; then random's mean over each active
 strategy's mean (how many times lower the active strategy is); then the task's last return.
+
+    python3 scripts/headline.py --front
+
+prints RESULTS.md's headline table instead: one row per claim of `FRONT` below, from the
+committed CSVs (run it from the repository's root).
 """
 import csv
 import statistics as st
 import sys
 from collections import defaultdict
+
+
+# RESULTS.md's headline rows: (system · model, settings, CSVs, zero-shot task, page#anchor).
+FRONT = [
+    ("pendulum · exact GP", "15 ep × 100 steps", ["results/pendulum_gp_15ep.csv"], "swing-up",
+     "docs/results/exploration.md#pendulum-exact-gp-15-episodes-of-100-steps--3-seeds-opax-orx-mean-random"),
+    ("pendulum · ensemble (preset)", "25 ep × 200 steps", ["results/pendulum_ensemble_25ep.csv"], "swing-up",
+     "docs/results/exploration.md#pendulum-ensemble-25-episodes--3-seeds-every-strategy"),
+    ("pendulum · sparse GP, M = 200", "15 ep × 200 steps", ["results/pendulum_sparse_gp_15ep.csv"], "swing-up",
+     "docs/results/sparse-gp.md#pendulum-sparse-gp-with-a-fixed-m-15-episodes-of-200-steps--3-seeds-opax-orx-mean-random"),
+    ("pendulum · adaptive sparse GP", "15 ep × 200 steps",
+     ["results/pendulum_sparse_gp_adaptive_15ep.csv", "results/pendulum_sparse_gp_adaptive_15ep_orx.csv",
+      "results/pendulum_sparse_gp_adaptive_15ep_random.csv"], None,
+     "docs/results/sparse-gp.md#pendulum-adaptive-sparse-gp-against-the-exact-gp"),
+    ("cart-pole · ensemble (preset)", "10 ep × 200 steps", ["results/cartpole_ensemble_10ep.csv"], "balance",
+     "docs/results/exploration.md#cart-pole-ensemble-10-episodes--3-seeds-opax-orx-mean-pets-random"),
+]
+
+
+def g(x, d=2):
+    """x to d significant digits, Unicode minus."""
+    return f"{x:.{d}g}".replace("-", "−") if abs(x) < 1000 else f"{x:.0f}".replace("-", "−")
+
+
+def front():
+    print("| system · model | episodes × seeds | max Σσ_ep: active (random ÷ active) · random "
+          "| mean true error: active (random ÷ active) · random | zero-shot, last: active · random "
+          "| coverage (reference set, every seed) | CSV · page |")
+    print("|---|---|---|---|---|---|---|")
+    for name, settings, files, task, page in FRONT:
+        rows = [r for f in files for r in csv.DictReader(open(f)) if r["set"] == "reference"]
+        last = max(int(r["episode"]) for r in rows)
+        fin = [r for r in rows if int(r["episode"]) == last]
+        strategies = list(dict.fromkeys(r["strategy"] for r in fin))
+        seeds = {s: len({r["seed"] for r in fin if r["strategy"] == s}) for s in strategies}
+
+        def mean(s, col):
+            v = [float(r[col]) for r in fin if r["strategy"] == s]
+            return sum(v) / len(v)
+
+        active = [s for s in strategies if s != "random"]
+
+        def cell(col, d=2):
+            rnd = mean("random", col)
+            parts = [f"{s} {g(mean(s, col), d)} ({rnd / mean(s, col):.0f}×)" if rnd / mean(s, col) >= 10
+                     else f"{s} {g(mean(s, col), d)} ({rnd / mean(s, col):.1f}×)" for s in active]
+            return ", ".join(parts) + f" · random {g(rnd, d)}"
+
+        if task:
+            ret = {}
+            for r in sorted(rows, key=lambda r: int(r["episode"])):
+                if r.get(task) not in ("", None):
+                    ret.setdefault(r["strategy"], {})[r["seed"]] = float(r[task])
+            m = {s: sum(v.values()) / len(v) for s, v in ret.items()}
+            a = [m[s] for s in active]
+            r1 = lambda x: f"{x:.1f}".replace("-", "−")  # noqa: E731
+            zs = f"{task} {r1(min(a))} … {r1(max(a))} · random {r1(m['random'])}" if len(a) > 1 \
+                else f"{task} {r1(a[0])} · random {r1(m['random'])}"
+        else:
+            zs = "not run"
+        cov_a = [float(r["coverage"]) for r in fin if r["strategy"] != "random"]
+        cov_r = [float(r["coverage"]) for r in fin if r["strategy"] == "random"]
+        cov = f"{min(cov_a):.2f}–{max(cov_a):.2f} · random {min(cov_r):.2f}–{max(cov_r):.2f}" \
+            if len(cov_r) > 1 else f"{min(cov_a):.2f}–{max(cov_a):.2f} · random {cov_r[0]:.2f}"
+        n = sorted(set(seeds.values()))
+        csvs = ", ".join(f"[{f.split('/')[-1]}]({f})" for f in files)
+        print(f"| {name} | {settings} × {'/'.join(map(str, n))} | {cell('max_sigma')} | "
+              f"{cell('mean_error')} | {zs} | {cov} | {csvs} · [page]({page}) |")
+
+
+if len(sys.argv) > 1 and sys.argv[1] == "--front":
+    front()
+    sys.exit()
 
 rows = [r for f in sys.argv[1].split(",") for r in csv.DictReader(open(f))]
 task = sys.argv[2] if len(sys.argv) > 2 else None
