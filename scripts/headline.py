@@ -12,7 +12,8 @@ strategy's mean (how many times lower the active strategy is); then the task's l
     python3 scripts/headline.py --front
 
 prints RESULTS.md's headline table instead: one row per claim of `FRONT` below, from the
-committed CSVs (run it from the repository's root).
+committed CSVs (run it from the repository's root); `--front --check RESULTS.md` exits 1 unless
+RESULTS.md holds exactly that table.
 """
 import csv
 import statistics as st
@@ -39,7 +40,7 @@ FRONT = [
 
 def g(x, d=2):
     """x to d significant digits, Unicode minus."""
-    return f"{x:.{d}g}".replace("-", "−") if abs(x) < 1000 else f"{x:.0f}".replace("-", "−")
+    return f"{x:#.{d}g}".rstrip(".").replace("-", "−") if abs(x) < 1000 else f"{x:.0f}".replace("-", "−")
 
 
 def front():
@@ -89,6 +90,16 @@ def front():
 
 
 if len(sys.argv) > 1 and sys.argv[1] == "--front":
+    if len(sys.argv) > 3 and sys.argv[2] == "--check":  # --front --check RESULTS.md
+        import contextlib
+        import io
+
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            front()
+        ok = out.getvalue() in open(sys.argv[3]).read()
+        print(f"headline table {'matches' if ok else 'differs from'} {sys.argv[3]}")
+        sys.exit(0 if ok else 1)
     front()
     sys.exit()
 
