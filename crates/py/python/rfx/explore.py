@@ -77,9 +77,10 @@ class ExploreResult:
         return names
 
     def max_sigma(self, evaluation_set: str = "reference", *, normalized: bool = False) -> np.ndarray:
-        """Per episode, the max over the set of ``Σ_j σ_ep,j``; with ``normalized=True`` in the
-        reference's units, ``Σ_j σ_ep,j / std_j`` (``std_j``: output ``j``'s standard deviation
-        over the training targets)."""
+        """Per episode, the max over the set of ``Σ_j σ_ep,j`` in raw Δs units (the reference
+        implementation's metric); with ``normalized=True`` the per-output relative form
+        ``Σ_j σ_ep,j / std_j`` (``std_j``: output ``j``'s standard deviation over the training
+        targets), which is not the reference's metric."""
         return self._sigma(evaluation_set, 1, normalized)
 
     def mean_sigma(self, evaluation_set: str = "reference", *, normalized: bool = False) -> np.ndarray:
