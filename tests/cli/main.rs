@@ -13,6 +13,7 @@ mod common;
 mod cli;
 mod cli_explore;
 mod docs_commands;
+mod documented_rl;
 mod example_simulate;
 mod layering;
 mod memory_limits;

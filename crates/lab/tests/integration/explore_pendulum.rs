@@ -75,7 +75,8 @@ fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
         );
         // Episode 0 is random for every strategy: the same data, the same model.
         assert_eq!(opax[0].uncertainty, random[0].uncertainty);
-        // Measured 20–40× below random on σ and error; 5× is the claim this test holds to.
+        // Measured 7.4–36× below random on max σ and 5.8–39× on the error (seeds 0–2);
+        // 5× is the claim this test holds to.
         for (name, run) in [("opax", &opax), ("orx", &orx)] {
             let (s, e) = (max(run), error(run));
             let (rs, re) = (max(&random), error(&random));

@@ -65,7 +65,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
         below_cap > 0,
         "h-ucrl held the cap in every seed: the test shows nothing"
     );
-    // Measured with 20 evaluation episodes: 200 in every seed against 79.5, 197.2, 159.6.
+    // Measured: 200 in every seed against 77.3, 182.5, 104.7.
     let mean = |f: fn(&(f64, f64, f64, f64)) -> f64| results.iter().map(f).sum::<f64>() / 3.0;
     let (rh, h) = (mean(|r| r.0), mean(|r| r.1));
     assert!(rh >= h + 20.0, "mean worst case rh-ucrl {rh:.1}, h-ucrl {h:.1}");
