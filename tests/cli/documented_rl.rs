@@ -103,7 +103,7 @@ fn flag<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
         .map(String::as_str)
 }
 
-/// `args` without the flags that only say where outputs go.
+/// `args` without the flags that are not settings: where outputs go, and `compare`'s runs.
 fn settings_only(args: &[String]) -> Vec<String> {
     let mut out = Vec::new();
     let mut skip = false;
@@ -113,8 +113,9 @@ fn settings_only(args: &[String]) -> Vec<String> {
             continue;
         }
         match a.as_str() {
-            "--out" | "--log" | "--attack-epsilons" => skip = true,
-            "--no-log" => {}
+            "--out" | "--log" | "--attack-epsilons" | "--algorithms" | "--seeds"
+            | "--first-seed" | "--p-attack" => skip = true,
+            "--no-log" | "--print-config" => {}
             _ => out.push(a.clone()),
         }
     }
@@ -129,7 +130,9 @@ fn redirected_csvs(block: &[String]) -> Vec<String> {
             let words: Vec<&str> = line.split_whitespace().collect();
             words
                 .windows(2)
-                .filter(|w| w[0] == ">" && w[1].starts_with("results/rl/") && w[1].ends_with(".csv"))
+                .filter(|w| {
+                    w[0] == ">" && w[1].starts_with("results/rl/") && w[1].ends_with(".csv")
+                })
                 .map(|w| w[1].to_string())
                 .collect::<Vec<_>>()
         })
@@ -179,7 +182,11 @@ fn every_documented_rl_command_trains_what_its_csv_records() {
     let (mut trains, mut compares) = (0, 0);
     for page in pages(&root) {
         let text = std::fs::read_to_string(&page).unwrap();
-        let name = page.strip_prefix(&root).unwrap_or(&page).display().to_string();
+        let name = page
+            .strip_prefix(&root)
+            .unwrap_or(&page)
+            .display()
+            .to_string();
         for block in sh_blocks(&text) {
             let csvs = redirected_csvs(&block);
             for line in &block {

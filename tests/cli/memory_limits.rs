@@ -18,7 +18,10 @@ fn refused(out: &std::process::Output, setting: &str) -> String {
 }
 
 #[test]
-#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_billion_episodes_exit_with_an_error_not_a_signal() {
     let dir = cli_dir("memory-episodes");
     let out = rfx(&[
@@ -37,7 +40,10 @@ fn a_billion_episodes_exit_with_an_error_not_a_signal() {
 }
 
 #[test]
-#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_huge_planning_horizon_in_a_config_exits_with_an_error() {
     let dir = cli_dir("memory-horizon");
     let config = dir.join("horizon.toml");
@@ -59,7 +65,10 @@ fn a_huge_planning_horizon_in_a_config_exits_with_an_error() {
 }
 
 #[test]
-#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_huge_ensemble_in_a_config_exits_with_an_error() {
     let dir = cli_dir("memory-ensemble");
     let config = dir.join("ensemble.toml");
@@ -69,7 +78,10 @@ fn a_huge_ensemble_in_a_config_exits_with_an_error() {
 }
 
 #[test]
-#[cfg_attr(not(target_os = "linux"), ignore = "needs the machine's memory from /proc/meminfo")]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_huge_robust_search_exits_with_an_error() {
     let dir = cli_dir("memory-robust");
     let config = dir.join("robust.toml");

@@ -80,8 +80,14 @@ fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
         for (name, run) in [("opax", &opax), ("orx", &orx)] {
             let (s, e) = (max(run), error(run));
             let (rs, re) = (max(&random), error(&random));
-            assert!(5.0 * s < rs, "seed {seed}: {name} max σ {s:.4}, random {rs:.4}");
-            assert!(5.0 * e < re, "seed {seed}: {name} error {e:.5}, random {re:.5}");
+            assert!(
+                5.0 * s < rs,
+                "seed {seed}: {name} max σ {s:.4}, random {rs:.4}"
+            );
+            assert!(
+                5.0 * e < re,
+                "seed {seed}: {name} error {e:.5}, random {re:.5}"
+            );
         }
     }
 }

@@ -68,7 +68,10 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
     // Measured: 200 in every seed against 77.3, 182.5, 104.7.
     let mean = |f: fn(&(f64, f64, f64, f64)) -> f64| results.iter().map(f).sum::<f64>() / 3.0;
     let (rh, h) = (mean(|r| r.0), mean(|r| r.1));
-    assert!(rh >= h + 20.0, "mean worst case rh-ucrl {rh:.1}, h-ucrl {h:.1}");
+    assert!(
+        rh >= h + 20.0,
+        "mean worst case rh-ucrl {rh:.1}, h-ucrl {h:.1}"
+    );
 }
 
 /// Δs = 0.1 (a + d): the agent and the adversary push equally hard; the model knows it, with
