@@ -1,6 +1,7 @@
 //! rfx: reward-free exploration of dynamical systems.
 //!
-//! This facade re-exports the engine ([`core`], the `rfx-core` crate), the built-in
+//! This facade re-exports the engine ([`core`], the `rfx-core` crate), model-free
+//! reinforcement learning and robust policy search ([`rl`], `rfx-rl`), the built-in
 //! simulators ([`sim`], `rfx-sim`) and the application layer ([`lab`], `rfx-lab`: settings,
 //! run sessions, reports, experiments), and holds the `rfx` command line tool ([`cli`]).
 //!
@@ -21,4 +22,5 @@ pub mod cli;
 pub use rfx_core as core;
 pub use rfx_lab as lab;
 pub use rfx_lab::{Error, Result};
+pub use rfx_rl as rl;
 pub use rfx_sim as sim;

@@ -123,7 +123,7 @@ pub enum Command {
         config: Option<PathBuf>,
         /// Comma-separated search methods: ars, cem, ga (for `model`, the agent's).
         #[arg(long, default_value = "ars,cem,ga", value_delimiter = ',')]
-        methods: Vec<rfx::core::robust::SearchMethod>,
+        methods: Vec<rfx::rl::robust::SearchMethod>,
         /// How many seeds: `--first-seed` … `--first-seed` + N − 1.
         #[arg(long, default_value_t = 3, value_parser = unsigned::<u64>)]
         seeds: u64,
@@ -200,7 +200,7 @@ pub enum RlCommand {
         epsilons: Vec<f64>,
         /// Comma-separated attacks: random, critic, divergence, learned [default: all four].
         #[arg(long, value_delimiter = ',')]
-        attacks: Vec<rfx_core::rl::attack::AttackKind>,
+        attacks: Vec<rfx_rl::attack::AttackKind>,
         /// Episodes per evaluation [default: the agent's evaluation settings].
         #[arg(long, value_parser = unsigned::<usize>)]
         episodes: Option<usize>,

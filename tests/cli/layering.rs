@@ -18,7 +18,7 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
 #[test]
 fn nothing_in_crates_imports_the_root_package() {
     let mut files = Vec::new();
-    for krate in ["core", "sim", "lab", "py"] {
+    for krate in ["core", "rl", "sim", "lab", "py"] {
         let dir = root().join("crates").join(krate);
         rust_files(&dir.join("src"), &mut files);
         let manifest = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();

@@ -220,6 +220,11 @@ pub fn check_finite(what: &'static str, values: &[f64], expected: usize) -> Resu
             got: values.len(),
         });
     }
+    check_all_finite(what, values)
+}
+
+/// Checks that every value is finite, whatever their number.
+pub fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(Error::NonFinite {
             what,

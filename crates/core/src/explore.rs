@@ -517,7 +517,7 @@ impl Explorer {
                         format!("the true Δs of its {n} points: {n} × {ds} = {}", n * ds),
                     ));
                 }
-                crate::model::check_all_finite("evaluation set targets", targets)?;
+                crate::error::check_all_finite("evaluation set targets", targets)?;
             }
         }
         for z in &zero_shot {

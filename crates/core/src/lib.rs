@@ -51,8 +51,6 @@ pub mod names;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
-pub mod rl;
-pub mod robust;
 pub mod seed;
 pub mod system;
 pub mod task;

@@ -346,7 +346,6 @@ mod tests {
         use crate::model::ModelKind;
         use crate::model::{CalibrationMethod, KernelKind};
         use crate::plan::{RobustStrategy, Strategy};
-        use crate::robust::SearchMethod;
         check_enum(
             &KernelKind::ALL,
             &["rbf", "matern52"],
@@ -397,12 +396,6 @@ mod tests {
             &Strategy::NAMES,
             "strategy",
         );
-        check_enum(
-            &SearchMethod::ALL,
-            &["ars", "cem", "ga"],
-            &["ars", "cem", "ga"],
-            "search method",
-        );
         // Spellings accepted before the names had one list.
         let hucrl: RobustStrategy = serde_json::from_str("\"hucrl\"").unwrap();
         assert_eq!(hucrl, RobustStrategy::Hucrl);
@@ -419,11 +412,6 @@ mod tests {
         assert_eq!(
             "Matern-5/2".parse::<KernelKind>().unwrap(),
             KernelKind::Matern52
-        );
-        assert_eq!("genetic".parse::<SearchMethod>().unwrap(), SearchMethod::Ga);
-        assert_eq!(
-            "random-search".parse::<SearchMethod>().unwrap(),
-            SearchMethod::Ars
         );
     }
 }

@@ -55,8 +55,8 @@ impl ValueCheck {
                 got: truth.len(),
             });
         }
-        crate::model::check_all_finite("predicted plan values", predicted)?;
-        crate::model::check_all_finite("true returns", truth)?;
+        crate::error::check_all_finite("predicted plan values", predicted)?;
+        crate::error::check_all_finite("true returns", truth)?;
         let n = predicted.len();
         let below = predicted.iter().zip(truth).filter(|(p, t)| t < p).count();
         let mean = |v: &[f64]| {

@@ -54,8 +54,8 @@ impl RlAgent {
     #[getter]
     fn discrete_actions(&self) -> Option<usize> {
         match self.file.agent.as_agent().space() {
-            rfx_core::rl::env::ActionSpace::Discrete { actions } => Some(actions.len()),
-            rfx_core::rl::env::ActionSpace::Continuous { .. } => None,
+            rfx_rl::env::ActionSpace::Discrete { actions } => Some(actions.len()),
+            rfx_rl::env::ActionSpace::Continuous { .. } => None,
         }
     }
 

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx_core::robust::SearchMethod;
 use rfx_lab::robust::{Experiment, RobustConfig};
+use rfx_rl::robust::SearchMethod;
 
 use crate::system::Raised;
 use crate::{conv, errors, settings};

@@ -2,9 +2,9 @@
 //! a Python factory, stepped through [`PySystem`] with the environment's own reward.
 
 use pyo3::prelude::*;
-use rfx_core::rl::env::{ActionSpace, SystemReward};
 use rfx_core::{Bounds, System, Task};
 use rfx_lab::rl::{RlEnv, Worlds};
+use rfx_rl::env::{ActionSpace, SystemReward};
 use rfx_sim::ObservationNoise;
 
 use crate::errors;

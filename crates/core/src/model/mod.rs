@@ -26,7 +26,7 @@ pub use kernel::{Kernel, KernelKind};
 pub use spec::{ModelKind, ModelSpec};
 
 use crate::data::Dataset;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, check_all_finite};
 
 /// A borrowed, validated training set: `len × input_dim` inputs and `len × output_dim`
 /// targets, row-major, all finite, at least one row.
@@ -131,18 +131,6 @@ impl<'a> Samples<'a> {
             input_dim: self.input_dim,
             output_dim: self.output_dim,
         }
-    }
-}
-
-/// Checks that every value is finite.
-pub(crate) fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(Error::NonFinite {
-            what,
-            index,
-            value: values[index],
-        }),
-        None => Ok(()),
     }
 }
 

@@ -110,7 +110,7 @@ impl RobustStrategy {
 
     /// The agent's score from its returns against each disturbance: the worst, or for the
     /// randomised strategies the mean (of the worst `worst_fraction`, for EPOpt).
-    pub(crate) fn aggregate(self, returns: &mut [f64], worst_fraction: f64) -> f64 {
+    pub fn aggregate(self, returns: &mut [f64], worst_fraction: f64) -> f64 {
         let n = returns.len().max(1);
         let fraction = match self {
             RobustStrategy::DomainRandomization => 1.0,

@@ -1,4 +1,4 @@
-//! Integration tests of rfx-core: models, planners, policy search, zero-shot control and
+//! Integration tests of rfx-core: models, planners, zero-shot control and
 //! determinism, on hand-made models and on the rfx-sim systems. One test binary; each module
 //! was one test file, and `common` holds the helpers they share.
 //!
@@ -27,8 +27,4 @@ mod plan_rhucrl;
 mod plan_safety;
 mod plan_strategies;
 mod record_damage;
-mod rl_basics;
-mod rl_dqn;
-mod rl_ppo;
-mod robust_search;
 mod zero_shot;

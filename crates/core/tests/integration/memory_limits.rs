@@ -13,7 +13,6 @@ use rfx_core::model::{
     SparseGaussianProcess, SparseGpConfig,
 };
 use rfx_core::plan::{Icem, IcemConfig};
-use rfx_core::robust::{PolicyKind, SearchConfig, search_from};
 use rfx_sim::{Pendulum, PendulumConfig};
 
 /// The error's setting text and message; panics on any other outcome.
@@ -215,37 +214,6 @@ fn an_exact_gp_on_too_many_rows_is_refused_before_its_kernel_matrix() {
         setting.starts_with("gp training rows² × outputs"),
         "{setting}"
     );
-}
-
-#[test]
-fn policy_search_sizes_are_refused_before_the_search() {
-    if !linux() {
-        return;
-    }
-    let config = SearchConfig {
-        iterations: 1 << 50,
-        ..Default::default()
-    };
-    let episode = |_: &[f64], _: u64| Ok(0.0);
-    let (setting, _) = memory_error(search_from(vec![0.0; 2], &episode, &config));
-    assert!(setting.starts_with("search iterations"), "{setting}");
-    let config = SearchConfig {
-        population: 1 << 50,
-        ..Default::default()
-    };
-    let (setting, _) = memory_error(search_from(vec![0.0; 2], &episode, &config));
-    assert!(
-        setting.starts_with("search population × parameters"),
-        "{setting}"
-    );
-    // A policy width whose parameter count overflows is an error, not a wrapped count.
-    let (setting, _) = memory_error(
-        PolicyKind::Mlp {
-            hidden: usize::MAX / 2,
-        }
-        .params(4, 1),
-    );
-    assert!(setting.contains("hidden units"), "{setting}");
 }
 
 #[test]

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use rfx_core::rl::dqn::QAgent;
-use rfx_core::rl::policy::{Agent, PpoAgent};
+use rfx_rl::dqn::QAgent;
+use rfx_rl::policy::{Agent, PpoAgent};
 
 use super::RlConfig;
 use crate::error::{Error, Result};

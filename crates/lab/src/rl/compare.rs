@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use rfx_core::rl::attack::AttackKind;
+use rfx_rl::attack::AttackKind;
 
 use super::{Algorithm, AttackRow, RlConfig, RlEnv, run::train_attacked};
 use crate::error::Result;

@@ -16,7 +16,7 @@
 //! let trained = rl::train(&config, None, |_| Ok(()))?;
 //! assert_eq!(trained.history.len(), 1);
 //! let rows = rl::attack(&trained.file, &config.evaluation, &[0.1], 0, None, |_| Ok(()))?;
-//! assert!(rows.iter().any(|r| r.attack == rfx_core::rl::attack::AttackKind::Random));
+//! assert!(rows.iter().any(|r| r.attack == rfx_rl::attack::AttackKind::Random));
 //! # Ok::<(), rfx_lab::Error>(())
 //! ```
 
@@ -27,11 +27,11 @@ mod run;
 
 use std::path::Path;
 
-use rfx_core::rl::attack::{Alternation, AttackKind};
-use rfx_core::rl::dqn::DqnConfig;
-use rfx_core::rl::env::{ActionSpace, SystemReward};
-use rfx_core::rl::ppo::{Objective, PpoConfig};
 use rfx_core::{System, Task};
+use rfx_rl::attack::{Alternation, AttackKind};
+use rfx_rl::dqn::DqnConfig;
+use rfx_rl::env::{ActionSpace, SystemReward};
+use rfx_rl::ppo::{Objective, PpoConfig};
 use rfx_sim::{
     CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise, Pendulum, PendulumConfig,
     PendulumSwingUp,
@@ -110,7 +110,7 @@ pub fn random_std(worlds: &dyn Worlds, episodes: usize, seed: u64) -> Result<Vec
             .pop()
             .ok_or_else(|| rfx_core::Error::invalid("rl environment", worlds.label(), "one world"))
     };
-    Ok(rfx_core::robust::random_policy_std(
+    Ok(rfx_rl::robust::random_policy_std(
         &make,
         episodes,
         worlds.episode_steps(),

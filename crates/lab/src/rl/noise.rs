@@ -5,8 +5,8 @@
 //! Noise is Gaussian with each dimension's std β times its random-policy std (the unit of ε),
 //! so the searchers' table and this one share their axis.
 
-use rfx_core::rl::attack::{self, Attack};
 use rfx_core::seed::derive;
+use rfx_rl::attack::{self, Attack};
 use rfx_sim::ObservationNoise;
 
 use super::{Algorithm, RlConfig, RlEnv, run};
@@ -93,7 +93,7 @@ pub fn noise_table(
         }
         returns.push(row);
     }
-    let phi = rfx_core::robust::robustness_ratios(&returns)?;
+    let phi = rfx_rl::robust::robustness_ratios(&returns)?;
     Ok(RlNoiseTable {
         env,
         algorithm: config.algorithm,

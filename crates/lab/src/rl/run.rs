@@ -5,11 +5,11 @@ use std::time::Instant;
 
 use rfx_core::record::Recorder;
 use rfx_core::record::message::{RlEvaluation, RlIteration, RunConfig, SystemInfo};
-use rfx_core::rl::attack::{self, Attack, AttackKind, Learner};
-use rfx_core::rl::dqn::{self, DqnReport};
-use rfx_core::rl::env::{TaskEnv, VecEnv};
-use rfx_core::rl::ppo::{self, Iteration, PpoConfig, Regularizer};
 use rfx_core::seed::derive;
+use rfx_rl::attack::{self, Attack, AttackKind, Learner};
+use rfx_rl::dqn::{self, DqnReport};
+use rfx_rl::env::{TaskEnv, VecEnv};
+use rfx_rl::ppo::{self, Iteration, PpoConfig, Regularizer};
 use rfx_sim::ObservationNoise;
 
 use super::{

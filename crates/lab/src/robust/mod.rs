@@ -1,10 +1,10 @@
 //! Robustness experiments on the built-in cart-pole (balance task, linear or MLP policies),
 //! behind `rfx robust`: the observation-noise table φ, parameter sweeps and the
 //! average-against-worst-case return. Policies are found by
-//! [`rfx_core::robust::search`] with nominal, randomised (domain randomisation) or
+//! [`rfx_rl::robust::search`] with nominal, randomised (domain randomisation) or
 //! worst-fraction (EPOpt) training; the settings are one [`RobustConfig`], read from TOML.
 //! The `model` experiment learns the disturbed cart-pole instead and compares RH-UCRL with
-//! its baselines as policy search on that model ([`rfx_core::robust::search_on_model`]).
+//! its baselines as policy search on that model ([`rfx_rl::robust::search_on_model`]).
 
 mod model;
 mod report;
@@ -13,7 +13,7 @@ mod train;
 use std::path::Path;
 
 use rfx_core::plan::RobustStrategy;
-use rfx_core::robust::{ModelSearchConfig, PolicyKind, SearchConfig, SearchMethod};
+use rfx_rl::robust::{ModelSearchConfig, PolicyKind, SearchConfig, SearchMethod};
 
 pub use model::{LearnedModel, MODEL_RESULT, ModelRun, learn_model, model_runs, results_table};
 pub use report::{

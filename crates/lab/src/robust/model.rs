@@ -7,8 +7,8 @@ use rfx_core::explore::ExplorerConfig;
 use rfx_core::model::{AnyModel, ModelKind};
 use rfx_core::plan::{RobustStrategy, Strategy};
 use rfx_core::record::Recorder;
-use rfx_core::robust::{self, RobustPolicy, SearchConfig, SearchMethod, SweepPoint, WorstCase};
 use rfx_core::{Disturbable, JointInputs, Model, System};
+use rfx_rl::robust::{self, RobustPolicy, SearchConfig, SearchMethod, SweepPoint, WorstCase};
 use rfx_sim::{CartPoleBalance, EnvKind};
 
 use super::RobustConfig;

@@ -2,7 +2,7 @@
 //! tables of means over seeds, CSV rows of every value, JSON of every result).
 
 use rfx_core::plan::RobustStrategy;
-use rfx_core::robust::{SearchMethod, SweepPoint, WorstCase};
+use rfx_rl::robust::{SearchMethod, SweepPoint, WorstCase};
 
 use super::model::ModelRun;
 use super::train::{NoiseTable, Trained};

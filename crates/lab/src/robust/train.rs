@@ -3,7 +3,7 @@
 
 use rfx_core::Disturbable;
 use rfx_core::System;
-use rfx_core::robust::{self, Evaluation, SearchConfig, SearchMethod, SweepPoint, WorstCase};
+use rfx_rl::robust::{self, Evaluation, SearchConfig, SearchMethod, SweepPoint, WorstCase};
 use rfx_sim::{
     CartPole, CartPoleBalance, CartPoleConfig, Multiplier, ObservationNoise, Randomization,
 };

@@ -2,10 +2,10 @@
 //! the protocol's medians.
 
 use rfx_core::record::RunLog;
-use rfx_core::rl::attack::AttackKind;
 use rfx_lab::rl::{self, AgentFile, Algorithm, AttackRow, RlConfig, RlEnv};
 use rfx_lab::session::LogTarget;
 use rfx_lab::settings::Layer;
+use rfx_rl::attack::AttackKind;
 
 use crate::common::log_dir;
 
@@ -191,7 +191,7 @@ fn bad_rl_settings_name_the_setting() {
     // A file switches the objective's kind without restating the other kind's settings.
     let c = rl::configure([Layer::toml("test", "[a_ppo.objective]\nkind = \"clip\"").unwrap()])
         .unwrap();
-    assert_eq!(c.a_ppo.objective, rfx_core::rl::ppo::Objective::clip(0.2));
+    assert_eq!(c.a_ppo.objective, rfx_rl::ppo::Objective::clip(0.2));
 }
 
 fn row(algorithm: Algorithm, seed: u64, epsilon: f64, attack: AttackKind, mean: f64) -> AttackRow {
@@ -250,7 +250,7 @@ fn the_variant_names_the_settings_that_tell_agents_apart() {
     assert_eq!(of(Algorithm::Dqn, &|_| {}), "-");
     assert_eq!(of(Algorithm::APpoBlackBox, &|_| {}), "clip alt5+5");
     let light = |c: &mut RlConfig| {
-        c.a_ppo.objective = rfx_core::rl::ppo::Objective::clip(0.2);
+        c.a_ppo.objective = rfx_rl::ppo::Objective::clip(0.2);
         c.a_ppo.weight = 0.1;
         c.a_ppo.ramp = 0.5;
         c.noise = 0.25;

@@ -3,9 +3,9 @@
 //! never helps and does nothing at bound 0; a sweep at scale 1 is the nominal evaluation;
 //! bad settings are typed errors.
 
-use rfx_core::robust::{self, PolicyKind, SearchMethod};
 use rfx_core::{Error, System, Task};
 use rfx_lab::robust::{RobustConfig, Training};
+use rfx_rl::robust::{self, PolicyKind, SearchMethod};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise};
 
 /// Small enough for the dev profile: 15 iterations of 12 candidates, 10 evaluation episodes.

@@ -4,9 +4,9 @@
 //! errors.
 
 use rfx_core::plan::RobustStrategy;
-use rfx_core::robust::{ModelSearchConfig, search_on_model};
 use rfx_core::{Error, FitReport, Model, Prediction, Result, Samples, Task};
 use rfx_lab::robust::{RobustConfig, learn_model, model_runs};
+use rfx_rl::robust::{ModelSearchConfig, search_on_model};
 
 use crate::common::with_threads;
 
@@ -26,7 +26,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
                         config,
                         learned.model.as_model(),
                         &learned.alpha,
-                        rfx_core::robust::SearchMethod::Ars,
+                        rfx_rl::robust::SearchMethod::Ars,
                         seed,
                     )
                     .unwrap();
@@ -284,7 +284,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     }
     let dir = std::env::temp_dir().join(format!("rfx-robust-log-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
-    let methods = [rfx_core::robust::SearchMethod::Ars];
+    let methods = [rfx_rl::robust::SearchMethod::Ars];
     let mut checks = 0;
     let report = rfx_lab::robust::run(
         rfx_lab::robust::Experiment::Model,
@@ -340,8 +340,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     // seed as above, so the same events).
     let mut calls = 0;
     let both = [
-        rfx_core::robust::SearchMethod::Ars,
-        rfx_core::robust::SearchMethod::Cem,
+        rfx_rl::robust::SearchMethod::Ars,
+        rfx_rl::robust::SearchMethod::Cem,
     ];
     let err = rfx_lab::robust::run(
         rfx_lab::robust::Experiment::Model,

@@ -3,8 +3,8 @@
 use super::metrics::measure;
 use super::residual::columns;
 use super::{Calibration, CalibrationConfig, CalibrationMethod, MIN_ROWS};
-use crate::error::{Error, Result};
-use crate::model::{Prediction, check_all_finite};
+use crate::error::{Error, Result, check_all_finite};
+use crate::model::Prediction;
 
 /// Measures a supplied per-dimension `alpha` (for example a GP's theoretical `β`, each finite
 /// and > 0) on held-out data, as method `gp-beta`. `config.method` and the `α` bounds are not

@@ -84,8 +84,8 @@ use self::metrics::measure;
 use self::normal::scaled;
 use self::residual::{Residual, columns};
 use self::scale::fit_scale;
-use super::{Prediction, check_all_finite};
-use crate::error::{Error, Result};
+use super::Prediction;
+use crate::error::{Error, Result, check_all_finite};
 
 pub use self::gp_beta::calibrate_with_alpha;
 pub use self::isotonic::IsotonicMap;

@@ -1,8 +1,8 @@
 //! Held-out data: the residual of every point at every output dimension, validated.
 
 use super::normal::standardized;
-use crate::error::{Error, Result};
-use crate::model::{Prediction, check_all_finite};
+use crate::error::{Error, Result, check_all_finite};
+use crate::model::Prediction;
 
 /// One held-out point at one output dimension.
 #[derive(Debug, Clone, Copy)]

@@ -72,6 +72,6 @@ where
     if with_std {
         out.check_finite(names.prediction)
     } else {
-        crate::model::check_all_finite(names.mean, &out.mean)
+        crate::error::check_all_finite(names.mean, &out.mean)
     }
 }

@@ -9,7 +9,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::normalize::RunningStats;
+//! use rfx_rl::normalize::RunningStats;
 //!
 //! let mut stats = RunningStats::new(1, 10.0)?;
 //! stats.update(&[1.0, 3.0], 2)?; // two rows of one value
@@ -20,8 +20,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use crate::error::{Error, Result, check_finite};
-use crate::model::check_all_finite;
+use rfx_core::error::{Error, Result, check_all_finite, check_finite};
 
 /// Added to the variance before dividing, so that a constant input maps to 0, not NaN.
 const VARIANCE_FLOOR: f64 = 1e-8;

@@ -1,6 +1,6 @@
 //! Parametric policies as flat parameter vectors, so searchers can treat them as points.
 
-use crate::error::{Error, Result};
+use rfx_core::error::{Error, Result};
 
 /// A policy family; the parameters live in a flat vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -37,7 +37,7 @@ impl PolicyKind {
                 .ok_or_else(|| Error::Memory {
                     setting: format!("mlp policy hidden units = {hidden}"),
                     bytes: None,
-                    available: crate::memory::total_memory(),
+                    available: rfx_core::memory::total_memory(),
                 }),
         }
     }

@@ -13,7 +13,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::robust::{PolicyKind, SearchConfig, SearchMethod, search};
+//! use rfx_rl::robust::{PolicyKind, SearchConfig, SearchMethod, search};
 //! # use rfx_core::{Bounds, Result, Step, System, Task};
 //! # struct Point { x: f64 }
 //! # impl System for Point {
@@ -52,16 +52,16 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
 use super::policy::PolicyKind;
-use crate::error::{Error, Result};
-use crate::memory::{Footprint, Need};
-use crate::seed::derive;
-use crate::system::System;
-use crate::task::Task;
+use rfx_core::error::{Error, Result};
+use rfx_core::memory::{Footprint, Need};
+use rfx_core::seed::derive;
+use rfx_core::system::System;
+use rfx_core::task::Task;
 
 /// Builds a fresh copy of the system a policy is evaluated on.
 pub type SystemFactory<'a> = dyn Fn() -> Result<Box<dyn System>> + Sync + 'a;
 
-crate::name_enum! {
+rfx_core::name_enum! {
     /// The search algorithm.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     pub enum SearchMethod as "search method" {
@@ -405,7 +405,7 @@ pub fn search_from(
     if n == 0 {
         return Err(Error::invalid("search parameters", 0, "at least 1"));
     }
-    crate::error::check_finite("search start", &start, n)?;
+    rfx_core::error::check_finite("search start", &start, n)?;
     config.footprint(n).check()?;
     let eval = Evaluator { episode, config };
     let mut rng = StdRng::seed_from_u64(derive(config.seed, 99));

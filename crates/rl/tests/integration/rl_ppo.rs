@@ -2,12 +2,12 @@
 //! state-adversarial regulariser against finite differences, determinism across thread
 //! counts, typed errors for bad settings, and the learned adversary.
 
-use rfx_core::rl::attack::{self, Attack, AttackKind};
-use rfx_core::rl::env::{ActionSpace, TaskEnv, VecEnv};
-use rfx_core::rl::net::Activation;
-use rfx_core::rl::policy::{Agent, Policy, PpoAgent};
-use rfx_core::rl::ppo::{self, Objective, PpoConfig, Regularizer};
 use rfx_core::{Error, System};
+use rfx_rl::attack::{self, Attack, AttackKind};
+use rfx_rl::env::{ActionSpace, TaskEnv, VecEnv};
+use rfx_rl::net::Activation;
+use rfx_rl::policy::{Agent, Policy, PpoAgent};
+use rfx_rl::ppo::{self, Objective, PpoConfig, Regularizer};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig};
 
 use crate::common::with_threads;
@@ -25,7 +25,7 @@ pub fn random_std() -> Vec<f64> {
             |e| Error::invalid("cart-pole", e, "a valid configuration"),
         )?))
     };
-    rfx_core::robust::random_policy_std(&make, 100, 500, 0).unwrap()
+    rfx_rl::robust::random_policy_std(&make, 100, 500, 0).unwrap()
 }
 
 fn train(config: PpoConfig, space: ActionSpace, steps: u64, seed: u64) -> PpoAgent {
@@ -385,7 +385,7 @@ fn a_learned_adversary_lowers_a_frozen_agents_return_and_is_harmless_at_epsilon_
 
 #[test]
 fn black_box_a_ppo_alternates_its_phases_and_repeats_at_one_and_two_threads() {
-    use rfx_core::rl::attack::{Alternation, Learner};
+    use rfx_rl::attack::{Alternation, Learner};
     let radius: Vec<f64> = random_std().iter().map(|s| 0.3 * s).collect();
     let schedule = Alternation {
         protagonist_iterations: 2,

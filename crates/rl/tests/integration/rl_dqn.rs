@@ -1,9 +1,9 @@
 //! DQN and Double DQN on the discrete cart-pole: learning within a stated budget,
 //! determinism across thread counts, typed errors for bad settings.
 
-use rfx_core::rl::attack::Attack;
-use rfx_core::rl::dqn::{self, DqnConfig, QAgent};
-use rfx_core::rl::env::{ActionSpace, TaskEnv, VecEnv};
+use rfx_rl::attack::Attack;
+use rfx_rl::dqn::{self, DqnConfig, QAgent};
+use rfx_rl::env::{ActionSpace, TaskEnv, VecEnv};
 use rfx_sim::CartPoleBalance;
 
 use crate::common::with_threads;

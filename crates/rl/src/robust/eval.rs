@@ -15,10 +15,10 @@ use super::policy::PolicyKind;
 use super::search::{
     SearchConfig, SearchResult, SystemFactory, episode_return, mean_std, search_params,
 };
-use crate::error::{Error, Result};
-use crate::seed::derive;
-use crate::system::{Disturbable, System};
-use crate::task::Task;
+use rfx_core::error::{Error, Result};
+use rfx_core::seed::derive;
+use rfx_core::system::{Disturbable, System};
+use rfx_core::task::Task;
 
 /// Builds a fresh copy of a system with an adversarial input.
 pub type DisturbableFactory<'a> = dyn Fn() -> Result<Box<dyn Disturbable>> + Sync + 'a;

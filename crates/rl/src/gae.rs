@@ -13,7 +13,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::gae::{End, Gae};
+//! use rfx_rl::gae::{End, Gae};
 //!
 //! let gae = Gae::new(0.5, 1.0)?;
 //! // Two steps, the second terminating: A_1 = 2 − 1 = 1, A_0 = (1 + 0.5·1 − 1) + 0.5·A_1 = 1.
@@ -24,8 +24,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use crate::error::{Error, Result};
-use crate::model::check_all_finite;
+use rfx_core::error::{Error, Result, check_all_finite};
 
 /// How the episode stands after a step.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,7 +2,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::adam::{Adam, clip_global_norm};
+//! use rfx_rl::adam::{Adam, clip_global_norm};
 //!
 //! // Minimise (p − 3)²: the gradient is 2 (p − 3).
 //! let mut p = [0.0];
@@ -16,8 +16,7 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use crate::error::{Error, Result};
-use crate::model::check_all_finite;
+use rfx_core::error::{Error, Result, check_all_finite};
 
 /// Adam's state for one parameter vector (β₁ = 0.9, β₂ = 0.999, ε = 10⁻⁸ added to √v̂, as
 /// PyTorch and Stable-Baselines3 do; SB3's PPO sets ε = 10⁻⁵, see [`Adam::with_epsilon`]).
@@ -50,7 +49,7 @@ impl Adam {
                 });
             }
         }
-        crate::memory::Need::count("optimiser moments", &[len, 2], "values", 8).check()?;
+        rfx_core::memory::Need::count("optimiser moments", &[len, 2], "values", 8).check()?;
         Ok(Adam {
             lr,
             epsilon,

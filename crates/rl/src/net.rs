@@ -1,6 +1,6 @@
 //! A small multilayer perceptron with a hand-written backward pass, for policies and critics.
 //!
-//! The ensemble's [`crate::model::nn::Mlp`] is specialised to its Gaussian regression head;
+//! The ensemble's [`rfx_core::model::nn::Mlp`] is specialised to its Gaussian regression head;
 //! reinforcement learning needs the gradient of an arbitrary scalar loss with respect to the
 //! parameters (the PPO surrogate, the value loss) and with respect to the *inputs* (the
 //! state-adversarial regulariser and the critic attack search over perturbed observations).
@@ -13,7 +13,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::net::{Activation, Net, Tape};
+//! use rfx_rl::net::{Activation, Net, Tape};
 //!
 //! let net = Net::new(&[3, 16, 2], Activation::Tanh, 7)?;
 //! let mut tape = Tape::default();
@@ -30,8 +30,7 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use crate::error::{Error, Result, check_finite};
-use crate::model::check_all_finite;
+use rfx_core::error::{Error, Result, check_all_finite, check_finite};
 
 /// The hidden layers' nonlinearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -113,7 +112,7 @@ impl Net {
             value: format!("{sizes:?}"),
             expected: "a parameter count that fits in memory".into(),
         })?;
-        crate::memory::Need::count("network parameters", &[count], "values", 8).check()?;
+        rfx_core::memory::Need::count("network parameters", &[count], "values", 8).check()?;
         let mut rng = StdRng::seed_from_u64(seed);
         let mut params = Vec::with_capacity(count);
         let last = sizes.len() - 2;

@@ -12,7 +12,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::dist::{Categorical, Gaussian};
+//! use rfx_rl::dist::{Categorical, Gaussian};
 //!
 //! // A standard normal: log p(0) = −½ log 2π.
 //! let g = Gaussian { mean: &[0.0], log_std: &[0.0] };

@@ -15,15 +15,15 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
-use crate::error::{Error, Result};
-use crate::memory::Need;
-use crate::rl::adam::{Adam, clip_global_norm};
-use crate::rl::dist::Categorical;
-use crate::rl::env::{ActionSpace, Environment};
-use crate::rl::net::{Activation, Net, Tape};
-use crate::rl::policy::Agent;
-use crate::rl::ppo::Episode;
-use crate::seed::derive;
+use crate::adam::{Adam, clip_global_norm};
+use crate::dist::Categorical;
+use crate::env::{ActionSpace, Environment};
+use crate::net::{Activation, Net, Tape};
+use crate::policy::Agent;
+use crate::ppo::Episode;
+use rfx_core::error::{Error, Result};
+use rfx_core::memory::Need;
+use rfx_core::seed::derive;
 
 const CHUNK: usize = 16;
 

@@ -3,10 +3,8 @@
 //! typed errors.
 
 use crate::common::with_threads;
-use rfx_core::robust::{
-    PolicyKind, SearchConfig, SearchMethod, episode_return, search, search_from,
-};
 use rfx_core::{Error, System};
+use rfx_rl::robust::{PolicyKind, SearchConfig, SearchMethod, episode_return, search, search_from};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig};
 
 fn cartpole() -> rfx_core::Result<Box<dyn System>> {
@@ -162,4 +160,38 @@ fn bad_settings_are_typed_errors() {
     let unknown: Result<SearchMethod, _> = "hill-climb".parse();
     assert!(matches!(unknown, Err(Error::UnknownName { .. })));
     assert_eq!("CEM".parse::<SearchMethod>().unwrap(), SearchMethod::Cem);
+}
+
+#[test]
+fn search_methods_have_one_name_each_in_every_form() {
+    let names = ["ars", "cem", "ga"];
+    assert_eq!(SearchMethod::NAMES, names);
+    for (&method, name) in SearchMethod::ALL.iter().zip(names) {
+        assert_eq!(
+            serde_json::to_string(&method).unwrap(),
+            format!("\"{name}\"")
+        );
+        assert_eq!(
+            serde_json::from_str::<SearchMethod>(&format!("\"{name}\"")).unwrap(),
+            method
+        );
+        assert_eq!(method.to_string(), name);
+        assert_eq!(
+            name.to_ascii_uppercase().parse::<SearchMethod>().unwrap(),
+            method
+        );
+    }
+    // Spellings accepted before the names had one list.
+    assert_eq!("genetic".parse::<SearchMethod>().unwrap(), SearchMethod::Ga);
+    assert_eq!(
+        "random-search".parse::<SearchMethod>().unwrap(),
+        SearchMethod::Ars
+    );
+    match "no-such-name".parse::<SearchMethod>() {
+        Err(Error::UnknownName { kind, valid, .. }) => {
+            assert_eq!(kind, "search method");
+            assert_eq!(valid, names);
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -21,20 +21,20 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
-use crate::error::{Error, Result};
-use crate::memory::Need;
-use crate::rl::adam::{Adam, clip_global_norm};
-use crate::rl::dist::{Categorical, Gaussian};
-use crate::rl::env::{ActionSpace, Environment, EpisodeEnd};
-use crate::rl::gae::{End, Gae};
-use crate::rl::net::{Activation, Net, Tape};
-use crate::rl::policy::{Policy, PpoAgent};
-use crate::seed::derive;
+use crate::adam::{Adam, clip_global_norm};
+use crate::dist::{Categorical, Gaussian};
+use crate::env::{ActionSpace, Environment, EpisodeEnd};
+use crate::gae::{End, Gae};
+use crate::net::{Activation, Net, Tape};
+use crate::policy::{Policy, PpoAgent};
+use rfx_core::error::{Error, Result};
+use rfx_core::memory::Need;
+use rfx_core::seed::derive;
 
 /// Rows of a minibatch whose gradient one task computes.
 const CHUNK: usize = 16;
 
-crate::name_enum! {
+rfx_core::name_enum! {
     /// Which surrogate PPO optimises.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
     pub enum ObjectiveKind as "ppo objective" {

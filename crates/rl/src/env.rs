@@ -7,7 +7,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::env::{ActionSpace, VecEnv};
+//! use rfx_rl::env::{ActionSpace, VecEnv};
 //! # use rfx_core::{Bounds, Result, Step, System, Task};
 //! # struct Walk(f64);
 //! # impl System for Walk {
@@ -44,11 +44,11 @@
 //! # Ok::<(), rfx_core::Error>(())
 //! ```
 
-use crate::batch::Batch;
-use crate::error::{Error, Result, check_finite};
-use crate::seed::derive;
-use crate::system::System;
-use crate::task::Task;
+use rfx_core::batch::Batch;
+use rfx_core::error::{Error, Result, check_finite};
+use rfx_core::seed::derive;
+use rfx_core::system::System;
+use rfx_core::task::Task;
 
 /// The actions a policy chooses among.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -257,7 +257,7 @@ impl Environment for TaskEnv<'_> {
     }
 }
 
-/// The task of worlds that reward themselves ([`crate::Step::reward`]: a Gymnasium
+/// The task of worlds that reward themselves ([`rfx_core::Step::reward`]: a Gymnasium
 /// environment's reward): [`VecEnv::step`] takes each world's own reward, and a world that
 /// gives none is an error.
 #[derive(Debug, Clone, PartialEq)]

@@ -2,7 +2,7 @@
 //! baselines under the same interface.
 //!
 //! The model predicts `Δs` from `(s, a, d)`: the agent's action and an adversary's bounded
-//! input (learned by exploring [`crate::JointInputs`]). Rollouts run on hallucinated dynamics
+//! input (learned by exploring [`rfx_core::JointInputs`]). Rollouts run on hallucinated dynamics
 //! `ŝ' = ŝ + μ(ŝ, a, d) + β α σ_ep(ŝ, a, d) ∘ η(ŝ)`, where the agent policy `π`, the adversary
 //! policy `π̄` and the hallucination `η` are parametric policies of the state (the agent's
 //! of the kind asked for, `π̄` and `η` linear, every output clipped to `[−1, 1]`). Each round
@@ -37,12 +37,12 @@ use rand::{RngExt, SeedableRng};
 
 use super::policy::PolicyKind;
 use super::search::{SearchConfig, SearchResult, search_from};
-use crate::error::{Error, Result, check_finite};
-use crate::memory::{Footprint, Need};
-use crate::model::{Model, Prediction};
-use crate::plan::RobustStrategy;
-use crate::seed::derive;
-use crate::task::Task;
+use rfx_core::error::{Error, Result, check_finite};
+use rfx_core::memory::{Footprint, Need};
+use rfx_core::model::{Model, Prediction};
+use rfx_core::plan::RobustStrategy;
+use rfx_core::seed::derive;
+use rfx_core::task::Task;
 
 /// Settings of a robust policy search on a learned model.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -295,7 +295,7 @@ impl Rollouts<'_> {
 ///
 /// # Example
 /// ```
-/// use rfx_core::robust::{ModelSearchConfig, search_on_model};
+/// use rfx_rl::robust::{ModelSearchConfig, search_on_model};
 /// use rfx_core::plan::RobustStrategy;
 /// # use rfx_core::{FitReport, Model, Prediction, Result, Samples, Task};
 /// # struct Drift; // Δs = 0.1 (a + 0.5 d), known exactly

@@ -2,8 +2,8 @@
 //! statistics of the same rows.
 
 use rfx_core::Error;
-use rfx_core::rl::gae::{End, Gae};
-use rfx_core::rl::normalize::RunningStats;
+use rfx_rl::gae::{End, Gae};
+use rfx_rl::normalize::RunningStats;
 
 fn gae(gamma: f64, lambda: f64, r: &[f64], v: &[f64], ends: &[End]) -> (Vec<f64>, Vec<f64>) {
     let (mut adv, mut ret) = (vec![f64::NAN; r.len()], vec![f64::NAN; r.len()]);
@@ -262,7 +262,7 @@ fn bad_statistics_inputs_are_typed_errors() {
     assert_eq!(stats.count(), 0.0);
 }
 
-use rfx_core::rl::net::{Activation, Net, Tape};
+use rfx_rl::net::{Activation, Net, Tape};
 
 /// L = Σ_i c_i · y_i with fixed coefficients, so that ∂L/∂y = c.
 fn weighted_loss(net: &Net, x: &[f64], rows: usize, c: &[f64]) -> f64 {
@@ -404,7 +404,7 @@ fn bad_net_inputs_are_typed_errors() {
     ));
 }
 
-use rfx_core::rl::dist::{Categorical, Gaussian};
+use rfx_rl::dist::{Categorical, Gaussian};
 
 fn fd(f: impl Fn(&[f64]) -> f64, at: &[f64]) -> Vec<f64> {
     let h = 1e-6;
@@ -581,7 +581,7 @@ fn uniform_two() -> Categorical {
     Categorical::new(&[0.0, 0.0])
 }
 
-use rfx_core::rl::adam::{Adam, clip_global_norm};
+use rfx_rl::adam::{Adam, clip_global_norm};
 
 #[test]
 fn adam_first_step_moves_each_parameter_by_the_learning_rate() {
@@ -656,8 +656,8 @@ fn bad_adam_inputs_are_typed_errors() {
     assert_eq!(adam.steps(), 0);
 }
 
-use rfx_core::rl::env::{SystemReward, VecEnv};
 use rfx_core::{Bounds, Step, System, Task};
+use rfx_rl::env::{SystemReward, VecEnv};
 
 /// A world that pays `pay` per step (or nothing of its own, `None`) and ends after 3 steps.
 struct Paying {

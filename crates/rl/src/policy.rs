@@ -8,11 +8,11 @@
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::error::{Error, Result};
-use crate::rl::dist::{Categorical, Gaussian};
-use crate::rl::env::ActionSpace;
-use crate::rl::net::{Activation, Net, Tape};
-use crate::rl::normalize::RunningStats;
+use crate::dist::{Categorical, Gaussian};
+use crate::env::ActionSpace;
+use crate::net::{Activation, Net, Tape};
+use crate::normalize::RunningStats;
+use rfx_core::error::{Error, Result};
 
 /// Normalised observations are clipped to ±10 standard deviations (SB3's `VecNormalize`).
 pub const OBSERVATION_CLIP: f64 = 10.0;

@@ -17,16 +17,16 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use crate::error::{Error, Result, check_finite};
-use crate::rl::env::{ActionSpace, Environment, TaskEnv, VecEnv, VecStep};
-use crate::rl::policy::{Agent, Policy, PpoAgent};
-use crate::rl::ppo::{self, Iteration, PpoConfig};
+use crate::env::{ActionSpace, Environment, TaskEnv, VecEnv, VecStep};
+use crate::policy::{Agent, Policy, PpoAgent};
+use crate::ppo::{self, Iteration, PpoConfig};
 use crate::robust::Evaluation;
-use crate::seed::derive;
-use crate::system::System;
-use crate::task::Task;
+use rfx_core::error::{Error, Result, check_finite};
+use rfx_core::seed::derive;
+use rfx_core::system::System;
+use rfx_core::task::Task;
 
-crate::name_enum! {
+rfx_core::name_enum! {
     /// How an attack chooses the perturbed observation.
     #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
     pub enum AttackKind as "attack" {
