@@ -193,16 +193,9 @@ impl Net {
             output.clear();
             output.resize(rows * fan_out, 0.0);
             let hidden = l + 1 < layers;
-            for (x_row, y_row) in input
-                .chunks_exact(fan_in)
-                .zip(output.chunks_exact_mut(fan_out))
-            {
-                for ((y, w_row), b) in y_row.iter_mut().zip(weights.chunks_exact(fan_in)).zip(bias)
-                {
-                    let z = b + w_row.iter().zip(x_row).map(|(w, x)| w * x).sum::<f64>();
-                    *y = if hidden { self.activation.apply(z) } else { z };
-                }
-            }
+            dense(weights, bias, fan_in, input, output, |z| {
+                if hidden { self.activation.apply(z) } else { z }
+            });
         }
         let out = &tape.layers[layers - 1];
         check_all_finite("network output", out)?;
@@ -339,5 +332,27 @@ impl Net {
             check_all_finite("parameter gradient", grad_params)?;
         }
         Ok(())
+    }
+}
+
+/// One dense layer over a batch of rows: each output is `f(b + w · x)`, with `w` its row of
+/// `weights` (`bias.len() × fan_in`, row-major) and the products summed in input order.
+/// [`Net::forward`] and the policy-search policies ([`crate::robust::PolicyKind`]) both run
+/// their layers through it, so the same parameters give the same bits in either.
+pub(crate) fn dense(
+    weights: &[f64],
+    bias: &[f64],
+    fan_in: usize,
+    input: &[f64],
+    output: &mut [f64],
+    f: impl Fn(f64) -> f64,
+) {
+    for (x_row, y_row) in input
+        .chunks_exact(fan_in)
+        .zip(output.chunks_exact_mut(bias.len()))
+    {
+        for ((y, w_row), b) in y_row.iter_mut().zip(weights.chunks_exact(fan_in)).zip(bias) {
+            *y = f(b + w_row.iter().zip(x_row).map(|(w, x)| w * x).sum::<f64>());
+        }
     }
 }

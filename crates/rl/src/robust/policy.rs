@@ -2,13 +2,17 @@
 
 use rfx_core::error::{Error, Result};
 
+use crate::net::dense;
+
 /// A policy family; the parameters live in a flat vector.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PolicyKind {
-    /// `a = clip(W s + b, −1, 1)`: `d_a × d_s` weights (row-major) then `d_a` biases.
+    /// `a = clip(W s + b, −1, 1)`: `d_a × d_s` weights (row-major) then `d_a` biases, the
+    /// layout of a [`Net`](crate::net::Net) of sizes `[d_s, d_a]`.
     Linear,
-    /// One tanh hidden layer of `hidden` units and a tanh output: `W₁, b₁, W₂, b₂`.
+    /// One tanh hidden layer of `hidden` units and a tanh output: `W₁, b₁, W₂, b₂`, the
+    /// layout of a [`Net`](crate::net::Net) of sizes `[d_s, hidden, d_a]`.
     Mlp {
         /// Hidden units.
         hidden: usize,
@@ -53,40 +57,20 @@ impl PolicyKind {
                 got: params.len() + obs.len(),
             });
         }
+        // The layers of a `Net` of sizes `[ds, da]` or `[ds, hidden, da]`, same layout, with
+        // the output squashed into the action box: clipped when linear, tanh after a hidden layer.
         match self {
             PolicyKind::Linear => {
                 let (w, b) = params.split_at(da * ds);
-                for (i, o) in out.iter_mut().enumerate() {
-                    let z: f64 = w[i * ds..(i + 1) * ds]
-                        .iter()
-                        .zip(obs)
-                        .map(|(w, s)| w * s)
-                        .sum();
-                    *o = (z + b[i]).clamp(-1.0, 1.0);
-                }
+                dense(w, b, ds, obs, out, |z| z.clamp(-1.0, 1.0));
             }
             PolicyKind::Mlp { hidden } => {
                 let (w1, rest) = params.split_at(hidden * ds);
                 let (b1, rest) = rest.split_at(hidden);
                 let (w2, b2) = rest.split_at(da * hidden);
-                let h: Vec<f64> = (0..hidden)
-                    .map(|k| {
-                        let z: f64 = w1[k * ds..(k + 1) * ds]
-                            .iter()
-                            .zip(obs)
-                            .map(|(w, s)| w * s)
-                            .sum();
-                        (z + b1[k]).tanh()
-                    })
-                    .collect();
-                for (i, o) in out.iter_mut().enumerate() {
-                    let z: f64 = w2[i * hidden..(i + 1) * hidden]
-                        .iter()
-                        .zip(&h)
-                        .map(|(w, x)| w * x)
-                        .sum();
-                    *o = (z + b2[i]).tanh();
-                }
+                let mut h = vec![0.0; hidden];
+                dense(w1, b1, ds, obs, &mut h, f64::tanh);
+                dense(w2, b2, hidden, &h, out, f64::tanh);
             }
         }
         if out.iter().any(|v| !v.is_finite()) {

@@ -13,4 +13,5 @@ mod memory_limits;
 mod rl_basics;
 mod rl_dqn;
 mod rl_ppo;
+mod robust_policy;
 mod robust_search;
