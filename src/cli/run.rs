@@ -164,7 +164,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
         } => {
             let config = match &config {
                 Some(path) => robust::load(path)?,
-                None => RobustConfig::default(),
+                None => RobustConfig::default().check()?,
             };
             if print_config {
                 print!("{}", robust::config_toml(&config)?);

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
-use rfx_lab::robust::{Experiment, RobustConfig};
+use rfx_lab::robust::{CheckedRobust, Experiment};
 use rfx_rl::robust::SearchMethod;
 
 use crate::system::Raised;
@@ -19,7 +19,7 @@ pub fn robust_config(layers: Layers) -> PyResult<String> {
     settings::to_json("robust config", &config_for(layers)?)
 }
 
-fn config_for(layers: Layers) -> PyResult<RobustConfig> {
+fn config_for(layers: Layers) -> PyResult<CheckedRobust> {
     rfx_lab::robust::configure(settings::layers(layers)?).map_err(errors::lab)
 }
 

@@ -179,9 +179,41 @@ impl Default for RobustConfig {
     }
 }
 
+/// A [`RobustConfig`] that passed [`RobustConfig::check`]: only valid settings have this
+/// type, so the experiments that take it need not check them again.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(transparent)]
+pub struct CheckedRobust(RobustConfig);
+
+impl CheckedRobust {
+    /// The settings.
+    pub fn config(&self) -> &RobustConfig {
+        &self.0
+    }
+
+    /// The settings, to change them (and check them again).
+    pub fn into_inner(self) -> RobustConfig {
+        self.0
+    }
+}
+
+impl std::ops::Deref for CheckedRobust {
+    type Target = RobustConfig;
+
+    fn deref(&self) -> &RobustConfig {
+        &self.0
+    }
+}
+
 impl RobustConfig {
+    /// Checks every field once, into the type the experiments take.
+    pub fn check(self) -> Result<CheckedRobust> {
+        self.validate()?;
+        Ok(CheckedRobust(self))
+    }
+
     /// Checks every field.
-    pub fn validate(&self) -> Result<()> {
+    fn validate(&self) -> Result<()> {
         self.search.validate()?;
         self.adversary.validate()?;
         self.model.validate()?;
@@ -294,15 +326,14 @@ impl RobustConfig {
 const CARTPOLE_OBSERVATIONS: usize = 4;
 
 /// Reads a [`RobustConfig`] from TOML over the defaults; keys it does not know are an error.
-pub fn load(path: &Path) -> Result<RobustConfig> {
+pub fn load(path: &Path) -> Result<CheckedRobust> {
     configure([Layer::toml_file(path)?])
 }
 
 /// The defaults with `layers` merged over them (see [`crate::settings`]), validated.
-pub fn configure(layers: impl IntoIterator<Item = Layer>) -> Result<RobustConfig> {
+pub fn configure(layers: impl IntoIterator<Item = Layer>) -> Result<CheckedRobust> {
     let config: RobustConfig = merge(&RobustConfig::default(), layers)?;
-    config.validate()?;
-    Ok(config)
+    config.check()
 }
 
 /// The settings as TOML, the format `--config` reads.
@@ -332,14 +363,13 @@ rfx_core::name_enum! {
 /// the experiment, and a run log open at that point is finished with it.
 pub fn run(
     experiment: Experiment,
-    config: &RobustConfig,
+    config: &CheckedRobust,
     methods: &[SearchMethod],
     seeds: std::ops::Range<u64>,
     log_dir: Option<&Path>,
     mut progress: impl FnMut(String),
     mut check: impl FnMut() -> rfx_core::Result<()>,
 ) -> Result<Report> {
-    config.validate()?;
     if log_dir.is_some() && experiment != Experiment::Model {
         return Err(rfx_core::Error::invalid(
             "robust log directory",
@@ -390,7 +420,7 @@ pub fn run(
                 }
             }
             Report::Noise(NoiseReport {
-                config,
+                config: config.into_inner(),
                 methods,
                 seeds: seeds_n,
                 tables,
@@ -414,7 +444,7 @@ pub fn run(
                 }
             }
             Report::Sweep(SweepReport {
-                config,
+                config: config.into_inner(),
                 methods,
                 seeds: seeds_n,
                 runs,
@@ -437,7 +467,7 @@ pub fn run(
                 }
             }
             Report::Adversary(AdversaryReport {
-                config,
+                config: config.into_inner(),
                 methods,
                 seeds: seeds_n,
                 runs,
@@ -457,7 +487,7 @@ pub fn run(
                 )?);
             }
             Report::Model(ModelReport {
-                config,
+                config: config.into_inner(),
                 methods,
                 seeds: seeds_n,
                 runs,
@@ -485,7 +515,7 @@ mod tests {
                 fraction: 0.1
             }
         );
-        let to = |text: &str| -> Result<RobustConfig> {
+        let to = |text: &str| -> Result<CheckedRobust> {
             configure([
                 Layer::toml("base.toml", epopt)?,
                 Layer::toml("over.toml", text)?,

@@ -11,8 +11,8 @@ use rfx_core::{Disturbable, JointInputs, Model, System};
 use rfx_rl::robust::{self, RobustPolicy, SearchConfig, SearchMethod, SweepPoint, WorstCase};
 use rfx_sim::{CartPoleBalance, EnvKind};
 
-use super::RobustConfig;
 use super::train::{cartpole, scaled};
+use super::{CheckedRobust, RobustConfig};
 use crate::error::{Error, Result};
 
 /// A learned model of the disturbed cart-pole, and the log of the run that learned it.
@@ -30,12 +30,11 @@ pub struct LearnedModel {
 /// open so that results can follow; a failed exploration finishes it with the error).
 /// `check` runs at every exploration event: its error (a Ctrl-C, say) stops the exploration.
 pub fn learn_model(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     seed: u64,
     log: Option<&Path>,
     mut check: impl FnMut() -> rfx_core::Result<()>,
 ) -> Result<LearnedModel> {
-    config.validate()?;
     let m = &config.model;
     let explore = explore_config(config, seed);
     let bound = m.bound;
@@ -104,13 +103,12 @@ pub struct ModelRun {
 /// Every strategy of the `model` experiment on `model` (from [`learn_model`]) with the agent
 /// searched by `method`.
 pub fn model_runs(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     model: &dyn Model,
     alpha: &[f64],
     method: SearchMethod,
     seed: u64,
 ) -> Result<Vec<ModelRun>> {
-    config.validate()?;
     let m = &config.model;
     let task = CartPoleBalance::default();
     let derive = rfx_core::seed::derive;
@@ -174,7 +172,7 @@ pub fn model_runs(
 /// every strategy for every method on it. Each method's results reach the log as soon as
 /// they exist; a failure finishes the log with it.
 pub(super) fn model_seed(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     methods: &[SearchMethod],
     seed: u64,
     log: Option<&Path>,

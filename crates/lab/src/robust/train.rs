@@ -8,7 +8,7 @@ use rfx_sim::{
     CartPole, CartPoleBalance, CartPoleConfig, Multiplier, ObservationNoise, Randomization,
 };
 
-use super::{Parameter, RobustConfig, Training};
+use super::{CheckedRobust, Parameter, RobustConfig, Training};
 use crate::error::Result;
 
 fn to_core(e: rfx_sim::Error) -> rfx_core::Error {
@@ -48,13 +48,12 @@ pub struct Trained {
 /// Trains a policy with `method` on the cart-pole with observation noise `noise` (`None`: no
 /// noise) and the config's training scheme.
 pub fn train(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     method: SearchMethod,
     seed: u64,
     noise: Option<ObservationNoise>,
     training: &Training,
 ) -> Result<Trained> {
-    config.validate()?;
     let mut search = SearchConfig {
         method,
         seed,
@@ -157,8 +156,7 @@ pub fn evaluate(
 
 /// Trains one policy per noise level and tests each at every level: the φ table of one
 /// method and seed.
-pub fn noise_table(config: &RobustConfig, method: SearchMethod, seed: u64) -> Result<NoiseTable> {
-    config.validate()?;
+pub fn noise_table(config: &CheckedRobust, method: SearchMethod, seed: u64) -> Result<NoiseTable> {
     let std = noise_std(config, seed)?;
     let noise = |beta: f64| Some(ObservationNoise::new(std.clone(), beta));
     let policies = config
@@ -189,7 +187,7 @@ pub fn noise_table(config: &RobustConfig, method: SearchMethod, seed: u64) -> Re
 
 /// The parameter sweep of a policy trained with the config's training scheme.
 pub fn sweep(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     method: SearchMethod,
     seed: u64,
 ) -> Result<(Trained, Vec<SweepPoint>)> {
@@ -214,7 +212,7 @@ pub fn sweep(
 /// Average against worst-case return of a policy trained with the config's scheme, the
 /// adversary pushing the cart with up to `adversary_bound` newtons.
 pub fn adversarial(
-    config: &RobustConfig,
+    config: &CheckedRobust,
     method: SearchMethod,
     seed: u64,
 ) -> Result<(Trained, WorstCase)> {

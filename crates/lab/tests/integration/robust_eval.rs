@@ -4,9 +4,14 @@
 //! bad settings are typed errors.
 
 use rfx_core::{Error, System, Task};
-use rfx_lab::robust::{RobustConfig, Training};
+use rfx_lab::robust::{CheckedRobust, RobustConfig, Training};
 use rfx_rl::robust::{self, PolicyKind, SearchMethod};
 use rfx_sim::{CartPole, CartPoleBalance, CartPoleConfig, ObservationNoise};
+
+/// The settings, checked as the experiments take them.
+fn checked(config: &RobustConfig) -> CheckedRobust {
+    config.clone().check().unwrap()
+}
 
 /// Small enough for the dev profile: 15 iterations of 12 candidates, 10 evaluation episodes.
 fn small() -> RobustConfig {
@@ -23,7 +28,7 @@ fn small() -> RobustConfig {
 #[test]
 fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
     let config = small();
-    let t = rfx_lab::robust::noise_table(&config, SearchMethod::Ga, 0).unwrap();
+    let t = rfx_lab::robust::noise_table(&checked(&config), SearchMethod::Ga, 0).unwrap();
     let n = config.noise_levels.len();
     assert_eq!((t.returns.len(), t.phi.len()), (n, n));
     for (j, row) in t.phi.iter().enumerate() {
@@ -38,7 +43,7 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
     // Re-derive φ[3][0] (trained without noise, tested at β = 1) with a hand-written loop:
     // the linear policy, the balance reward and the noisy cart-pole, episode by episode.
     let policy = rfx_lab::robust::train(
-        &config,
+        &checked(&config),
         SearchMethod::Ga,
         0,
         Some(ObservationNoise::new(t.std.clone(), 0.0)),
@@ -80,14 +85,14 @@ fn the_noise_table_comes_from_rollouts_and_has_ones_on_its_diagonal() {
 #[test]
 fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
     let mut config = small();
-    let (_, wc) = rfx_lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, wc) = rfx_lab::robust::adversarial(&checked(&config), SearchMethod::Cem, 1).unwrap();
     assert!(wc.worst <= wc.average, "{} > {}", wc.worst, wc.average);
     assert!(
         wc.worst < wc.average - 1.0,
         "a 2 N adversary found nothing: {wc:?}"
     );
     config.adversary_bound = 0.0;
-    let (_, none) = rfx_lab::robust::adversarial(&config, SearchMethod::Cem, 1).unwrap();
+    let (_, none) = rfx_lab::robust::adversarial(&checked(&config), SearchMethod::Cem, 1).unwrap();
     assert_eq!(none.worst, none.average);
 }
 
@@ -95,7 +100,8 @@ fn an_adversary_never_helps_and_does_nothing_at_bound_zero() {
 fn a_sweep_at_scale_one_is_the_nominal_evaluation() {
     let mut config = small();
     config.scales = vec![0.5, 1.0];
-    let (trained, points) = rfx_lab::robust::sweep(&config, SearchMethod::Ars, 2).unwrap();
+    let (trained, points) =
+        rfx_lab::robust::sweep(&checked(&config), SearchMethod::Ars, 2).unwrap();
     let nominal = rfx_lab::robust::evaluate(&config, &trained.params, None, 1.0, 2).unwrap();
     assert_eq!(points[1].mean, nominal.mean);
     assert_eq!(points.len(), 2);
@@ -116,7 +122,7 @@ fn domain_randomisation_and_epopt_train() {
         },
     ] {
         config.training = training.clone();
-        let (_, points) = rfx_lab::robust::sweep(&config, SearchMethod::Cem, 0).unwrap();
+        let (_, points) = rfx_lab::robust::sweep(&checked(&config), SearchMethod::Cem, 0).unwrap();
         assert!(points.iter().all(|p| p.mean.is_finite()), "{training:?}");
     }
 }
@@ -124,7 +130,7 @@ fn domain_randomisation_and_epopt_train() {
 #[test]
 fn bad_settings_are_typed_errors() {
     let invalid = |c: RobustConfig| {
-        let err = c.validate().unwrap_err();
+        let err = c.check().unwrap_err();
         assert!(
             matches!(err, rfx_lab::Error::Core(Error::InvalidOption { .. })),
             "{err}"

@@ -16,6 +16,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
     config.model.strategies = vec![RobustStrategy::RhUcrl, RobustStrategy::Hucrl];
     config.scales = vec![1.0];
     config.eval_episodes = 10;
+    let config = config.check().unwrap();
     let results: Vec<(f64, f64, f64, f64)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..3u64)
             .map(|seed| {
@@ -244,13 +245,15 @@ fn bad_settings_are_typed_errors() {
 
     let mut config = RobustConfig::default();
     config.model.bound = -1.0;
-    let err = learn_model(&config, 0, None, || Ok(()))
+    let err = config
+        .clone()
+        .check()
         .err()
         .expect("a negative bound is refused");
     assert!(err.to_string().contains("bound"), "{err}");
     config.model.bound = 5.0;
     config.model.strategies.clear();
-    assert!(learn_model(&config, 0, None, || Ok(())).is_err());
+    assert!(config.check().is_err());
     assert!("nonsense".parse::<RobustStrategy>().is_err());
     assert_eq!(
         "dr".parse::<RobustStrategy>().unwrap(),
@@ -282,6 +285,7 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         s.elites = 2;
         s.steps = 40;
     }
+    let config = config.check().unwrap();
     let dir = std::env::temp_dir().join(format!("rfx-robust-log-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
     let methods = [rfx_rl::robust::SearchMethod::Ars];
