@@ -248,8 +248,7 @@ fn bad_settings_are_typed_errors() {
     let err = config
         .clone()
         .check()
-        .err()
-        .expect("a negative bound is refused");
+        .expect_err("a negative bound is refused");
     assert!(err.to_string().contains("bound"), "{err}");
     config.model.bound = 5.0;
     config.model.strategies.clear();
