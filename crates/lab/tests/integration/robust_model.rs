@@ -8,9 +8,9 @@
 //! 32–152 for both), so their order is noise.
 
 use rfx_core::plan::RobustStrategy;
-use rfx_core::robust::{ModelSearchConfig, search_on_model};
 use rfx_core::{Error, FitReport, Model, Prediction, Result, Samples, Task};
 use rfx_lab::robust::{RobustConfig, learn_model, model_runs};
+use rfx_rl::robust::{ModelSearchConfig, search_on_model};
 
 use crate::common::with_threads;
 
@@ -20,6 +20,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
     config.model.strategies = vec![RobustStrategy::RhUcrl, RobustStrategy::Hucrl];
     config.scales = vec![1.0];
     config.eval_episodes = 10;
+    let config = config.check().unwrap();
     let results: Vec<(f64, f64, f64, f64)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..3u64)
             .map(|seed| {
@@ -30,7 +31,7 @@ fn rh_ucrl_is_at_least_as_robust_as_h_ucrl_on_the_cartpole() {
                         config,
                         learned.model.as_model(),
                         &learned.alpha,
-                        rfx_core::robust::SearchMethod::Ars,
+                        rfx_rl::robust::SearchMethod::Ars,
                         seed,
                     )
                     .unwrap();
@@ -264,13 +265,14 @@ fn bad_settings_are_typed_errors() {
 
     let mut config = RobustConfig::default();
     config.model.bound = -1.0;
-    let err = learn_model(&config, 0, None, || Ok(()))
-        .err()
-        .expect("a negative bound is refused");
+    let err = config
+        .clone()
+        .check()
+        .expect_err("a negative bound is refused");
     assert!(err.to_string().contains("bound"), "{err}");
     config.model.bound = 5.0;
     config.model.strategies.clear();
-    assert!(learn_model(&config, 0, None, || Ok(())).is_err());
+    assert!(config.check().is_err());
     assert!("nonsense".parse::<RobustStrategy>().is_err());
     assert_eq!(
         "dr".parse::<RobustStrategy>().unwrap(),
@@ -302,9 +304,10 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
         s.elites = 2;
         s.steps = 40;
     }
+    let config = config.check().unwrap();
     let dir = std::env::temp_dir().join(format!("rfx-robust-log-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
-    let methods = [rfx_core::robust::SearchMethod::Ars];
+    let methods = [rfx_rl::robust::SearchMethod::Ars];
     let mut checks = 0;
     let report = rfx_lab::robust::run(
         rfx_lab::robust::Experiment::Model,
@@ -360,8 +363,8 @@ fn the_model_experiment_writes_its_exploration_and_results_to_a_run_log() {
     // seed as above, so the same events).
     let mut calls = 0;
     let both = [
-        rfx_core::robust::SearchMethod::Ars,
-        rfx_core::robust::SearchMethod::Cem,
+        rfx_rl::robust::SearchMethod::Ars,
+        rfx_rl::robust::SearchMethod::Cem,
     ];
     let err = rfx_lab::robust::run(
         rfx_lab::robust::Experiment::Model,
