@@ -112,7 +112,7 @@ pub enum Error {
     },
     /// A size the user set needs more memory than this machine has, overflows 64 bits, or
     /// its allocation failed; see [`crate::memory`].
-    #[error("{}", crate::memory::message(setting, *bytes, *available))]
+    #[error("{}", memory_message(setting, *bytes, *available))]
     Memory {
         /// The settings and their values, e.g.
         /// `episodes × steps = 1000000000 × 200 = 200000000000 transitions`.
@@ -168,6 +168,40 @@ impl std::fmt::Display for LogProblem {
 
 /// `Result` with [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// `bytes` in binary units with three significant digits (`14.9 TiB`).
+pub fn format_bytes(bytes: u64) -> String {
+    const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    if bytes < 1024 {
+        return format!("{bytes} B");
+    }
+    let mut value = bytes as f64;
+    let mut unit = "B";
+    for u in UNITS {
+        if value < 1024.0 {
+            break;
+        }
+        value /= 1024.0;
+        unit = u;
+    }
+    format!("{value:.1} {unit}")
+}
+
+/// The message of [`Error::Memory`]: what the settings need, and what this machine has.
+pub(crate) fn memory_message(setting: &str, bytes: Option<u64>, available: Option<u64>) -> String {
+    let needed = match bytes {
+        Some(b) => format!("{setting} would need {} of memory", format_bytes(b)),
+        None => format!("{setting} would need more than 16 EiB of memory (the size overflows)"),
+    };
+    match (bytes, available) {
+        (Some(b), Some(a)) if b <= a => format!(
+            "{needed}; its allocation failed (this machine has {})",
+            format_bytes(a)
+        ),
+        (_, Some(a)) => format!("{needed}; this machine has {}", format_bytes(a)),
+        (_, None) => format!("{needed}; the allocation failed"),
+    }
+}
 
 impl Error {
     /// Builds an [`Error::InvalidOption`].

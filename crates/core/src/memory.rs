@@ -29,6 +29,7 @@
 
 use std::sync::OnceLock;
 
+pub use crate::error::format_bytes;
 use crate::error::{Error, Result};
 
 /// An overflow-checked number of bytes and the settings it follows from.
@@ -187,43 +188,10 @@ pub fn try_reserve<T>(
     })
 }
 
-/// `bytes` in binary units with three significant digits (`14.9 TiB`).
-pub fn format_bytes(bytes: u64) -> String {
-    const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
-    if bytes < 1024 {
-        return format!("{bytes} B");
-    }
-    let mut value = bytes as f64;
-    let mut unit = "B";
-    for u in UNITS {
-        if value < 1024.0 {
-            break;
-        }
-        value /= 1024.0;
-        unit = u;
-    }
-    format!("{value:.1} {unit}")
-}
-
-/// The message of [`Error::Memory`].
-pub(crate) fn message(setting: &str, bytes: Option<u64>, available: Option<u64>) -> String {
-    let needed = match bytes {
-        Some(b) => format!("{setting} would need {} of memory", format_bytes(b)),
-        None => format!("{setting} would need more than 16 EiB of memory (the size overflows)"),
-    };
-    match (bytes, available) {
-        (Some(b), Some(a)) if b <= a => format!(
-            "{needed}; its allocation failed (this machine has {})",
-            format_bytes(a)
-        ),
-        (_, Some(a)) => format!("{needed}; this machine has {}", format_bytes(a)),
-        (_, None) => format!("{needed}; the allocation failed"),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::memory_message as message;
 
     #[test]
     fn products_are_checked_and_describe_their_settings() {
