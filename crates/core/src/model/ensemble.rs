@@ -46,17 +46,25 @@
 
 use std::time::Instant;
 
+use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
-use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
-use super::nn::{AdamW, Mlp, VarianceHead, Workspace, fast_exp};
+use super::exp::fast_exp;
+use super::nn::{AdamW, Mlp, Workspace};
 use super::{FitReport, MemberPredictions, Model, Prediction, Samples, batch_rows};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
-use crate::memory::{Footprint, Need};
 use crate::seed::derive;
+
+mod config;
+mod scratch;
+mod train;
+
+pub use self::config::{Bootstrap, EnsembleConfig};
+use self::scratch::{HALVES, MIN_HALF_ROWS, Pooled, Scratch, ScratchPool};
+use self::train::{MemberOutcome, TrainSet, normalised_f32};
 
 /// Rows per prediction chunk: fixed (never derived from the thread count) so that results do
 /// not depend on how rayon splits the work.
@@ -67,204 +75,6 @@ mod stream {
     pub const INIT: u64 = 0xE5_0001;
     pub const TRAIN: u64 = 0xE5_0002;
     pub const SPLIT: u64 = 0xE5_0003;
-}
-
-/// How each member's training set is drawn from the data.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-pub enum Bootstrap {
-    /// Every member trains on all rows; diversity comes from initialisation and batch order.
-    None,
-    /// Every row is repeated a Poisson(1) number of times (the online bootstrap).
-    Poisson,
-    /// `n` rows drawn with replacement (PETS).
-    #[default]
-    Resample,
-}
-
-/// Options of [`Ensemble`]. The defaults are the PETS variant of REFERENCE §4 sized as the
-/// benchmark network (`4 → 200 → 200 → 200 → 6` for the cart-pole).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EnsembleConfig {
-    /// Number of members `K` (default 5, as PETS).
-    pub members: usize,
-    /// Widths of the swish hidden layers (default `[200, 200, 200]`, as PETS).
-    pub hidden: Vec<usize>,
-    /// AdamW learning rate (default 1e-3, as PETS; REFERENCE §4 uses 5e-4 with 7 members).
-    pub learning_rate: f64,
-    /// Decoupled weight decay of AdamW (default 1e-4, REFERENCE §4).
-    pub weight_decay: f64,
-    /// Minibatch size (default 64, REFERENCE §4).
-    pub batch_size: usize,
-    /// Passes over each member's training set per fit (default 50, REFERENCE §4).
-    pub epochs: usize,
-    /// Cap on gradient steps per member per fit (default 5000, REFERENCE §4).
-    pub max_steps: usize,
-    /// How members resample the data (default [`Bootstrap::Resample`], PETS).
-    pub bootstrap: Bootstrap,
-    /// Fraction of rows held out (the same rows for every member) to stop each member early
-    /// and keep its best weights; 0 (the default) trains on everything for `epochs`. Ignored
-    /// when it would leave either part empty.
-    pub validation_fraction: f64,
-    /// Epochs without a better held-out loss before a member stops (default 5).
-    pub patience: usize,
-    /// How the network parameterises the variance (default soft-bounded log-variance, PETS).
-    pub variance: VarianceHead,
-    /// Weight of `Σ max − Σ min` of the learned log-variance bounds (default 0.01, PETS).
-    pub logvar_penalty: f64,
-    /// Continue from the current weights when refitting (default `true`).
-    pub warm_start: bool,
-    /// Seed of initialisation, bootstrap, batch order and validation split.
-    pub seed: u64,
-}
-
-impl Default for EnsembleConfig {
-    fn default() -> Self {
-        EnsembleConfig {
-            members: 5,
-            hidden: vec![200, 200, 200],
-            learning_rate: 1e-3,
-            weight_decay: 1e-4,
-            batch_size: 64,
-            epochs: 50,
-            max_steps: 5000,
-            bootstrap: Bootstrap::default(),
-            validation_fraction: 0.0,
-            patience: 5,
-            variance: VarianceHead::default(),
-            logvar_penalty: 0.01,
-            warm_start: true,
-            seed: 0,
-        }
-    }
-}
-
-impl EnsembleConfig {
-    /// Checks every option; the error names the first one out of range.
-    pub fn validate(&self) -> Result<()> {
-        if self.members == 0 {
-            return Err(Error::invalid("members", self.members, "at least 1"));
-        }
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(Error::invalid(
-                "hidden",
-                format!("{:?}", self.hidden),
-                "at least one hidden layer, every width at least 1",
-            ));
-        }
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return Err(Error::invalid(
-                "learning_rate",
-                self.learning_rate,
-                "a finite number > 0",
-            ));
-        }
-        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return Err(Error::invalid(
-                "weight_decay",
-                self.weight_decay,
-                "a finite number >= 0",
-            ));
-        }
-        // AdamW scales the weights by 1 − lr·wd per step: the pair is at fault, not one of them.
-        if self.learning_rate * self.weight_decay >= 1.0 {
-            return Err(Error::invalid(
-                "learning_rate · weight_decay",
-                format!(
-                    "{} · {} = {}",
-                    self.learning_rate,
-                    self.weight_decay,
-                    self.learning_rate * self.weight_decay
-                ),
-                "a product < 1 (AdamW's decay multiplies the weights by 1 − learning_rate · weight_decay)",
-            ));
-        }
-        for (name, value) in [
-            ("batch_size", self.batch_size),
-            ("epochs", self.epochs),
-            ("max_steps", self.max_steps),
-            ("patience", self.patience),
-        ] {
-            if value == 0 {
-                return Err(Error::invalid(name, value, "at least 1"));
-            }
-        }
-        if !(self.validation_fraction.is_finite() && (0.0..1.0).contains(&self.validation_fraction))
-        {
-            return Err(Error::invalid(
-                "validation_fraction",
-                self.validation_fraction,
-                "a number in [0, 1)",
-            ));
-        }
-        if !(self.logvar_penalty.is_finite() && self.logvar_penalty >= 0.0) {
-            return Err(Error::invalid(
-                "logvar_penalty",
-                self.logvar_penalty,
-                "a finite number >= 0",
-            ));
-        }
-        Ok(())
-    }
-
-    /// Parameters of one member for `din` inputs and `dout` outputs (the layout of
-    /// [`Mlp::new`]), `None` when the count overflows.
-    pub fn member_parameters(&self, din: usize, dout: usize) -> Option<u64> {
-        let out = 2 * dout as u64;
-        let widths = std::iter::once(din as u64)
-            .chain(self.hidden.iter().map(|&h| h as u64))
-            .chain(std::iter::once(out));
-        let mut total = 0u64;
-        let mut previous: Option<u64> = None;
-        for w in widths {
-            if let Some(p) = previous {
-                total = total.checked_add(p.checked_mul(w)?.checked_add(w)?)?;
-            }
-            previous = Some(w);
-        }
-        match self.variance {
-            VarianceHead::SoftBoundedLogVar => total.checked_add(out),
-            VarianceHead::Softplus => Some(total),
-        }
-    }
-
-    /// A lower bound of the memory a fit on `rows` rows of `din` inputs and `dout` outputs
-    /// holds: every member's weights with AdamW's two moments, one member's gradient, and the
-    /// training data as `f32` with its row order.
-    pub fn footprint(&self, din: usize, dout: usize, rows: usize) -> Footprint {
-        let mut f = Footprint::default();
-        let hidden = format!("hidden = {:?}", self.hidden);
-        match self
-            .member_parameters(din, dout)
-            .and_then(|p| usize::try_from(p).ok())
-        {
-            Some(p) => {
-                f.add(Need::count(
-                    &format!("ensemble members × parameters per member ({hidden})"),
-                    &[self.members, p],
-                    "parameters (f32 weights and two AdamW moments)",
-                    12,
-                ));
-                f.add(Need::count(
-                    &format!("ensemble gradient ({hidden})"),
-                    &[p],
-                    "parameters",
-                    4,
-                ));
-            }
-            None => {
-                f.add(Need::bytes(
-                    format!(
-                        "ensemble parameters per member ({hidden}, {din} inputs, {dout} outputs)"
-                    ),
-                    None,
-                ));
-            }
-        }
-        let row = (din + dout) * 4 + 8;
-        f.add(Need::count("ensemble training rows", &[rows], "rows", row));
-        f
-    }
 }
 
 /// One network and its optimiser state.
@@ -294,83 +104,6 @@ pub struct Ensemble {
     scratch: ScratchPool,
 }
 
-/// Prediction buffers kept between calls: a planner predicts a few hundred rows a hundred
-/// times per step, and fresh megabyte-sized buffers each time cost page faults and zeroing
-/// (≈ 14 % of an MPC step). Buffers are per chunk and fully overwritten before they are
-/// read, so reuse cannot change a result.
-#[derive(Default)]
-struct ScratchPool(std::sync::Mutex<Vec<Scratch>>);
-
-impl ScratchPool {
-    fn take(&self, net: &Mlp, members: usize) -> Scratch {
-        let reused = self.0.lock().ok().and_then(|mut pool| pool.pop());
-        match reused {
-            Some(s) if s.fits(net, members) => s,
-            _ => Scratch::new(net, members, PREDICT_CHUNK),
-        }
-    }
-
-    fn give(&self, scratch: Scratch) {
-        if let Ok(mut pool) = self.0.lock() {
-            pool.push(scratch);
-        }
-    }
-
-    fn clear(&self) {
-        if let Ok(mut pool) = self.0.lock() {
-            pool.clear();
-        }
-    }
-}
-
-impl Clone for ScratchPool {
-    fn clone(&self) -> Self {
-        ScratchPool::default()
-    }
-}
-
-impl PartialEq for ScratchPool {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Debug for ScratchPool {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("ScratchPool")
-    }
-}
-
-/// A pooled [`Scratch`] that goes back to its pool when dropped.
-struct Pooled<'a> {
-    pool: &'a ScratchPool,
-    scratch: Option<Scratch>,
-}
-
-impl Drop for Pooled<'_> {
-    fn drop(&mut self) {
-        if let Some(s) = self.scratch.take() {
-            self.pool.give(s);
-        }
-    }
-}
-
-/// The training data as the members see it.
-struct TrainSet<'a> {
-    x: &'a [f32],
-    y: &'a [f32],
-    input_dim: usize,
-    output_dim: usize,
-    train: &'a [usize],
-    validation: &'a [usize],
-}
-
-struct MemberOutcome {
-    steps: usize,
-    loss: f64,
-    validation: Option<f64>,
-}
-
 impl Ensemble {
     /// An unfitted ensemble; the options are validated here.
     pub fn new(config: EnsembleConfig) -> Result<Self> {
@@ -378,7 +111,7 @@ impl Ensemble {
         // The smallest network these settings can build (one input, one output, no data):
         // refusing it here keeps `members`/`hidden` too large for this machine from growing
         // memory until the first fit aborts.
-        config.footprint(1, 1, 0).check()?;
+        config.footprint(0, 1, 1).check()?;
         Ok(Ensemble {
             config,
             members: Vec::new(),
@@ -522,195 +255,6 @@ impl Ensemble {
     }
 }
 
-/// Workspaces per member in a prediction's scratch: one per half of a chunk's rows.
-const HALVES: usize = 2;
-/// A chunk splits its rows in halves across members' tasks from this many rows a half.
-const MIN_HALF_ROWS: usize = 16;
-
-/// Per-task buffers for prediction, sized for one chunk.
-struct Scratch {
-    x: Vec<f32>,
-    /// One workspace; [`HALVES`] per member once the scratch has served a call whose members
-    /// run side by side.
-    ws: Vec<Workspace>,
-    stride: usize,
-    /// Per member, its means and its aleatoric variances (`stride` each).
-    means: Vec<f64>,
-    variances: Vec<f64>,
-}
-
-impl Scratch {
-    fn new(net: &Mlp, members: usize, rows: usize) -> Self {
-        let chunk = rows.clamp(1, PREDICT_CHUNK);
-        let stride = chunk * net.output_dim();
-        Scratch {
-            x: vec![0.0; chunk * net.input_dim()],
-            ws: vec![Workspace::new(net, chunk)],
-            stride,
-            means: vec![0.0; members * stride],
-            variances: vec![0.0; members * stride],
-        }
-    }
-
-    /// Whether this buffer serves `members` copies of `net`'s shape.
-    fn fits(&self, net: &Mlp, members: usize) -> bool {
-        !self.ws.is_empty()
-            && self.ws.iter().all(|ws| ws.fits(net, PREDICT_CHUNK))
-            && self.x.len() == PREDICT_CHUNK * net.input_dim()
-            && self.stride == PREDICT_CHUNK * net.output_dim()
-            && self.means.len() == members * self.stride
-    }
-
-    fn normalise(&mut self, norm: &Standardizer, x: &[f64]) {
-        let d = norm.dim();
-        for (row, dst) in x.chunks_exact(d).zip(self.x.chunks_exact_mut(d)) {
-            for (((v, out), m), s) in row.iter().zip(dst).zip(norm.mean()).zip(norm.scale()) {
-                *out = ((v - m) / s) as f32;
-            }
-        }
-    }
-}
-
-impl Member {
-    fn train(&mut self, data: &TrainSet<'_>, config: &EnsembleConfig, seed: u64) -> MemberOutcome {
-        let mut rng = StdRng::seed_from_u64(seed);
-        let mut order = bootstrap(data.train, config.bootstrap, &mut rng);
-        if order.is_empty() {
-            // A Poisson draw can miss every row of a tiny set.
-            order = data.train.to_vec();
-        }
-        let (din, dout) = (data.input_dim, data.output_dim);
-        let batch = config
-            .batch_size
-            .min(order.len().max(data.validation.len()));
-        let mut ws = Workspace::new(&self.net, batch);
-        let mut xb = vec![0.0f32; batch * din];
-        let mut yb = vec![0.0f32; batch * dout];
-        let (lr, wd) = (config.learning_rate as f32, config.weight_decay as f32);
-        let penalty = config.logvar_penalty as f32;
-        let decay_len = self.net.dense_len();
-        let mut steps = 0;
-        let mut last_loss = f64::NAN;
-        let mut best: Option<(f64, Vec<f32>)> = None;
-        let mut since_best = 0;
-        'epochs: for _ in 0..config.epochs {
-            order.shuffle(&mut rng);
-            let (mut total, mut seen) = (0.0f64, 0usize);
-            for rows in order.chunks(batch) {
-                if steps >= config.max_steps {
-                    if seen > 0 {
-                        last_loss = total / seen as f64;
-                    }
-                    break 'epochs;
-                }
-                gather(data, rows, &mut xb, &mut yb);
-                let loss = self
-                    .net
-                    .loss_and_grad(&xb, &yb, rows.len(), penalty, &mut ws);
-                let nll = loss - self.net.bounds_penalty(penalty);
-                self.opt
-                    .step(self.net.params_mut(), &ws.grads, lr, wd, decay_len);
-                steps += 1;
-                total += nll as f64 * rows.len() as f64;
-                seen += rows.len();
-            }
-            last_loss = total / seen.max(1) as f64;
-            if !last_loss.is_finite() {
-                break;
-            }
-            if !data.validation.is_empty() {
-                let loss = self.evaluate(data, data.validation, &mut ws, &mut xb, &mut yb);
-                match &mut best {
-                    Some((best_loss, _)) if loss >= *best_loss => {
-                        since_best += 1;
-                        if since_best >= config.patience {
-                            break;
-                        }
-                    }
-                    _ => {
-                        best = Some((loss, self.net.params().to_vec()));
-                        since_best = 0;
-                    }
-                }
-            }
-        }
-        let validation = best.map(|(loss, params)| {
-            self.net.params_mut().copy_from_slice(&params);
-            loss
-        });
-        MemberOutcome {
-            steps,
-            loss: last_loss,
-            validation,
-        }
-    }
-
-    /// Mean NLL per row on `rows`, evaluated in batches of the workspace size.
-    fn evaluate(
-        &self,
-        data: &TrainSet<'_>,
-        rows: &[usize],
-        ws: &mut Workspace,
-        xb: &mut [f32],
-        yb: &mut [f32],
-    ) -> f64 {
-        let mut total = 0.0f64;
-        for chunk in rows.chunks(ws.rows()) {
-            gather(data, chunk, xb, yb);
-            self.net.forward(xb, chunk.len(), ws, false);
-            total += self.net.nll(yb, chunk.len(), ws) as f64 * chunk.len() as f64;
-        }
-        total / rows.len().max(1) as f64
-    }
-}
-
-/// Copies rows `rows` of the training set into the batch buffers.
-fn gather(data: &TrainSet<'_>, rows: &[usize], xb: &mut [f32], yb: &mut [f32]) {
-    let (din, dout) = (data.input_dim, data.output_dim);
-    for (b, &r) in rows.iter().enumerate() {
-        xb[b * din..(b + 1) * din].copy_from_slice(&data.x[r * din..(r + 1) * din]);
-        yb[b * dout..(b + 1) * dout].copy_from_slice(&data.y[r * dout..(r + 1) * dout]);
-    }
-}
-
-/// A member's training rows (indices into the data, repeated as the bootstrap draws them).
-fn bootstrap(train: &[usize], kind: Bootstrap, rng: &mut StdRng) -> Vec<usize> {
-    match kind {
-        Bootstrap::None => train.to_vec(),
-        Bootstrap::Resample => (0..train.len())
-            .map(|_| train[rng.random_range(0..train.len())])
-            .collect(),
-        Bootstrap::Poisson => {
-            // Knuth's multiplication method; the mean is 1, so a few uniforms per row.
-            let limit = (-1.0f64).exp();
-            let mut out = Vec::with_capacity(train.len());
-            for &row in train {
-                let mut p: f64 = rng.random();
-                while p > limit {
-                    out.push(row);
-                    p *= rng.random::<f64>();
-                }
-            }
-            out
-        }
-    }
-}
-
-/// Standardises `values` (`dim` columns) and converts them to `f32`, rejecting values that
-/// overflow.
-fn normalised_f32(norm: &Standardizer, values: &[f64], what: &'static str) -> Result<Vec<f32>> {
-    let mut buffer = values.to_vec();
-    norm.transform(&mut buffer)?;
-    let out: Vec<f32> = buffer.iter().map(|&v| v as f32).collect();
-    if let Some(index) = out.iter().position(|v| !v.is_finite()) {
-        return Err(Error::Numerical {
-            what,
-            reason: format!("normalised value at index {index} does not fit in f32"),
-        });
-    }
-    Ok(out)
-}
-
 impl Model for Ensemble {
     fn name(&self) -> &'static str {
         "ensemble"
@@ -727,7 +271,7 @@ impl Model for Ensemble {
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let (din, dout, n) = (data.input_dim(), data.output_dim(), data.len());
-        self.config.footprint(din, dout, n).check()?;
+        self.config.footprint(n, din, dout).check()?;
         let inputs = Standardizer::fit(data.inputs(), din)?;
         let targets = Standardizer::fit(data.targets(), dout)?;
         let x = normalised_f32(&inputs, data.inputs(), "ensemble inputs")?;
@@ -943,6 +487,7 @@ impl Model for Ensemble {
 
 #[cfg(test)]
 mod tests {
+    use super::train::bootstrap;
     use super::*;
 
     #[test]

@@ -4,21 +4,10 @@
 //! lengthscale derivatives of the form `∂k/∂log ℓ_d = g(r) · (x_d − x'_d)² / ℓ_d²`, which lets
 //! the marginal-likelihood gradient be accumulated in one pass over the kernel matrix.
 
-use super::simd;
+use super::kernel_matrix;
 use crate::error::{Error, Result};
 
-crate::name_enum! {
-    /// The kernel family.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-    pub enum KernelKind as "kernel" {
-        /// Squared exponential: `σ_f² exp(−r²/2)`. Infinitely smooth.
-        #[default]
-        Rbf => "rbf" | "se" | "squared-exponential",
-        /// Matérn ν = 5/2: `σ_f² (1 + √5 r + 5r²/3) exp(−√5 r)`. Twice differentiable, less
-        /// prone to over-smoothing sharp dynamics such as speed limits.
-        Matern52 => "matern52" | "matern-5/2" | "matern",
-    }
-}
+pub use super::kernel_matrix::KernelKind;
 
 const SQRT5: f64 = 2.236_067_977_499_79;
 
@@ -78,7 +67,7 @@ impl Kernel {
     /// The kernel as a function of the squared scaled distance.
     #[inline]
     pub fn of_r2(&self, r2: f64) -> f64 {
-        simd::kernel_of_r2(self.kind, self.variance, r2)
+        kernel_matrix::kernel_of_r2(self.kind, self.variance, r2)
     }
 
     /// `g(r)` with `∂k/∂log ℓ_d = g(r) · r_d²`, from `r²` and the kernel value `k` (no second
@@ -148,10 +137,10 @@ impl Kernel {
     }
 
     /// Writes `k(a_i, b_j)` for scaled points `a`, given dimension-major (`d × n_a`, see
-    /// [`simd::transpose`]), and scaled rows `b` into column `j` of a column-major
+    /// [`kernel_matrix::transpose`]), and scaled rows `b` into column `j` of a column-major
     /// `n_a × n_b` buffer: `out[j * n_a + i]`.
     pub(crate) fn cross_scaled(&self, a_t: &[f64], b: &[f64], out: &mut [f64]) {
-        simd::cross_kernel(self.kind, self.variance, a_t, b, self.dim(), out, false);
+        kernel_matrix::cross_kernel(self.kind, self.variance, a_t, b, self.dim(), out, false);
     }
 
     /// Kernel matrix `k(x_i, x_j)` for unscaled rows, column-major (symmetric, so also
@@ -160,7 +149,7 @@ impl Kernel {
         let s = self.scale_inputs(inputs);
         let n = s.len() / self.dim();
         let mut out = vec![0.0; n * n];
-        self.cross_scaled(&simd::transpose(&s, self.dim()), &s, &mut out);
+        self.cross_scaled(&kernel_matrix::transpose(&s, self.dim()), &s, &mut out);
         out
     }
 }
@@ -223,7 +212,7 @@ mod tests {
     #[test]
     fn weighted_gradient_jacobian_matches_finite_differences() {
         let t_rows = [0.3, -0.7, 1.1, 0.2, -0.5, 0.5];
-        let t = simd::transpose(&t_rows, 2);
+        let t = kernel_matrix::transpose(&t_rows, 2);
         let w = [0.7, -1.3, 0.4];
         // The second query sits on a training point, where Matérn's r is 0.
         for s in [[0.1, 0.4], [1.1, 0.2]] {

@@ -10,12 +10,13 @@
 pub mod any;
 pub mod calibrate;
 pub mod ensemble;
+pub(crate) mod exp;
 pub mod gp;
 pub mod kernel;
+pub(crate) mod kernel_matrix;
 pub(crate) mod linalg;
 pub mod nn;
 pub mod optim;
-pub(crate) mod simd;
 pub mod spec;
 
 pub use any::AnyModel;

@@ -63,7 +63,7 @@ impl ModelSpec {
         match self.kind {
             ModelKind::Gp => self.gp.footprint(rows, din, dout),
             ModelKind::SparseGp => self.sparse_gp.footprint(rows, din, dout),
-            ModelKind::Ensemble => self.ensemble.footprint(din, dout, rows),
+            ModelKind::Ensemble => self.ensemble.footprint(rows, din, dout),
         }
     }
 

@@ -37,7 +37,7 @@ use super::predict::{Names, Normalised, predict_chunked};
 use crate::data::Standardizer;
 use crate::error::{Error, Result};
 use crate::model::{FitReport, Model, Prediction, Samples};
-use crate::model::{linalg, simd};
+use crate::model::{kernel_matrix, linalg};
 
 /// The posterior of one output: factor of `K + (σ_n² + jitter) I` and `α = (K + …)⁻¹ y`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -353,7 +353,7 @@ fn posterior(
     let (chol, jitter) = factor_with_jitter(&h.kernel, &s, h.noise_variance, max_jitter)?;
     let (alpha, nlml) = solve_alpha(&chol, y.len(), y);
     Ok(Posterior {
-        scaled_t: simd::transpose(&s, d),
+        scaled_t: kernel_matrix::transpose(&s, d),
         chol,
         alpha,
         jitter,
@@ -379,7 +379,7 @@ fn extend_posterior(
     // V = L₁₁⁻¹ K₁₂ (n × m), column-major.
     let mut v = vec![0.0; n * m];
     h.kernel
-        .cross_scaled(&simd::transpose(s_old, d), s_new, &mut v);
+        .cross_scaled(&kernel_matrix::transpose(s_old, d), s_new, &mut v);
     linalg::solve_lower(&old.chol, n, &mut v, m);
     // S = K₂₂ + (σ² + jitter) I − Vᵀ V.
     let mut schur = gram(&h.kernel, s_new);
@@ -405,7 +405,7 @@ fn extend_posterior(
     }
     let (alpha, nlml) = solve_alpha(&chol, total, y);
     Ok(Posterior {
-        scaled_t: simd::transpose(&s, d),
+        scaled_t: kernel_matrix::transpose(&s, d),
         chol,
         alpha,
         jitter: old.jitter,
@@ -500,7 +500,7 @@ impl GaussianProcess {
                     h.kernel.scale_inputs_into(&mut s);
                     h.kernel.cross_scaled(&p.scaled_t, &s, &mut kc);
                     for (i, col) in kc.chunks_exact(n).enumerate() {
-                        mean[i * m + j] = simd::dot(col, &p.alpha);
+                        mean[i * m + j] = kernel_matrix::dot(col, &p.alpha);
                     }
                     if !with_std {
                         continue;
@@ -509,7 +509,7 @@ impl GaussianProcess {
                     let prior = h.kernel.diag();
                     let noise_std = (h.noise_variance + p.jitter).sqrt();
                     for (i, col) in kc.chunks_exact(n).enumerate() {
-                        let explained = simd::dot(col, col);
+                        let explained = kernel_matrix::dot(col, col);
                         ep[i * m + j] = (prior - explained).max(0.0).sqrt();
                         al[i * m + j] = noise_std;
                     }

@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::model::kernel::Kernel;
-use crate::model::{linalg, simd};
+use crate::model::{kernel_matrix, linalg};
 
 /// The lower triangle (with the diagonal) of the `n × n` column-major kernel matrix of scaled
 /// rows `s`; the strict upper triangle is zero.
@@ -10,10 +10,10 @@ pub(super) fn gram(kernel: &Kernel, s: &[f64]) -> Vec<f64> {
     let d = kernel.dim();
     let n = s.len() / d;
     let mut out = vec![0.0; n * n];
-    simd::cross_kernel(
+    kernel_matrix::cross_kernel(
         kernel.kind,
         kernel.variance,
-        &simd::transpose(s, d),
+        &kernel_matrix::transpose(s, d),
         s,
         d,
         &mut out,

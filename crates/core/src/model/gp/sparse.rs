@@ -53,7 +53,7 @@ use crate::error::{Error, Result};
 use crate::memory::{Footprint, Need};
 use crate::model::kernel::Kernel;
 use crate::model::{FitReport, Model, Prediction, Samples};
-use crate::model::{linalg, simd};
+use crate::model::{kernel_matrix, linalg};
 
 /// Settings of the sparse GP.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -239,7 +239,7 @@ fn pivoted_cholesky(
 ) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
     let d = kernel.dim();
     let n = s.len() / d;
-    let s_t = simd::transpose(s, d);
+    let s_t = kernel_matrix::transpose(s, d);
     let mut residual = vec![kernel.diag(); n];
     let mut g: Vec<f64> = Vec::with_capacity(n * m.min(n));
     let mut chosen = Vec::with_capacity(m.min(n));
@@ -342,7 +342,7 @@ fn fit_output(
         .iter()
         .flat_map(|&p| s[p * d..(p + 1) * d].iter().copied())
         .collect();
-    let inducing = simd::transpose(&inducing_rows, d);
+    let inducing = kernel_matrix::transpose(&inducing_rows, d);
     Ok(SparseOutput {
         inducing,
         indices,
@@ -488,7 +488,7 @@ impl SparseGaussianProcess {
                     h.kernel.cross_scaled(&o.inducing, &s, &mut km);
                     for i in 0..c {
                         let col = &km[i * m..(i + 1) * m];
-                        mean[i * outputs + j] = simd::dot(col, &o.weights);
+                        mean[i * outputs + j] = kernel_matrix::dot(col, &o.weights);
                     }
                     if !with_std {
                         continue;
@@ -506,8 +506,8 @@ impl SparseGaussianProcess {
                     for i in 0..c {
                         let g = &km[i * m..(i + 1) * m];
                         let b = &rk[i * m..(i + 1) * m];
-                        let nystrom = (prior - simd::dot(g, g)).max(0.0);
-                        ep[i * outputs + j] = (nystrom + simd::dot(b, b)).sqrt();
+                        let nystrom = (prior - kernel_matrix::dot(g, g)).max(0.0);
+                        ep[i * outputs + j] = (nystrom + kernel_matrix::dot(b, b)).sqrt();
                         al[i * outputs + j] = noise_std;
                     }
                 }

@@ -1,47 +1,29 @@
-//! Vectorised kernel evaluation: squared distances from dimension-major training data and a
-//! branch-free `exp`, compiled for the best instruction set found at run time (through pulp's
-//! dispatch) so that kernel matrices are not bound by `libm`'s scalar `exp`.
+//! Kernel matrices: the kernel families as functions of `r²` and their vectorised evaluation
+//! from dimension-major training data, compiled for the best instruction set found at run
+//! time (through pulp's dispatch), with the branch-free `exp` of [`super::exp`] so that they
+//! are not bound by `libm`'s scalar `exp`.
 //!
 //! Every routine here is deterministic: the same inputs give the same bits on one machine,
 //! whatever thread calls it.
 
 use pulp::{Arch, Simd, WithSimd};
 
-use super::kernel::KernelKind;
+use super::exp::exp_nonpositive;
+
+crate::name_enum! {
+    /// The kernel family.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+    pub enum KernelKind as "kernel" {
+        /// Squared exponential: `σ_f² exp(−r²/2)`. Infinitely smooth.
+        #[default]
+        Rbf => "rbf" | "se" | "squared-exponential",
+        /// Matérn ν = 5/2: `σ_f² (1 + √5 r + 5r²/3) exp(−√5 r)`. Twice differentiable, less
+        /// prone to over-smoothing sharp dynamics such as speed limits.
+        Matern52 => "matern52" | "matern-5/2" | "matern",
+    }
+}
 
 const SQRT5: f64 = 2.236_067_977_499_79;
-
-/// `eˣ` for `x ≤ 0` (larger values are not needed by stationary kernels and are clamped to
-/// 0), accurate to about 2 ulp; results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`.
-#[inline(always)]
-pub(crate) fn exp_nonpositive(x: f64) -> f64 {
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // 1.5 · 2⁵²: adding it rounds to an integer held in the low mantissa bits.
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let x = x.clamp(-708.0, 0.0);
-    let t = x * LOG2E + MAGIC;
-    let k = t - MAGIC;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    // Taylor series of eʳ to degree 12 on |r| ≤ ln2/2: truncation below 2·10⁻¹⁶.
-    let mut p = 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // 2ᵏ from the integer in t's low bits: (k + 1023) in the exponent field.
-    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
-    p * scale
-}
 
 /// The kernel as a function of `r²`.
 #[inline(always)]
@@ -163,21 +145,6 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn exp_matches_the_standard_library_to_a_few_ulp() {
-        let mut worst: f64 = 0.0;
-        for i in 0..200_000 {
-            let x = -(i as f64) * 700.0 / 200_000.0 - 1e-9 * (i % 7) as f64;
-            let want = x.exp();
-            let got = exp_nonpositive(x);
-            worst = worst.max(((got - want) / want).abs());
-        }
-        assert!(worst < 5e-16, "worst relative error {worst}");
-        assert_eq!(exp_nonpositive(0.0), 1.0);
-        assert!(exp_nonpositive(-1e6) >= 0.0 && exp_nonpositive(-1e6) < 1e-300);
-        assert_eq!(exp_nonpositive(3.0), 1.0);
-    }
 
     #[test]
     fn cross_and_gram_agree_with_direct_evaluation() {

@@ -1,0 +1,220 @@
+//! Branch-free `eˣ` in the two precisions the models use: f32 for the networks of the
+//! ensemble, f64 for the kernels of the GPs.
+//!
+//! Both follow the same recipe, so that loops over them vectorise instead of calling libm's
+//! scalar `exp` once per element: clamp `x` into the range the result is needed on; split
+//! `x = n ln2 + r` with `n = round(x / ln2)` found by adding `1.5 · 2^(mantissa bits)` (in that
+//! binade a float's low bits are `n` itself, so no saturating float-to-int cast is needed) and
+//! `ln2` split into a high and a low part so that `r` keeps its precision; approximate `eʳ` on
+//! `|r| ≤ ln2/2` by a polynomial in Horner form; and scale by `2ⁿ` written straight into the
+//! exponent field. They differ where the precision does: f32 uses Cephes' degree-5 minimax
+//! polynomial for `expf`, f64 the Taylor series to degree 12; the f64 one serves only the
+//! stationary kernels, which need `x ≤ 0`. One generic body would change either's operations,
+//! and so its bits.
+
+/// `eˣ` to about 2 ulp for `x` in `[−87, 88]` (clamped outside), written branch-free so that
+/// loops over it vectorise; libm's `expf` is a call per element and dominated the forward pass.
+#[inline(always)]
+pub(crate) fn fast_exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.clamp(-87.0, 88.0);
+    // n = round(x / ln 2) via the 1.5·2²³ trick: in [2²³, 2²⁴) the float's low bits are n
+    // itself, so the integer exponent needs no (saturating, scalar) float-to-int cast.
+    let magic = 12_582_912.0f32;
+    let shifted = x * LOG2E + magic;
+    let n = shifted - magic;
+    let ni = shifted.to_bits().wrapping_sub(magic.to_bits());
+    let r = x - n * LN2_HI - n * LN2_LO;
+    // Minimax polynomial for eʳ on |r| ≤ ln2/2 (Cephes expf coefficients).
+    let p = 1.987_569_1e-4f32;
+    let p = p * r + 1.398_199_9e-3;
+    let p = p * r + 8.333_452e-3;
+    let p = p * r + 4.166_579_6e-2;
+    let p = p * r + 1.666_666_5e-1;
+    let p = p * r + 5e-1;
+    let er = p * r * r + r + 1.0;
+    let scale = f32::from_bits(ni.wrapping_add(127) << 23);
+    er * scale
+}
+
+/// `eˣ` for `x ≤ 0` (larger values are not needed by stationary kernels and are clamped to
+/// 0), accurate to about 2 ulp; results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`.
+#[inline(always)]
+pub(crate) fn exp_nonpositive(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // 1.5 · 2⁵²: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    let x = x.clamp(-708.0, 0.0);
+    let t = x * LOG2E + MAGIC;
+    let k = t - MAGIC;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Taylor series of eʳ to degree 12 on |r| ≤ ln2/2: truncation below 2·10⁻¹⁶.
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    // 2ᵏ from the integer in t's low bits: (k + 1023) in the exponent field.
+    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
+    p * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The f32 `exp` of the network code before the two were merged, verbatim: the reference
+    /// whose bits the merged one must reproduce.
+    fn old_fast_exp(x: f32) -> f32 {
+        const LOG2E: f32 = std::f32::consts::LOG2_E;
+        const LN2_HI: f32 = 0.693_359_4;
+        const LN2_LO: f32 = -2.121_944_4e-4;
+        let x = x.clamp(-87.0, 88.0);
+        let magic = 12_582_912.0f32;
+        let shifted = x * LOG2E + magic;
+        let n = shifted - magic;
+        let ni = shifted.to_bits().wrapping_sub(magic.to_bits());
+        let r = x - n * LN2_HI - n * LN2_LO;
+        let p = 1.987_569_1e-4f32;
+        let p = p * r + 1.398_199_9e-3;
+        let p = p * r + 8.333_452e-3;
+        let p = p * r + 4.166_579_6e-2;
+        let p = p * r + 1.666_666_5e-1;
+        let p = p * r + 5e-1;
+        let er = p * r * r + r + 1.0;
+        let scale = f32::from_bits(ni.wrapping_add(127) << 23);
+        er * scale
+    }
+
+    /// The f64 `exp` of the kernel code before the two were merged, verbatim.
+    fn old_exp_nonpositive(x: f64) -> f64 {
+        const LOG2E: f64 = std::f64::consts::LOG2_E;
+        const LN2_HI: f64 = 0.693_147_180_369_123_8;
+        const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
+        let x = x.clamp(-708.0, 0.0);
+        let t = x * LOG2E + MAGIC;
+        let k = t - MAGIC;
+        let r = (x - k * LN2_HI) - k * LN2_LO;
+        let mut p = 1.0 / 479_001_600.0;
+        p = p * r + 1.0 / 39_916_800.0;
+        p = p * r + 1.0 / 3_628_800.0;
+        p = p * r + 1.0 / 362_880.0;
+        p = p * r + 1.0 / 40_320.0;
+        p = p * r + 1.0 / 5_040.0;
+        p = p * r + 1.0 / 720.0;
+        p = p * r + 1.0 / 120.0;
+        p = p * r + 1.0 / 24.0;
+        p = p * r + 1.0 / 6.0;
+        p = p * r + 0.5;
+        p = p * r + 1.0;
+        p = p * r + 1.0;
+        let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
+        p * scale
+    }
+
+    #[test]
+    fn f32_exp_reproduces_the_old_bits() {
+        // A fine grid across and beyond the clamp range, the clamp edges, the specials, and
+        // every float of one binade near 0 (where the rounding of n changes most often).
+        let grid = (-2_000_000..=2_000_000).map(|i| i as f32 * 5e-5);
+        let edges = [
+            -1e4,
+            -87.5,
+            -87.0,
+            -86.999_99,
+            0.0,
+            -0.0,
+            87.999_99,
+            88.0,
+            88.5,
+            1e4,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        let binade = (0..1u32 << 23).map(|m| f32::from_bits((126 << 23) | m));
+        for x in grid
+            .chain(edges)
+            .chain(binade.clone())
+            .chain(binade.map(|x| -x))
+        {
+            assert_eq!(
+                fast_exp(x).to_bits(),
+                old_fast_exp(x).to_bits(),
+                "x = {x:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn f64_exp_reproduces_the_old_bits() {
+        let grid = (0..=4_000_000).map(|i| -(i as f64) * 710.0 / 4_000_000.0);
+        let jittered =
+            (0..200_000).map(|i| -(i as f64) * 700.0 / 200_000.0 - 1e-9 * (i % 7) as f64);
+        let edges = [
+            0.0,
+            -0.0,
+            3.0,
+            1e300,
+            -1e-300,
+            -707.999,
+            -708.0,
+            -708.5,
+            -1e6,
+            f64::NEG_INFINITY,
+            -f64::MIN_POSITIVE,
+            -0.5 * std::f64::consts::LN_2,
+            0.5 * -std::f64::consts::LN_2,
+        ];
+        for x in grid.chain(jittered).chain(edges) {
+            assert_eq!(
+                exp_nonpositive(x).to_bits(),
+                old_exp_nonpositive(x).to_bits(),
+                "x = {x:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        let mut worst = 0.0f32;
+        let mut x = -80.0f32;
+        while x < 80.0 {
+            let rel = (fast_exp(x) - x.exp()).abs() / x.exp();
+            worst = worst.max(rel);
+            x += 0.0137;
+        }
+        assert!(worst < 1e-6, "relative error {worst}");
+        assert!(fast_exp(-1e4) >= 0.0 && fast_exp(1e4).is_finite());
+        assert_eq!(fast_exp(0.0), 1.0);
+    }
+
+    #[test]
+    fn exp_matches_the_standard_library_to_a_few_ulp() {
+        let mut worst: f64 = 0.0;
+        for i in 0..200_000 {
+            let x = -(i as f64) * 700.0 / 200_000.0 - 1e-9 * (i % 7) as f64;
+            let want = x.exp();
+            let got = exp_nonpositive(x);
+            worst = worst.max(((got - want) / want).abs());
+        }
+        assert!(worst < 5e-16, "worst relative error {worst}");
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert!(exp_nonpositive(-1e6) >= 0.0 && exp_nonpositive(-1e6) < 1e-300);
+        assert_eq!(exp_nonpositive(3.0), 1.0);
+    }
+}
