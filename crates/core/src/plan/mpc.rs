@@ -16,131 +16,14 @@ use std::time::Instant;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use super::icem::{Icem, IcemConfig};
+use super::icem::Icem;
+use super::mpc_config::MpcConfig;
+use super::objective::{Objective, Strategy};
 use super::rollout::Rollout;
-use super::safety::Safety;
 use crate::error::{Error, Result};
-use crate::model::{Model, Prediction};
+use crate::model::Model;
 use crate::system::Bounds;
 use crate::task::Task;
-
-crate::name_enum! {
-    /// How actions (and hallucinated noise η) are chosen. [`Strategy::ALL`] is the order
-    /// tables list them in.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-    pub enum Strategy as "strategy" {
-        /// Optimistic active exploration: actions and η optimised jointly for information gain.
-        Opax => "opax",
-        /// Optimistic random exploration: η drawn uniformly per candidate and step, never
-        /// optimised.
-        Orx => "orx",
-        /// Information gain on the mean model (η = 0).
-        Mean => "mean",
-        /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
-        /// information gain from the members' disagreement.
-        Pets => "pets",
-        /// Uniform random actions, no planning.
-        Random => "random",
-        /// H-UCRL: a task's reward with actions and η optimised jointly (optimism for a task;
-        /// the explorer's `exploration_task` names it).
-        Hucrl => "hucrl",
-    }
-}
-
-impl Strategy {
-    /// `true` when η is part of the optimised sequence.
-    pub fn optimises_eta(self) -> bool {
-        matches!(self, Strategy::Opax | Strategy::Hucrl)
-    }
-
-    /// `true` when the strategy plans a task's reward rather than a reward-free objective.
-    pub fn plans_task(self) -> bool {
-        self == Strategy::Hucrl
-    }
-}
-
-/// The information-gain reward of row `row` of a prediction:
-/// `Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`.
-pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
-    let d = p.dim();
-    let ep = &p.epistemic_std[row * d..(row + 1) * d];
-    let al = &p.aleatoric_std[row * d..(row + 1) * d];
-    ep.iter()
-        .zip(al)
-        .map(|(e, a)| {
-            let a = a.max(floor);
-            0.5 * (1.0 + (e * e) / (a * a)).ln()
-        })
-        .sum()
-}
-
-/// What a rollout accumulates.
-#[derive(Clone, Copy)]
-pub enum Objective<'a> {
-    /// The information-gain bound (exploration).
-    InformationGain,
-    /// A task's reward (H-UCRL and zero-shot control).
-    Task(&'a dyn Task),
-}
-
-/// MPC settings.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct MpcConfig {
-    /// The planner.
-    pub icem: IcemConfig,
-    /// Optimism scale β (multiplies the calibration scale α).
-    pub beta: f64,
-    /// Lower bound on σ_al in the information-gain ratio, in target units.
-    pub noise_floor: f64,
-    /// Rollouts per candidate; the candidate's score is their mean. Particles differ only
-    /// through `sample_aleatoric` (and ORX's and PETS's draws), so more than one is useful
-    /// only with it.
-    pub particles: usize,
-    /// Add `σ_al ∘ ε`, ε ~ N(0, I), to every predicted step (the reference's particles).
-    /// Off by default: one mean-propagated particle (REFERENCE §3's point about its ten nearly
-    /// identical particles).
-    pub sample_aleatoric: bool,
-    /// State constraints to respect while planning (safe exploration); none by default.
-    pub safety: Option<Safety>,
-}
-
-impl Default for MpcConfig {
-    fn default() -> Self {
-        MpcConfig {
-            icem: IcemConfig::default(),
-            beta: 1.0,
-            noise_floor: 1e-3,
-            particles: 1,
-            sample_aleatoric: false,
-            safety: None,
-        }
-    }
-}
-
-impl MpcConfig {
-    /// Checks every field.
-    pub fn validate(&self) -> Result<()> {
-        self.icem.validate().map_err(|e| e.within("icem"))?;
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            return Err(Error::invalid("beta", self.beta, "a finite number >= 0"));
-        }
-        if !(self.noise_floor.is_finite() && self.noise_floor > 0.0) {
-            return Err(Error::invalid(
-                "noise_floor",
-                self.noise_floor,
-                "a finite number > 0",
-            ));
-        }
-        if self.particles == 0 {
-            return Err(Error::invalid("particles", 0, "at least 1"));
-        }
-        if let Some(safety) = &self.safety {
-            safety.validate(None).map_err(|e| e.within("safety"))?;
-        }
-        Ok(())
-    }
-}
 
 /// One control decision.
 #[derive(Debug, Clone, PartialEq)]

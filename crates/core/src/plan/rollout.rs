@@ -6,7 +6,8 @@ use rand::RngExt;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::mpc::{MpcConfig, Objective, Strategy, information_gain};
+use super::mpc_config::MpcConfig;
+use super::objective::{Objective, Strategy, information_gain};
 use crate::error::{Error, Result};
 use crate::model::{MemberPredictions, Model, Prediction};
 

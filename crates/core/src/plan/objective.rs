@@ -1,0 +1,63 @@
+//! The exploration strategies and what a rollout accumulates (information gain or a task).
+
+use crate::model::Prediction;
+use crate::task::Task;
+
+crate::name_enum! {
+    /// How actions (and hallucinated noise η) are chosen. [`Strategy::ALL`] is the order
+    /// tables list them in.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+    pub enum Strategy as "strategy" {
+        /// Optimistic active exploration: actions and η optimised jointly for information gain.
+        Opax => "opax",
+        /// Optimistic random exploration: η drawn uniformly per candidate and step, never
+        /// optimised.
+        Orx => "orx",
+        /// Information gain on the mean model (η = 0).
+        Mean => "mean",
+        /// PETS-style: each candidate follows a random ensemble member per step (TS-1);
+        /// information gain from the members' disagreement.
+        Pets => "pets",
+        /// Uniform random actions, no planning.
+        Random => "random",
+        /// H-UCRL: a task's reward with actions and η optimised jointly (optimism for a task;
+        /// the explorer's `exploration_task` names it).
+        Hucrl => "hucrl",
+    }
+}
+
+impl Strategy {
+    /// `true` when η is part of the optimised sequence.
+    pub fn optimises_eta(self) -> bool {
+        matches!(self, Strategy::Opax | Strategy::Hucrl)
+    }
+
+    /// `true` when the strategy plans a task's reward rather than a reward-free objective.
+    pub fn plans_task(self) -> bool {
+        self == Strategy::Hucrl
+    }
+}
+
+/// The information-gain reward of row `row` of a prediction:
+/// `Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`.
+pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
+    let d = p.dim();
+    let ep = &p.epistemic_std[row * d..(row + 1) * d];
+    let al = &p.aleatoric_std[row * d..(row + 1) * d];
+    ep.iter()
+        .zip(al)
+        .map(|(e, a)| {
+            let a = a.max(floor);
+            0.5 * (1.0 + (e * e) / (a * a)).ln()
+        })
+        .sum()
+}
+
+/// What a rollout accumulates.
+#[derive(Clone, Copy)]
+pub enum Objective<'a> {
+    /// The information-gain bound (exploration).
+    InformationGain,
+    /// A task's reward (H-UCRL and zero-shot control).
+    Task(&'a dyn Task),
+}
