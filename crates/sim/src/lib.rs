@@ -26,21 +26,20 @@
 //! ```
 
 pub mod cartpole;
-pub mod env;
 pub mod error;
 pub mod noise;
 pub mod ode;
 pub mod pendulum;
 pub mod randomize;
+pub mod systems;
 pub mod tasks;
 pub mod truth;
 mod world;
 
 pub use cartpole::{CartPole, CartPoleConfig, CartPoleParams, CartPoleStart, TrackMode};
-pub use env::EnvKind;
 pub use error::{Error, Result};
 pub use noise::ObservationNoise;
 pub use pendulum::{Pendulum, PendulumConfig, PendulumParams, PendulumStart};
 pub use randomize::{Multiplier, Randomization};
+pub use systems::{EnvKind, SystemConfig};
 pub use tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
-pub use truth::SystemConfig;

@@ -10,52 +10,20 @@ use rfx_core::explore::{EvaluationSet, SigmaMap};
 use rfx_core::{Step, System, Task};
 
 use crate::cartpole::{CartPole, CartPoleConfig};
-use crate::env::EnvKind;
 use crate::error::{Error, Result};
 use crate::pendulum::{Pendulum, PendulumConfig};
 use crate::randomize::Randomization;
+use crate::systems::SystemConfig;
 
 /// Points stepped on one fresh simulator. Setting a state moves the chain from the one before
 /// (in f32), so the chunks are fixed, not sized by the thread count: the same points give the
 /// same bits with any number of threads.
 const CHUNK: usize = 256;
 
-/// A built-in system with its settings.
-#[derive(Debug, Clone, PartialEq)]
-pub enum SystemConfig {
-    /// The pendulum.
-    Pendulum(PendulumConfig),
-    /// The cart-pole.
-    CartPole(CartPoleConfig),
-}
-
 impl SystemConfig {
-    /// `env` with its default settings (those of [`EnvKind::make`]).
-    pub fn default_for(env: EnvKind) -> Self {
-        match env {
-            EnvKind::Pendulum => SystemConfig::Pendulum(PendulumConfig::default()),
-            EnvKind::CartPole => SystemConfig::CartPole(CartPoleConfig::default()),
-        }
-    }
-
-    /// Which system.
-    pub fn kind(&self) -> EnvKind {
-        match self {
-            SystemConfig::Pendulum(_) => EnvKind::Pendulum,
-            SystemConfig::CartPole(_) => EnvKind::CartPole,
-        }
-    }
-
-    /// The system.
-    pub fn build(&self) -> Result<Box<dyn System>> {
-        Ok(match self {
-            SystemConfig::Pendulum(c) => Box::new(Pendulum::new(c.clone())?),
-            SystemConfig::CartPole(c) => Box::new(CartPole::new(c.clone())?),
-        })
-    }
-
-    /// The kind's evaluation sets ([`EnvKind::evaluation_sets`])
-    /// of `n` points each, with their true transitions on this system.
+    /// The kind's evaluation sets
+    /// ([`EnvKind::evaluation_sets`](crate::EnvKind::evaluation_sets)) of `n` points each,
+    /// with their true transitions on this system.
     pub fn evaluation_sets(&self, n: usize, seed: u64) -> Result<Vec<EvaluationSet>> {
         let mut sets = self.kind().evaluation_sets(n, seed);
         for set in &mut sets {
@@ -64,8 +32,8 @@ impl SystemConfig {
         Ok(sets)
     }
 
-    /// The kind's σ-map grid ([`EnvKind::sigma_map`]) with its true transitions on this
-    /// system, so that the run log shows the model's error beside σ.
+    /// The kind's σ-map grid ([`EnvKind::sigma_map`](crate::EnvKind::sigma_map)) with its true
+    /// transitions on this system, so that the run log shows the model's error beside σ.
     pub fn sigma_map(&self) -> Result<SigmaMap> {
         let mut map = self.kind().sigma_map();
         map.targets = Some(self.true_transitions(&map.inputs)?);

@@ -1,5 +1,5 @@
-//! The built-in systems by name, with their tasks: the registry the CLI and the Python module
-//! parse user strings with.
+//! The built-in systems by name with their tasks and settings: the registry the CLI and the
+//! Python module parse user strings with.
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -10,7 +10,6 @@ use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::error::Result;
 use crate::pendulum::{Pendulum, PendulumConfig};
 use crate::tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
-use crate::truth::SystemConfig;
 
 rfx_core::name_enum! {
     /// A built-in system.
@@ -162,6 +161,41 @@ impl EnvKind {
                 SystemConfig::CartPole(CartPoleConfig::swing_up()),
             ],
         }
+    }
+}
+
+/// A built-in system with its settings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SystemConfig {
+    /// The pendulum.
+    Pendulum(PendulumConfig),
+    /// The cart-pole.
+    CartPole(CartPoleConfig),
+}
+
+impl SystemConfig {
+    /// `env` with its default settings (those of [`EnvKind::make`]).
+    pub fn default_for(env: EnvKind) -> Self {
+        match env {
+            EnvKind::Pendulum => SystemConfig::Pendulum(PendulumConfig::default()),
+            EnvKind::CartPole => SystemConfig::CartPole(CartPoleConfig::default()),
+        }
+    }
+
+    /// Which system.
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            SystemConfig::Pendulum(_) => EnvKind::Pendulum,
+            SystemConfig::CartPole(_) => EnvKind::CartPole,
+        }
+    }
+
+    /// The system.
+    pub fn build(&self) -> Result<Box<dyn System>> {
+        Ok(match self {
+            SystemConfig::Pendulum(c) => Box::new(Pendulum::new(c.clone())?),
+            SystemConfig::CartPole(c) => Box::new(CartPole::new(c.clone())?),
+        })
     }
 }
 
