@@ -11,7 +11,7 @@
 use rfx_core::explore::Explorer;
 use rfx_core::model::{AnyModel, GaussianProcess, GpConfig, Model, ModelKind, Samples};
 use rfx_core::plan::Strategy;
-use rfx_lab::{Target, preset};
+use rfx_lab::{Testbed, preset};
 use rfx_sim::EnvKind;
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -50,9 +50,9 @@ fn main() -> Result<()> {
     // The data of a run as before restarts and the noise floor: warm starts only, 1e-8.
     config.model.gp.restarts = 0;
     config.model.gp.noise_bounds = (1e-8, 10.0);
-    let target = Target::builtin(EnvKind::Pendulum, seed)?;
-    let sets = target.sets.clone();
-    let mut ex = Explorer::new(config.clone(), target.system, target.sets, vec![])?;
+    let testbed = Testbed::builtin(EnvKind::Pendulum, seed)?;
+    let sets = testbed.sets.clone();
+    let mut ex = Explorer::new(config.clone(), testbed.system, testbed.sets, vec![])?;
     ex.run(|_| Ok(()))?;
     if let AnyModel::Gp(gp) = ex.any_model() {
         for h in gp.hyperparameters() {

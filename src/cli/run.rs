@@ -37,8 +37,8 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
             );
             let log = settings.log_target(true);
             let progress = Progress::new(&c)?;
-            let target = rfx::lab::Target::builtin(env, c.seed)?;
-            let outcome = session::run_target(target, c, log.as_ref(), |event| {
+            let testbed = rfx::lab::Testbed::builtin(env, c.seed)?;
+            let outcome = session::run_testbed(testbed, c, log.as_ref(), |event| {
                 progress.show(event);
                 interrupt.check()
             });
@@ -123,8 +123,8 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                     // A stopped run keeps its finished episodes in its log; the table keeps
                     // the runs that finished.
                     let progress = Progress::labelled(&config, &format!("{strategy} seed {seed}"))?;
-                    let outcome = session::run_target(
-                        rfx::lab::Target::builtin(env, seed)?,
+                    let outcome = session::run_testbed(
+                        rfx::lab::Testbed::builtin(env, seed)?,
                         config,
                         log.as_ref(),
                         |event| {

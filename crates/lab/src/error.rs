@@ -55,7 +55,7 @@ pub enum Error {
         /// The log's own failure when the run also failed.
         log_error: Option<Box<Error>>,
         /// What the run produced.
-        result: Box<crate::session::RunResult>,
+        result: Box<crate::run_result::RunResult>,
     },
     /// Writing output failed.
     #[error("i/o: {0}")]

@@ -4,8 +4,9 @@
 //! - [`settings`]: one merge of settings layers (TOML files, CLI flags, Python keyword
 //!   arguments) over a typed base, refusing unknown keys with the valid ones;
 //! - [`preset`]: settings per built-in system, and for a foreign one;
-//! - [`target`]: what a run explores (system, evaluation sets, zero-shot tasks);
-//! - [`session`]: the run driver with its MCAP log and progress events;
+//! - [`testbed`]: what a run explores (system, evaluation sets, zero-shot tasks);
+//! - [`session`]: the run driver with its MCAP log and progress events, and its
+//!   [`RunResult`];
 //! - [`report`] and [`inspect`]: tables, CSV, JSON, and what `rfx inspect` prints;
 //! - [`output`]: output files checked before a run and written whole after it;
 //! - [`robust`]: the robustness experiments, one function and one typed report each;
@@ -39,12 +40,14 @@ pub mod preset;
 pub mod report;
 pub mod rl;
 pub mod robust;
+pub mod run_result;
 pub mod session;
 pub mod settings;
 pub mod simulate;
 pub mod sweep;
-pub mod target;
+pub mod testbed;
 
 pub use error::{Error, Result};
-pub use session::{LogTarget, OpenRun, RunResult, run, run_open, run_target};
-pub use target::{EVALUATION_POINTS, Target};
+pub use run_result::RunResult;
+pub use session::{LogTarget, OpenRun, run, run_open, run_testbed};
+pub use testbed::{EVALUATION_POINTS, Testbed};

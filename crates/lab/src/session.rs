@@ -10,12 +10,12 @@
 use std::path::{Path, PathBuf};
 
 use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig};
-use rfx_core::model::AnyModel;
 use rfx_core::record::Recorder;
 use rfx_sim::EnvKind;
 
 use crate::error::{Error, Result};
-use crate::target::Target;
+use crate::run_result::RunResult;
+use crate::testbed::Testbed;
 
 /// Where a run's log goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -98,36 +98,6 @@ pub fn dated_name_for(dir: &Path, system: &str, strategy: &str, seed: u64) -> Pa
     dir.join(format!("{now}_{system}_{strategy}_s{seed}.mcap"))
 }
 
-/// A finished run.
-pub struct RunResult {
-    /// The system's name.
-    pub env: String,
-    /// The configuration.
-    pub config: ExplorerConfig,
-    /// Per-episode metrics.
-    pub episodes: Vec<EpisodeMetrics>,
-    /// Wall-clock seconds of the whole run.
-    pub seconds: f64,
-    /// The run's MCAP log, when one was written.
-    pub log: Option<PathBuf>,
-    /// Seconds spent writing the log (serialising, compressing, flushing).
-    pub log_seconds: f64,
-    /// The model as fitted after the last episode.
-    pub model: AnyModel,
-}
-
-impl std::fmt::Debug for RunResult {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RunResult")
-            .field("env", &self.env)
-            .field("episodes", &self.episodes.len())
-            .field("seconds", &self.seconds)
-            .field("log", &self.log)
-            .field("model", &self.model.kind())
-            .finish_non_exhaustive()
-    }
-}
-
 /// Runs `config` on `env`, logging to `log` (an MCAP file, see [`rfx_core::record`]) when
 /// given, and calling `on_episode` after each episode. The log is created before any compute
 /// is spent and finished (with the error, if any) however the run ends.
@@ -137,8 +107,8 @@ pub fn run(
     log: Option<&LogTarget>,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> Result<RunResult> {
-    let target = Target::builtin(env, config.seed)?;
-    run_target(target, config, log, |event| {
+    let testbed = Testbed::builtin(env, config.seed)?;
+    run_testbed(testbed, config, log, |event| {
         if let Event::Episode(m) = event {
             on_episode(m);
         }
@@ -146,21 +116,21 @@ pub fn run(
     })
 }
 
-/// Runs `config` on `target`, logging to `log` when given, and calling `on_event` after each
+/// Runs `config` on `testbed`, logging to `log` when given, and calling `on_event` after each
 /// event is logged; an error from `on_event` (an interrupt, say) stops the run, and the log is
 /// finished with it. [`run`] is this on a built-in system.
 ///
 /// A run that stops after its first step, or whose log cannot be finished, is
 /// [`Error::Stopped`] with the episodes it finished (and the log, when it was published).
-pub fn run_target(
-    target: Target,
+pub fn run_testbed(
+    testbed: Testbed,
     config: ExplorerConfig,
     log: Option<&LogTarget>,
     on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<RunResult> {
     let start = std::time::Instant::now();
-    let name = target.name.clone();
-    let open = run_open(target, config.clone(), log, on_event)?;
+    let name = testbed.name.clone();
+    let open = run_open(testbed, config.clone(), log, on_event)?;
     let t = std::time::Instant::now();
     let (log, log_error) = match open.recorder {
         Some(r) => match r.finish(open.outcome.as_ref().err()) {
@@ -211,20 +181,20 @@ pub struct OpenRun {
     pub log_seconds: f64,
 }
 
-/// [`run_target`] without finishing the log.
+/// [`run_testbed`] without finishing the log.
 pub fn run_open(
-    target: Target,
+    testbed: Testbed,
     config: ExplorerConfig,
     log: Option<&LogTarget>,
     mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<OpenRun> {
-    let Target {
+    let Testbed {
         name,
         system,
         sets,
         zero_shot,
         sigma_map,
-    } = target;
+    } = testbed;
     let mut explorer = Explorer::new(config, system, sets, zero_shot)?;
     let mut recorder = match log {
         Some(log) => {

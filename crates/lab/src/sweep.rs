@@ -595,9 +595,9 @@ impl SweepDir {
                 std::fs::rename(&old, &kept).map_err(|e| Error::file(&old, e))?;
             }
         }
-        let target = crate::target::Target::builtin(point.env, point.config.seed)?;
-        let result = session::run_target(
-            target,
+        let testbed = crate::testbed::Testbed::builtin(point.env, point.config.seed)?;
+        let result = session::run_testbed(
+            testbed,
             point.config.clone(),
             Some(&LogTarget::file(log)),
             |_| check(),

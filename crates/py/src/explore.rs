@@ -9,10 +9,10 @@ use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_core::{Bounds, System};
 use rfx_lab::preset;
-use rfx_lab::{RunResult, Target};
+use rfx_lab::{RunResult, Testbed};
 use rfx_sim::EnvKind;
 
-use crate::env::Env;
+use crate::simulator::Env;
 use rfx_core::model::AnyModel;
 
 use crate::model::Model;
@@ -87,8 +87,8 @@ pub fn explore_builtin(
     progress: bool,
 ) -> PyResult<Run> {
     let config = config_for(builtin_preset(env.kind), layers)?;
-    let target = Target::configured(&env.config, config.seed).map_err(errors::lab)?;
-    run(py, target, config, log, progress, Raised::default())
+    let testbed = Testbed::configured(&env.config, config.seed).map_err(errors::lab)?;
+    run(py, testbed, config, log, progress, Raised::default())
 }
 
 /// Explores a Python environment with Gymnasium's `reset`/`step`. Its spaces come as bounds;
@@ -165,19 +165,19 @@ pub fn explore_python(
     };
     let raised = Raised::default();
     let system = PySystem::new(env, name.clone(), observation, action, dt, raised.clone());
-    let target = Target {
+    let testbed = Testbed {
         name,
         system: Box::new(system) as Box<dyn System>,
         sets,
         zero_shot: Vec::new(),
         sigma_map: None,
     };
-    run(py, target, config, log, progress, raised)
+    run(py, testbed, config, log, progress, raised)
 }
 
 fn run(
     py: Python<'_>,
-    target: Target,
+    testbed: Testbed,
     config: ExplorerConfig,
     log: Option<PathBuf>,
     progress: bool,
@@ -185,8 +185,8 @@ fn run(
 ) -> PyResult<Run> {
     let interrupt = raised.clone();
     let outcome: rfx_lab::Result<RunResult> = raised.detach(py, || {
-        rfx_lab::run_target(
-            target,
+        rfx_lab::run_testbed(
+            testbed,
             config,
             log.map(rfx_lab::LogTarget::file).as_ref(),
             |event| {

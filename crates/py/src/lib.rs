@@ -1,20 +1,36 @@
 //! The native module `rfx._rfx` behind the Python package `rfx`.
 //!
+//! It wraps these rfx objects:
+//!
+//! - `Env` ([`simulator`]): a built-in system of `rfx-sim` ([`rfx_sim::EnvKind`] with its
+//!   [`rfx_sim::SystemConfig`]) and its tasks, stepped from Python;
+//! - `Model` ([`model`]): `rfx-core`'s [`rfx_core::model::AnyModel`] (exact GP, sparse GP,
+//!   ensemble), fitted and queried on numpy arrays;
+//! - `explore_builtin`, `explore_python` and `Run` ([`explore`]): an
+//!   [`rfx_core::explore::Explorer`] run through `rfx-lab`'s session on a built-in
+//!   [`rfx_lab::Testbed`] or on a Gymnasium environment (as a [`system::PySystem`]), and the
+//!   [`rfx_lab::RunResult`] it hands back;
+//! - `robust_run` ([`robust`]), `rl_train`, `rl_compare` and `RlAgent` ([`rl`]), and
+//!   `ExternalWorlds` ([`worlds`]): `rfx-lab`'s robustness experiments and model-free RL;
+//! - `Sweep` and `SweepTable` ([`sweep`]): one point of an `rfx-lab` sweep and the merged
+//!   table;
+//! - the `*_config` functions: settings merged by [`rfx_lab::settings`] ([`settings`]).
+//!
 //! This crate only converts between Python and the Rust engine; everything it exposes is
-//! implemented in `rfx-core`, `rfx-sim` and the `rfx` facade. Array conversions live in
-//! [`conv`], the mapping of errors to `rfx.errors` in [`errors`]. Long work (fitting,
-//! planning, whole runs) releases the GIL.
+//! implemented in `rfx-core`, `rfx-sim` and `rfx-lab`. Array conversions live in [`conv`], the
+//! mapping of errors to `rfx.errors` in [`errors`]. Long work (fitting, planning, whole runs)
+//! releases the GIL.
 
 use pyo3::prelude::*;
 
 mod conv;
-mod env;
 mod errors;
 mod explore;
 mod model;
 mod rl;
 mod robust;
 mod settings;
+mod simulator;
 mod sweep;
 mod system;
 mod worlds;
@@ -54,7 +70,7 @@ fn _rfx(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sweep::SweepTable>()?;
     m.add_class::<rl::RlAgent>()?;
     m.add_class::<worlds::ExternalWorlds>()?;
-    m.add_class::<env::Env>()?;
+    m.add_class::<simulator::Env>()?;
     m.add_class::<model::Model>()?;
     m.add_class::<explore::Run>()?;
     Ok(())

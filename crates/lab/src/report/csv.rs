@@ -4,7 +4,7 @@
 use rfx_core::explore::{EpisodeMetrics, ExplorerConfig};
 
 use crate::error::{Error, Result};
-use crate::session::RunResult;
+use crate::run_result::RunResult;
 
 const LEADING: [&str; 9] = [
     "env",

@@ -10,7 +10,7 @@ pub use timing::{timing_line, timing_table};
 
 use crate::error::{Error, Result};
 use crate::output::{Format, OutputFile};
-use crate::session::RunResult;
+use crate::run_result::RunResult;
 
 /// The runs as JSON: an array of `{env, config, seconds, episodes}`.
 pub fn json(results: &[RunResult]) -> Result<String> {

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use rfx_core::explore::EpisodeMetrics;
 
-use crate::session::RunResult;
+use crate::run_result::RunResult;
 
 /// The results table: one row per episode, with the model's mean error (`err`, mean of
 /// `Σ_j |μ_j − Δs_j|`) and joint coverage (`cov`) beside σ on sets with true transitions.

@@ -40,7 +40,7 @@ pub fn learn_model(
     let explore = explore_config(config, seed);
     let bound = m.bound;
     let joint = JointInputs::new(Box::new(cartpole(|c| c.disturbance_bound = bound)?))?;
-    let target = crate::target::Target {
+    let testbed = crate::testbed::Testbed {
         name: joint.name().to_string(),
         system: Box::new(joint),
         sets: Vec::new(),
@@ -48,7 +48,7 @@ pub fn learn_model(
         sigma_map: None,
     };
     let log = log.map(crate::session::LogTarget::file);
-    let run = crate::session::run_open(target, explore, log.as_ref(), |_| check())?;
+    let run = crate::session::run_open(testbed, explore, log.as_ref(), |_| check())?;
     if let Err(e) = run.outcome {
         if let Some(recorder) = run.recorder {
             recorder.finish(Some(&e))?;

@@ -4,7 +4,7 @@
 use rfx_core::LogProblem;
 use rfx_core::explore::Event;
 use rfx_lab::output::OutputFile;
-use rfx_lab::{Error, LogTarget, Target};
+use rfx_lab::{Error, LogTarget, Testbed};
 use rfx_sim::EnvKind;
 
 use crate::common::{log_dir, tiny};
@@ -15,8 +15,8 @@ fn a_log_whose_directory_vanishes_keeps_the_results() {
     let logs = d.join("logs");
     let path = logs.join("run.mcap");
     let out = OutputFile::new("--out", &d.join("metrics.csv")).unwrap();
-    let target = Target::builtin(EnvKind::Pendulum, 4).unwrap();
-    let outcome = rfx_lab::run_target(target, tiny(3), Some(&LogTarget::file(&path)), |event| {
+    let testbed = Testbed::builtin(EnvKind::Pendulum, 4).unwrap();
+    let outcome = rfx_lab::run_testbed(testbed, tiny(3), Some(&LogTarget::file(&path)), |event| {
         if let Event::Episode(m) = event
             && m.episode == 0
         {
@@ -53,10 +53,10 @@ fn a_log_whose_directory_vanishes_keeps_the_results() {
 fn a_run_stopped_by_its_caller_returns_its_finished_episodes() {
     let d = log_dir("stopped");
     let path = d.join("run.mcap");
-    let target = Target::builtin(EnvKind::Pendulum, 4).unwrap();
+    let testbed = Testbed::builtin(EnvKind::Pendulum, 4).unwrap();
     let outcome =
-        rfx_lab::run_target(
-            target,
+        rfx_lab::run_testbed(
+            testbed,
             tiny(4),
             Some(&LogTarget::file(&path)),
             |event| match event {

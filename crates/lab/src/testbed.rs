@@ -12,7 +12,7 @@ pub const EVALUATION_POINTS: usize = 10_000;
 
 /// What a run explores: a system with the sets its uncertainty is measured on, its zero-shot
 /// tasks and, optionally, the grid of its uncertainty picture.
-pub struct Target {
+pub struct Testbed {
     /// The system's name, as results and logs show it.
     pub name: String,
     /// The system.
@@ -25,19 +25,19 @@ pub struct Target {
     pub sigma_map: Option<SigmaMap>,
 }
 
-impl Target {
+impl Testbed {
     /// A built-in system with its evaluation sets (drawn from `seed`, with their true
     /// transitions), tasks and σ map (with its true transitions too).
     pub fn builtin(env: EnvKind, seed: u64) -> Result<Self> {
         Self::configured(&SystemConfig::default_for(env), seed)
     }
 
-    /// [`Target::builtin`] for the system of `config` (the same kind, other settings): its
+    /// [`Testbed::builtin`] for the system of `config` (the same kind, other settings): its
     /// evaluation sets' and σ map's true transitions are those of this system.
     pub fn configured(config: &SystemConfig, seed: u64) -> Result<Self> {
         let env = config.kind();
         let sets = config.evaluation_sets(EVALUATION_POINTS, rfx_core::seed::derive(seed, 77))?;
-        Ok(Target {
+        Ok(Testbed {
             name: env.name().to_string(),
             system: config.build()?,
             sets,

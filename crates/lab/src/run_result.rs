@@ -1,0 +1,36 @@
+//! A finished exploration run: its settings, per-episode metrics, log and fitted model.
+
+use std::path::PathBuf;
+
+use rfx_core::explore::{EpisodeMetrics, ExplorerConfig};
+use rfx_core::model::AnyModel;
+
+/// A finished run.
+pub struct RunResult {
+    /// The system's name.
+    pub env: String,
+    /// The configuration.
+    pub config: ExplorerConfig,
+    /// Per-episode metrics.
+    pub episodes: Vec<EpisodeMetrics>,
+    /// Wall-clock seconds of the whole run.
+    pub seconds: f64,
+    /// The run's MCAP log, when one was written.
+    pub log: Option<PathBuf>,
+    /// Seconds spent writing the log (serialising, compressing, flushing).
+    pub log_seconds: f64,
+    /// The model as fitted after the last episode.
+    pub model: AnyModel,
+}
+
+impl std::fmt::Debug for RunResult {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunResult")
+            .field("env", &self.env)
+            .field("episodes", &self.episodes.len())
+            .field("seconds", &self.seconds)
+            .field("log", &self.log)
+            .field("model", &self.model.kind())
+            .finish_non_exhaustive()
+    }
+}
