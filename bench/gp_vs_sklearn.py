@@ -2,7 +2,7 @@
 
     bash bench/setup.sh && bench/.venv/bin/python bench/gp_vs_sklearn.py
 
-The problem is the one of ``examples/gp_timings.rs``: 4 inputs uniform in [-1, 1]^4, 3 smooth
+The problem is the one of ``bench/rust/gp_timings.rs``: 4 inputs uniform in [-1, 1]^4, 3 smooth
 outputs with noise, one independent GP per output (scikit-learn: one regressor per output, each
 with ConstantKernel * RBF(ARD) + WhiteKernel and normalize_y, i.e. the same model as rfx's
 default). Timed on both sides, with the same thread count (2 here: OpenBLAS uses every core,
@@ -13,8 +13,9 @@ rayon too):
   L-BFGS, with ``max_optimization_points = N`` so both optimise on every point);
 - predict mean and std for 10,000 queries.
 
-rfx is timed by ``examples/gp_timings`` (release build), which also reports faer's f64 GEMM
-throughput and the sparse GP's prediction time for 100,000 queries (M = 300).
+rfx is timed by the ``gp_timings`` example (``bench/rust/gp_timings.rs``, release build), which
+also reports faer's f64 GEMM throughput and the sparse GP's prediction time for 100,000 queries
+(M = 300).
 """
 
 import argparse

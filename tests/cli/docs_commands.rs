@@ -229,7 +229,11 @@ fn check_cargo_run(root: &Path, rest: &[&str]) -> Result<(), String> {
     }
     match example {
         Some(name) => {
-            exists(root, &format!("examples/{name}.rs"))?;
+            // The timing tools are examples too, kept with the other benchmarks.
+            let bench = format!("bench/rust/{name}.rs");
+            if !root.join(&bench).exists() {
+                exists(root, &format!("examples/{name}.rs"))?;
+            }
             check_inputs(root, args)
         }
         None => {

@@ -1,7 +1,7 @@
 //! The probabilistic ensemble: batched prediction, one training epoch, and the f32 GEMM
 //! throughput of faer at the same sizes (to express the forward pass as a fraction of it).
 //!
-//! `cargo bench --bench ensemble`; `examples/ensemble_timings.rs` prints the same timings as
+//! `cargo bench --bench ensemble`; `bench/rust/ensemble_timings.rs` prints the same timings as
 //! JSON for `bench/ensemble_vs_torch.py`.
 
 #![allow(clippy::expect_used, missing_docs)]
