@@ -4,11 +4,13 @@
 A module A depends on a module B when A names something in B through a `crate::` or
 `super::` path (in a `use` item or inline); paths inside comments and string literals are
 ignored, and so are edges of a module to itself (`use super::*` in an inline test module).
-Paths relative to the module (`self::child`, `child::`) are how a parent declares and
-re-exports its own children, so they are not edges: a child using its parent through
-`super::` is not a cycle. A path resolves to the deepest module file it names:
-`crate::model::kernel::KernelKind` is an edge to `model::kernel`, `crate::Error` one to the
-crate root.
+A parent declares, re-exports and uses its own children, so a path from a module to one of
+its descendants is not an edge, however it is spelt (`self::child`, `child::`,
+`super::child` from the module's inline test module, `crate::a::child` from `a`): a child
+using its parent through `super::` is not a cycle. A path resolves to the deepest module file
+it names: `crate::model::kernel::KernelKind` is an edge to `model::kernel`, `crate::Error` one
+to the crate root. Inline `#[cfg(test)]` modules are not skipped: their paths are edges of the
+file they are in, as are a macro's `$crate::` paths.
 
 Also reports every `.rs` source file over the line limit, outside `tests/` directories and
 test-only files (`tests.rs`, `*_tests.rs`). Exits 1 if there is a cycle or an oversized file.
@@ -114,7 +116,7 @@ class Crate:
         for mod, path in self.modules.items():
             text = strip_comments_and_strings(path.read_text(encoding="utf-8"))
             for target in self.file_targets(mod, text):
-                if target != mod:
+                if target[: len(mod)] != mod:
                     graph[mod].add(target)
         return graph
 
