@@ -1,74 +1,123 @@
-//! Branch-free `eˣ` in the two precisions the models use: f32 for the networks of the
-//! ensemble, f64 for the kernels of the GPs.
+//! One branch-free `eˣ` for both precisions the models use: f32 in the ensemble's networks,
+//! f64 in the GPs' kernels.
 //!
-//! Both follow the same recipe, so that loops over them vectorise instead of calling libm's
-//! scalar `exp` once per element: clamp `x` into the range the result is needed on; split
+//! The algorithm is shared, so that loops over it vectorise instead of calling libm's scalar
+//! `exp` once per element: clamp `x` into the range the result is needed on; split
 //! `x = n ln2 + r` with `n = round(x / ln2)` found by adding `1.5 · 2^(mantissa bits)` (in that
 //! binade a float's low bits are `n` itself, so no saturating float-to-int cast is needed) and
 //! `ln2` split into a high and a low part so that `r` keeps its precision; approximate `eʳ` on
-//! `|r| ≤ ln2/2` by a polynomial in Horner form; and scale by `2ⁿ` written straight into the
-//! exponent field. They differ where the precision does: f32 uses Cephes' degree-5 minimax
-//! polynomial for `expf`, f64 the Taylor series to degree 12; the f64 one serves only the
-//! stationary kernels, which need `x ≤ 0`. One generic body would change either's operations,
-//! and so its bits.
+//! `|r| ≤ ln2/2` by a polynomial; and scale by `2ⁿ` written straight into the exponent field.
+//! What depends on the precision is in [`ExpFloat`]: the constants, the clamp range (f64 serves
+//! only stationary kernels, which need `x ≤ 0`) and the polynomial (Cephes' degree-5 minimax
+//! one for `expf`, the Taylor series to degree 12 for f64).
 
-/// `eˣ` to about 2 ulp for `x` in `[−87, 88]` (clamped outside), written branch-free so that
-/// loops over it vectorise; libm's `expf` is a call per element and dominated the forward pass.
-#[inline(always)]
-pub(crate) fn fast_exp(x: f32) -> f32 {
+use std::ops::{Add, Mul, Sub};
+
+/// A float [`fast_exp`] is defined for.
+pub(crate) trait ExpFloat:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self>
+{
+    /// `log₂ e`.
+    const LOG2E: Self;
+    /// `ln 2` rounded to fewer bits, so that `n · LN2_HI` is exact.
+    const LN2_HI: Self;
+    /// `ln 2 − LN2_HI`.
+    const LN2_LO: Self;
+    /// `1.5 · 2^(mantissa bits)`: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: Self;
+    /// The clamp range of `x`.
+    const LOWEST: Self;
+    /// See [`ExpFloat::LOWEST`].
+    const HIGHEST: Self;
+
+    /// `x` clamped to `[LOWEST, HIGHEST]`.
+    fn clamp_range(self) -> Self;
+    /// `eʳ` for `|r| ≤ ln2/2`.
+    fn exp_reduced(r: Self) -> Self;
+    /// `2ⁿ` from `shifted = x log₂e + MAGIC`, whose low bits hold `n`.
+    fn pow2(shifted: Self) -> Self;
+}
+
+impl ExpFloat for f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_359_4;
     const LN2_LO: f32 = -2.121_944_4e-4;
-    let x = x.clamp(-87.0, 88.0);
-    // n = round(x / ln 2) via the 1.5·2²³ trick: in [2²³, 2²⁴) the float's low bits are n
-    // itself, so the integer exponent needs no (saturating, scalar) float-to-int cast.
-    let magic = 12_582_912.0f32;
-    let shifted = x * LOG2E + magic;
-    let n = shifted - magic;
-    let ni = shifted.to_bits().wrapping_sub(magic.to_bits());
-    let r = x - n * LN2_HI - n * LN2_LO;
-    // Minimax polynomial for eʳ on |r| ≤ ln2/2 (Cephes expf coefficients).
-    let p = 1.987_569_1e-4f32;
-    let p = p * r + 1.398_199_9e-3;
-    let p = p * r + 8.333_452e-3;
-    let p = p * r + 4.166_579_6e-2;
-    let p = p * r + 1.666_666_5e-1;
-    let p = p * r + 5e-1;
-    let er = p * r * r + r + 1.0;
-    let scale = f32::from_bits(ni.wrapping_add(127) << 23);
-    er * scale
+    const MAGIC: f32 = 12_582_912.0;
+    const LOWEST: f32 = -87.0;
+    const HIGHEST: f32 = 88.0;
+
+    #[inline(always)]
+    fn clamp_range(self) -> f32 {
+        self.clamp(Self::LOWEST, Self::HIGHEST)
+    }
+
+    /// Cephes' `expf` minimax coefficients.
+    #[inline(always)]
+    fn exp_reduced(r: f32) -> f32 {
+        let p = 1.987_569_1e-4f32;
+        let p = p * r + 1.398_199_9e-3;
+        let p = p * r + 8.333_452e-3;
+        let p = p * r + 4.166_579_6e-2;
+        let p = p * r + 1.666_666_5e-1;
+        let p = p * r + 5e-1;
+        p * r * r + r + 1.0
+    }
+
+    #[inline(always)]
+    fn pow2(shifted: f32) -> f32 {
+        let n = shifted.to_bits().wrapping_sub(Self::MAGIC.to_bits());
+        f32::from_bits(n.wrapping_add(127) << 23)
+    }
 }
 
-/// `eˣ` for `x ≤ 0` (larger values are not needed by stationary kernels and are clamped to
-/// 0), accurate to about 2 ulp; results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`.
-#[inline(always)]
-pub(crate) fn exp_nonpositive(x: f64) -> f64 {
+impl ExpFloat for f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    // 1.5 · 2⁵²: adding it rounds to an integer held in the low mantissa bits.
     const MAGIC: f64 = 6_755_399_441_055_744.0;
-    let x = x.clamp(-708.0, 0.0);
-    let t = x * LOG2E + MAGIC;
-    let k = t - MAGIC;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    // Taylor series of eʳ to degree 12 on |r| ≤ ln2/2: truncation below 2·10⁻¹⁶.
-    let mut p = 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // 2ᵏ from the integer in t's low bits: (k + 1023) in the exponent field.
-    let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
-    p * scale
+    const LOWEST: f64 = -708.0;
+    const HIGHEST: f64 = 0.0;
+
+    #[inline(always)]
+    fn clamp_range(self) -> f64 {
+        self.clamp(Self::LOWEST, Self::HIGHEST)
+    }
+
+    /// The Taylor series to degree 12: truncation below 2·10⁻¹⁶.
+    #[inline(always)]
+    fn exp_reduced(r: f64) -> f64 {
+        let mut p = 1.0 / 479_001_600.0;
+        p = p * r + 1.0 / 39_916_800.0;
+        p = p * r + 1.0 / 3_628_800.0;
+        p = p * r + 1.0 / 362_880.0;
+        p = p * r + 1.0 / 40_320.0;
+        p = p * r + 1.0 / 5_040.0;
+        p = p * r + 1.0 / 720.0;
+        p = p * r + 1.0 / 120.0;
+        p = p * r + 1.0 / 24.0;
+        p = p * r + 1.0 / 6.0;
+        p = p * r + 0.5;
+        p = p * r + 1.0;
+        p * r + 1.0
+    }
+
+    /// `(n + 1023)` in the exponent field; the shift drops MAGIC's own bits.
+    #[inline(always)]
+    fn pow2(shifted: f64) -> f64 {
+        f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
+    }
+}
+
+/// `eˣ`, branch-free, to about 2 ulp, for `x` clamped into the precision's range: f32 on
+/// `[−87, 88]`; f64 on `[−708, 0]` (larger values are not needed by stationary kernels, and
+/// results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`).
+#[inline(always)]
+pub(crate) fn fast_exp<F: ExpFloat>(x: F) -> F {
+    let x = x.clamp_range();
+    let shifted = x * F::LOG2E + F::MAGIC;
+    let n = shifted - F::MAGIC;
+    let r = x - n * F::LN2_HI - n * F::LN2_LO;
+    F::exp_reduced(r) * F::pow2(shifted)
 }
 
 #[cfg(test)]
@@ -182,7 +231,7 @@ mod tests {
         ];
         for x in grid.chain(jittered).chain(edges) {
             assert_eq!(
-                exp_nonpositive(x).to_bits(),
+                fast_exp(x).to_bits(),
                 old_exp_nonpositive(x).to_bits(),
                 "x = {x:e}"
             );
@@ -199,8 +248,8 @@ mod tests {
             x += 0.0137;
         }
         assert!(worst < 1e-6, "relative error {worst}");
-        assert!(fast_exp(-1e4) >= 0.0 && fast_exp(1e4).is_finite());
-        assert_eq!(fast_exp(0.0), 1.0);
+        assert!(fast_exp(-1e4f32) >= 0.0 && fast_exp(1e4f32).is_finite());
+        assert_eq!(fast_exp(0.0f32), 1.0);
     }
 
     #[test]
@@ -209,12 +258,12 @@ mod tests {
         for i in 0..200_000 {
             let x = -(i as f64) * 700.0 / 200_000.0 - 1e-9 * (i % 7) as f64;
             let want = x.exp();
-            let got = exp_nonpositive(x);
+            let got = fast_exp(x);
             worst = worst.max(((got - want) / want).abs());
         }
         assert!(worst < 5e-16, "worst relative error {worst}");
-        assert_eq!(exp_nonpositive(0.0), 1.0);
-        assert!(exp_nonpositive(-1e6) >= 0.0 && exp_nonpositive(-1e6) < 1e-300);
-        assert_eq!(exp_nonpositive(3.0), 1.0);
+        assert_eq!(fast_exp(0.0f64), 1.0);
+        assert!(fast_exp(-1e6f64) >= 0.0 && fast_exp(-1e6f64) < 1e-300);
+        assert_eq!(fast_exp(3.0f64), 1.0);
     }
 }

@@ -8,7 +8,7 @@
 
 use pulp::{Arch, Simd, WithSimd};
 
-use super::exp::exp_nonpositive;
+use super::exp::fast_exp;
 
 crate::name_enum! {
     /// The kernel family.
@@ -29,10 +29,10 @@ const SQRT5: f64 = 2.236_067_977_499_79;
 #[inline(always)]
 pub(crate) fn kernel_of_r2(kind: KernelKind, variance: f64, r2: f64) -> f64 {
     match kind {
-        KernelKind::Rbf => variance * exp_nonpositive(-0.5 * r2),
+        KernelKind::Rbf => variance * fast_exp(-0.5 * r2),
         KernelKind::Matern52 => {
             let r = r2.sqrt();
-            variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * exp_nonpositive(-SQRT5 * r)
+            variance * (1.0 + SQRT5 * r + 5.0 / 3.0 * r2) * fast_exp(-SQRT5 * r)
         }
     }
 }
