@@ -1,6 +1,6 @@
 //! A small multilayer perceptron with a hand-written backward pass, for policies and critics.
 //!
-//! The ensemble's [`crate::model::nn::Mlp`] is specialised to its Gaussian regression head;
+//! The ensemble's [`rfx_core::model::nn::Mlp`] is specialised to its Gaussian regression head;
 //! reinforcement learning needs the gradient of an arbitrary scalar loss with respect to the
 //! parameters (the PPO surrogate, the value loss) and with respect to the *inputs* (the
 //! state-adversarial regulariser and the critic attack search over perturbed observations).
@@ -13,7 +13,7 @@
 //!
 //! # Example
 //! ```
-//! use rfx_core::rl::net::{Activation, Net, Tape};
+//! use rfx_rl::net::{Activation, Net, Tape};
 //!
 //! let net = Net::new(&[3, 16, 2], Activation::Tanh, 7)?;
 //! let mut tape = Tape::default();
@@ -30,8 +30,7 @@
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
-use crate::error::{Error, Result, check_finite};
-use crate::model::check_all_finite;
+use rfx_core::error::{Error, Result, check_all_finite, check_finite};
 
 /// The hidden layers' nonlinearity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -113,7 +112,7 @@ impl Net {
             value: format!("{sizes:?}"),
             expected: "a parameter count that fits in memory".into(),
         })?;
-        crate::memory::Need::count("network parameters", &[count], "values", 8).check()?;
+        rfx_core::memory::Need::count("network parameters", &[count], "values", 8).check()?;
         let mut rng = StdRng::seed_from_u64(seed);
         let mut params = Vec::with_capacity(count);
         let last = sizes.len() - 2;
@@ -194,16 +193,9 @@ impl Net {
             output.clear();
             output.resize(rows * fan_out, 0.0);
             let hidden = l + 1 < layers;
-            for (x_row, y_row) in input
-                .chunks_exact(fan_in)
-                .zip(output.chunks_exact_mut(fan_out))
-            {
-                for ((y, w_row), b) in y_row.iter_mut().zip(weights.chunks_exact(fan_in)).zip(bias)
-                {
-                    let z = b + w_row.iter().zip(x_row).map(|(w, x)| w * x).sum::<f64>();
-                    *y = if hidden { self.activation.apply(z) } else { z };
-                }
-            }
+            dense(weights, bias, fan_in, input, output, |z| {
+                if hidden { self.activation.apply(z) } else { z }
+            });
         }
         let out = &tape.layers[layers - 1];
         check_all_finite("network output", out)?;
@@ -340,5 +332,27 @@ impl Net {
             check_all_finite("parameter gradient", grad_params)?;
         }
         Ok(())
+    }
+}
+
+/// One dense layer over a batch of rows: each output is `f(b + w · x)`, with `w` its row of
+/// `weights` (`bias.len() × fan_in`, row-major) and the products summed in input order.
+/// [`Net::forward`] and the policy-search policies ([`crate::robust::PolicyKind`]) both run
+/// their layers through it, so the same parameters give the same bits in either.
+pub(crate) fn dense(
+    weights: &[f64],
+    bias: &[f64],
+    fan_in: usize,
+    input: &[f64],
+    output: &mut [f64],
+    f: impl Fn(f64) -> f64,
+) {
+    for (x_row, y_row) in input
+        .chunks_exact(fan_in)
+        .zip(output.chunks_exact_mut(bias.len()))
+    {
+        for ((y, w_row), b) in y_row.iter_mut().zip(weights.chunks_exact(fan_in)).zip(bias) {
+            *y = f(b + w_row.iter().zip(x_row).map(|(w, x)| w * x).sum::<f64>());
+        }
     }
 }
