@@ -47,7 +47,7 @@ pub mod error;
 pub mod explore;
 pub mod memory;
 pub mod model;
-pub mod names;
+pub mod name_enum;
 pub mod plan;
 #[cfg(feature = "record")]
 pub mod record;
