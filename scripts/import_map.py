@@ -9,8 +9,9 @@ its descendants is not an edge, however it is spelt (`self::child`, `child::`,
 `super::child` from the module's inline test module, `crate::a::child` from `a`): a child
 using its parent through `super::` is not a cycle. A path resolves to the deepest module file
 it names: `crate::model::kernel::KernelKind` is an edge to `model::kernel`, `crate::Error` one
-to the crate root. Inline `#[cfg(test)]` modules are not skipped: their paths are edges of the
-file they are in, as are a macro's `$crate::` paths.
+to the crate root, and `crate::name_enum!` (an exported macro) one to the root too. Inline
+`#[cfg(test)]` modules are not skipped: their paths are edges of the file they are in, as are
+a macro's `$crate::` paths.
 
 Also reports every `.rs` source file over the line limit, outside `tests/` directories and
 test-only files (`tests.rs`, `*_tests.rs`). Exits 1 if there is a cycle or an oversized file.
@@ -146,7 +147,12 @@ class Crate:
                 paths.append((m.start(), p))
         text_wo_use = USE_RE.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)
         for m in PATH_RE.finditer(text_wo_use):
-            paths.append((m.start(), m.group(1) + re.sub(r"\s+", "", m.group(2))))
+            path = m.group(1) + re.sub(r"\s+", "", m.group(2))
+            # `crate::name!(…)`: an exported macro lives at the crate root, whatever module
+            # shares its name.
+            if text_wo_use[m.end():].lstrip().startswith("!"):
+                path = path.rsplit("::", 1)[0]
+            paths.append((m.start(), path))
         for offset, p in paths:
             segs = [s for s in p.split("::") if s]
             if not segs or segs[0] not in ("crate", "super"):
