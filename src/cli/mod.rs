@@ -8,7 +8,7 @@ mod run;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
-use rfx_core::explore::ExplorerConfig;
+use rfx_core::explore::CheckedExplorerConfig;
 use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_lab::preset::preset;
@@ -370,7 +370,7 @@ impl Settings {
         zero_shot_every: usize,
         strategy: Option<Strategy>,
         seed: Option<u64>,
-    ) -> rfx::Result<ExplorerConfig> {
+    ) -> rfx::Result<CheckedExplorerConfig> {
         self.resolve_with(zero_shot_every, strategy, seed, None)
     }
 
@@ -381,7 +381,7 @@ impl Settings {
         &self,
         zero_shot_every: usize,
         strategy: Strategy,
-    ) -> rfx::Result<ExplorerConfig> {
+    ) -> rfx::Result<CheckedExplorerConfig> {
         let drop_task = (!strategy.plans_task()).then(|| {
             let mut m = serde_json::Map::new();
             m.insert("exploration_task".into(), serde_json::Value::Null);
@@ -396,7 +396,7 @@ impl Settings {
         strategy: Option<Strategy>,
         seed: Option<u64>,
         last: Option<Layer>,
-    ) -> rfx::Result<ExplorerConfig> {
+    ) -> rfx::Result<CheckedExplorerConfig> {
         let mut base = preset(self.env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
         base.zero_shot_every = zero_shot_every;
         let mut layers = Vec::new();

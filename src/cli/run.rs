@@ -118,7 +118,7 @@ pub fn run(cli: Cli) -> rfx::Result<()> {
                 for seed in seeds.clone() {
                     let config = ExplorerConfig {
                         seed,
-                        ..base.clone()
+                        ..ExplorerConfig::clone(base)
                     };
                     // A stopped run keeps its finished episodes in its log; the table keeps
                     // the runs that finished.

@@ -34,7 +34,7 @@ mod config;
 mod metrics;
 mod zero_shot;
 
-pub use self::config::{ExplorerConfig, ZeroShotPlanner};
+pub use self::config::{CheckedExplorerConfig, ExplorerConfig, ExplorerSettings, ZeroShotPlanner};
 pub use self::metrics::{EpisodeMetrics, Event};
 pub use self::zero_shot::{ZeroShot, ZeroShotRun, solve_zero_shot, zero_shot_seed};
 
@@ -88,14 +88,15 @@ pub struct Explorer {
 }
 
 impl Explorer {
-    /// An explorer of `system`; the configuration and the evaluation sets are checked here.
+    /// An explorer of `system`; the configuration (unless it is checked already) and the
+    /// evaluation sets are checked here.
     pub fn new(
-        config: ExplorerConfig,
+        config: impl ExplorerSettings,
         system: Box<dyn System>,
         sets: Vec<EvaluationSet>,
         zero_shot: Vec<ZeroShot>,
     ) -> Result<Self> {
-        config.validate()?;
+        let config = config.into_checked()?.into_inner();
         let (ds, da) = (system.observation_dim(), system.action_dim());
         if let Some(safety) = &config.mpc.safety {
             safety.validate(Some(ds))?;
@@ -233,7 +234,64 @@ impl Explorer {
         on_event: &mut impl FnMut(Event<'_>) -> Result<()>,
     ) -> Result<EpisodeMetrics> {
         let episode_start = Instant::now();
-        let mut event_seconds = 0.0;
+        let steps = self.run_steps(episode, on_event)?;
+        let mut event_seconds = steps.event_seconds;
+
+        let fit_start = Instant::now();
+        let (fit_loss, coverage) = self.refit()?;
+        let fit_seconds = fit_start.elapsed().as_secs_f64();
+        let event_start = Instant::now();
+        on_event(Event::Fitted {
+            episode,
+            model: self.model.as_model(),
+        })?;
+        event_seconds += event_start.elapsed().as_secs_f64();
+
+        let evaluation_start = Instant::now();
+        let mut prediction = Prediction::default();
+        // The confidence set the optimistic planners search: μ ± β α σ_ep.
+        let interval: Vec<f64> = self
+            .alpha
+            .iter()
+            .map(|a| self.config.mpc.beta * a)
+            .collect();
+        let mut sets = self.measure_sets(&interval, &mut prediction)?;
+        let evaluation_seconds = evaluation_start.elapsed().as_secs_f64();
+
+        let zs_start = Instant::now();
+        let zero_shot =
+            self.evaluate_zero_shot(episode, &interval, &mut prediction, &mut sets.model_error)?;
+        Ok(EpisodeMetrics {
+            episode,
+            train_size: self.train.len(),
+            holdout_size: self.holdout.len(),
+            fit_loss,
+            alpha: self.alpha.clone(),
+            coverage,
+            uncertainty: sets.uncertainty,
+            uncertainty_normalized: sets.uncertainty_normalized,
+            target_std: sets.target_std,
+            model_error: sets.model_error,
+            zero_shot,
+            information_gain: steps.information_gain,
+            violations: steps.violations,
+            interventions: steps.interventions,
+            plan_seconds: steps.plan_seconds,
+            fit_seconds,
+            zero_shot_seconds: zs_start.elapsed().as_secs_f64(),
+            evaluation_seconds,
+            event_seconds,
+            seconds: episode_start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The episode's real steps: plan (and filter) each action, step the system, keep the
+    /// transition, report it.
+    fn run_steps(
+        &mut self,
+        episode: usize,
+        on_event: &mut impl FnMut(Event<'_>) -> Result<()>,
+    ) -> Result<EpisodeSteps> {
         let c = &self.config;
         let strategy = if self.fitted {
             c.strategy
@@ -251,19 +309,22 @@ impl Explorer {
         let mut obs = self.system.reset(ep_seed)?;
         self.train.start_episode();
         self.holdout.start_episode();
-        let mut plan_seconds = 0.0;
-        let mut information_gain = 0.0;
-        let mut prediction = Prediction::default();
+        let mut out = EpisodeSteps {
+            plan_seconds: 0.0,
+            information_gain: 0.0,
+            violations: c.mpc.safety.as_ref().map(|_| 0),
+            interventions: None,
+            event_seconds: 0.0,
+        };
         let mut visited = Prediction::default();
         let mut input = Vec::new();
         let mut rewards = vec![0.0; self.zero_shot.len()];
-        let mut violations = c.mpc.safety.as_ref().map(|_| 0);
         // The filter needs a model: the random first episode runs unfiltered.
         let mut filter = match c.mpc.safety.as_ref().and_then(|s| s.filter.as_ref()) {
             Some(f) if self.fitted => Some(SafetyFilter::new(f.clone())?),
             _ => None,
         };
-        let mut interventions = filter.as_ref().map(|_| 0);
+        out.interventions = filter.as_ref().map(|_| 0);
         let dt = self.system.dt();
         let bounds = self.system.action_bounds();
         // H-UCRL plans its task's reward (optimistic over η); the others the information gain.
@@ -274,10 +335,10 @@ impl Explorer {
         for step in 0..c.steps {
             let mut decision = mpc.act(self.model.as_model(), &self.alpha, &obs, objective)?;
             if let (Some(f), Some(safety), Some(count)) =
-                (filter.as_mut(), &c.mpc.safety, interventions.as_mut())
+                (filter.as_mut(), &c.mpc.safety, out.interventions.as_mut())
             {
                 let start = Instant::now();
-                let out = f.project(
+                let projected = f.project(
                     self.model.as_model(),
                     &self.alpha,
                     &obs,
@@ -286,13 +347,13 @@ impl Explorer {
                     safety.beta,
                     &bounds,
                 )?;
-                if out.intervened {
+                if projected.intervened {
                     *count += 1;
-                    decision.action = out.action;
+                    decision.action = projected.action;
                 }
                 decision.seconds += start.elapsed().as_secs_f64();
             }
-            plan_seconds += decision.seconds;
+            out.plan_seconds += decision.seconds;
             let mut gain = None;
             if self.fitted {
                 input.clear();
@@ -300,7 +361,7 @@ impl Explorer {
                 input.extend_from_slice(&decision.action);
                 self.model.predict_into(&input, &mut visited)?;
                 let g = crate::plan::information_gain(&visited, 0, c.mpc.noise_floor);
-                information_gain += g;
+                out.information_gain += g;
                 gain = Some(g);
             }
             for (r, z) in rewards.iter_mut().zip(&self.zero_shot) {
@@ -308,7 +369,7 @@ impl Explorer {
             }
             let next = self.system.step(&decision.action)?;
             self.steps_taken += 1;
-            if let (Some(safety), Some(count)) = (&c.mpc.safety, violations.as_mut())
+            if let (Some(safety), Some(count)) = (&c.mpc.safety, out.violations.as_mut())
                 && safety.violated(&next.observation)
             {
                 *count += 1;
@@ -334,14 +395,18 @@ impl Explorer {
                 rewards: &rewards,
                 bodies: &self.system.bodies(&next.observation),
             })?;
-            event_seconds += event_start.elapsed().as_secs_f64();
+            out.event_seconds += event_start.elapsed().as_secs_f64();
             obs = next.observation;
             if next.terminated {
                 break;
             }
         }
+        Ok(out)
+    }
 
-        let fit_start = Instant::now();
+    /// Refits the model on the training set and recalibrates it on the held-out set; the fit's
+    /// loss and the calibrated coverage (empty without two held-out transitions).
+    fn refit(&mut self) -> Result<(f64, Vec<f64>)> {
         let report = self.model.fit(Samples::from_dataset(&self.train)?)?;
         self.fitted = true;
         let mut coverage = Vec::new();
@@ -352,27 +417,24 @@ impl Explorer {
             // optimism off; observation noise in the residuals only makes α conservative.
             let mut p = self.model.predict(self.holdout.inputs())?;
             p.aleatoric_std.fill(0.0);
-            let cal = calibrate(&p, self.holdout.targets(), &c.calibration)?;
+            let cal = calibrate(&p, self.holdout.targets(), &self.config.calibration)?;
             coverage = cal.coverage_after.clone();
             self.alpha = cal.alpha.clone();
         }
-        let fit_seconds = fit_start.elapsed().as_secs_f64();
-        let event_start = Instant::now();
-        on_event(Event::Fitted {
-            episode,
-            model: self.model.as_model(),
-        })?;
-        event_seconds += event_start.elapsed().as_secs_f64();
-        let evaluation_start = Instant::now();
+        Ok((report.loss, coverage))
+    }
 
-        let mut uncertainty = Vec::new();
-        let mut uncertainty_normalized = Vec::new();
-        let target_std = column_std(self.train.targets(), self.train.observation_dim());
-        let mut model_error = Vec::new();
-        // The confidence set the optimistic planners search: μ ± β α σ_ep.
-        let interval: Vec<f64> = self.alpha.iter().map(|a| c.mpc.beta * a).collect();
+    /// σ on every evaluation set, in the model's units and the reference's, and the error
+    /// against the truth where the set has it.
+    fn measure_sets(&self, interval: &[f64], prediction: &mut Prediction) -> Result<SetMeasures> {
+        let mut out = SetMeasures {
+            uncertainty: Vec::new(),
+            uncertainty_normalized: Vec::new(),
+            target_std: column_std(self.train.targets(), self.train.observation_dim()),
+            model_error: Vec::new(),
+        };
         for set in &self.sets {
-            self.model.predict_into(&set.inputs, &mut prediction)?;
+            self.model.predict_into(&set.inputs, prediction)?;
             let d = prediction.dim();
             let sums: Vec<f64> = prediction
                 .epistemic_std
@@ -381,90 +443,93 @@ impl Explorer {
                 .collect();
             let max = sums.iter().copied().fold(0.0, f64::max);
             let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
-            uncertainty.push((set.name.clone(), max, mean));
+            out.uncertainty.push((set.name.clone(), max, mean));
             let scaled: Vec<f64> = prediction
                 .epistemic_std
                 .chunks_exact(d)
-                .map(|r| r.iter().zip(&target_std).map(|(s, t)| s / t).sum())
+                .map(|r| r.iter().zip(&out.target_std).map(|(s, t)| s / t).sum())
                 .collect();
-            uncertainty_normalized.push((
+            out.uncertainty_normalized.push((
                 set.name.clone(),
                 scaled.iter().copied().fold(0.0, f64::max),
                 scaled.iter().sum::<f64>() / scaled.len().max(1) as f64,
             ));
             if let Some(targets) = &set.targets {
-                model_error.push(SetError::measure(
-                    &set.name,
-                    &prediction,
-                    targets,
-                    &interval,
-                )?);
+                out.model_error
+                    .push(SetError::measure(&set.name, prediction, targets, interval)?);
             }
         }
+        Ok(out)
+    }
 
-        let evaluation_seconds = evaluation_start.elapsed().as_secs_f64();
-        let zs_start = Instant::now();
+    /// Solves every zero-shot task when one is due after `episode`, adding the model's error on
+    /// the states each task's controller visited to `model_error`; `(task, return)` per task.
+    fn evaluate_zero_shot(
+        &mut self,
+        episode: usize,
+        interval: &[f64],
+        prediction: &mut Prediction,
+        model_error: &mut Vec<SetError>,
+    ) -> Result<Vec<(String, f64)>> {
+        let c = &self.config;
         let last = episode + 1 == c.episodes;
         let due = c.zero_shot_every > 0 && (episode.is_multiple_of(c.zero_shot_every) || last);
         let mut zero_shot = Vec::new();
-        if due {
-            // The tasks are independent (each its own system, seed and planner, the model
-            // only read), so they run side by side; each result is the same bits as alone.
-            let model = self.model.as_model();
-            let runs = self
-                .zero_shot
-                .par_iter_mut()
-                .enumerate()
-                .map(|(k, z)| {
-                    solve_zero_shot(
-                        model,
-                        z,
-                        c.zero_shot_planner,
-                        &self.alpha,
-                        &c.zero_shot_mpc,
-                        c.zero_shot_steps,
-                        zero_shot_seed(c.seed, k),
-                    )
-                })
-                .collect::<Result<Vec<_>>>()?;
-            for (z, run) in self.zero_shot.iter().zip(runs) {
-                let name = z.task.name().to_string();
-                // The states the task's controller reached, with what really followed them.
-                if !run.targets.is_empty() {
-                    self.model.predict_into(&run.inputs, &mut prediction)?;
-                    model_error.push(SetError::measure(
-                        &name,
-                        &prediction,
-                        &run.targets,
-                        &interval,
-                    )?);
-                }
-                zero_shot.push((name, run.value));
-            }
+        if !due {
+            return Ok(zero_shot);
         }
-        Ok(EpisodeMetrics {
-            episode,
-            train_size: self.train.len(),
-            holdout_size: self.holdout.len(),
-            fit_loss: report.loss,
-            alpha: self.alpha.clone(),
-            coverage,
-            uncertainty,
-            uncertainty_normalized,
-            target_std,
-            model_error,
-            zero_shot,
-            information_gain,
-            violations,
-            interventions,
-            plan_seconds,
-            fit_seconds,
-            zero_shot_seconds: zs_start.elapsed().as_secs_f64(),
-            evaluation_seconds,
-            event_seconds,
-            seconds: episode_start.elapsed().as_secs_f64(),
-        })
+        // The tasks are independent (each its own system, seed and planner, the model only
+        // read), so they run side by side; each result is the same bits as alone.
+        let model = self.model.as_model();
+        let runs = self
+            .zero_shot
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, z)| {
+                solve_zero_shot(
+                    model,
+                    z,
+                    c.zero_shot_planner,
+                    &self.alpha,
+                    &c.zero_shot_mpc,
+                    c.zero_shot_steps,
+                    zero_shot_seed(c.seed, k),
+                )
+            })
+            .collect::<Result<Vec<_>>>()?;
+        for (z, run) in self.zero_shot.iter().zip(runs) {
+            let name = z.task.name().to_string();
+            // The states the task's controller reached, with what really followed them.
+            if !run.targets.is_empty() {
+                self.model.predict_into(&run.inputs, prediction)?;
+                model_error.push(SetError::measure(
+                    &name,
+                    prediction,
+                    &run.targets,
+                    interval,
+                )?);
+            }
+            zero_shot.push((name, run.value));
+        }
+        Ok(zero_shot)
     }
+}
+
+/// What an episode's real steps add up to.
+struct EpisodeSteps {
+    plan_seconds: f64,
+    information_gain: f64,
+    violations: Option<usize>,
+    interventions: Option<usize>,
+    event_seconds: f64,
+}
+
+/// What the evaluation sets measured after an episode's refit.
+struct SetMeasures {
+    uncertainty: Vec<(String, f64, f64)>,
+    uncertainty_normalized: Vec<(String, f64, f64)>,
+    target_std: Vec<f64>,
+    model_error: Vec<SetError>,
 }
 
 /// The standard deviation (over rows, `1/n`) of each of the `d` columns of row-major `values`,

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig};
+use rfx_core::explore::{EpisodeMetrics, Event, Explorer, ExplorerConfig, ExplorerSettings};
 use rfx_core::record::Recorder;
 use rfx_sim::EnvKind;
 
@@ -103,10 +103,11 @@ pub fn dated_name_for(dir: &Path, system: &str, strategy: &str, seed: u64) -> Pa
 /// is spent and finished (with the error, if any) however the run ends.
 pub fn run(
     env: EnvKind,
-    config: ExplorerConfig,
+    config: impl ExplorerSettings,
     log: Option<&LogTarget>,
     mut on_episode: impl FnMut(&EpisodeMetrics),
 ) -> Result<RunResult> {
+    let config = config.into_checked()?;
     let testbed = Testbed::builtin(env, config.seed)?;
     run_testbed(testbed, config, log, |event| {
         if let Event::Episode(m) = event {
@@ -124,10 +125,11 @@ pub fn run(
 /// [`Error::Stopped`] with the episodes it finished (and the log, when it was published).
 pub fn run_testbed(
     testbed: Testbed,
-    config: ExplorerConfig,
+    config: impl ExplorerSettings,
     log: Option<&LogTarget>,
     on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<RunResult> {
+    let config = config.into_checked()?;
     let start = std::time::Instant::now();
     let name = testbed.name.clone();
     let open = run_open(testbed, config.clone(), log, on_event)?;
@@ -146,7 +148,7 @@ pub fn run_testbed(
     };
     let result = RunResult {
         env: name,
-        config,
+        config: config.into_inner(),
         episodes,
         seconds: start.elapsed().as_secs_f64(),
         log,
@@ -184,7 +186,7 @@ pub struct OpenRun {
 /// [`run_testbed`] without finishing the log.
 pub fn run_open(
     testbed: Testbed,
-    config: ExplorerConfig,
+    config: impl ExplorerSettings,
     log: Option<&LogTarget>,
     mut on_event: impl FnMut(&Event<'_>) -> rfx_core::Result<()>,
 ) -> Result<OpenRun> {

@@ -282,21 +282,20 @@ fn lookup<'a>(tree: &'a Value, path: &[Segment]) -> Option<&'a Value> {
         })
 }
 
-/// Explorer settings: `layers` merged over `base`, validated.
+/// Explorer settings: `layers` merged over `base`, checked (once: a run takes them as they are).
 pub fn explorer(
     base: &rfx_core::explore::ExplorerConfig,
     layers: impl IntoIterator<Item = Layer>,
-) -> Result<rfx_core::explore::ExplorerConfig> {
+) -> Result<rfx_core::explore::CheckedExplorerConfig> {
     let config: rfx_core::explore::ExplorerConfig = merge(base, layers)?;
-    config.validate()?;
-    Ok(config)
+    Ok(config.check()?)
 }
 
-/// Explorer settings from the TOML file at `path` over `base`, validated.
+/// Explorer settings from the TOML file at `path` over `base`, checked.
 pub fn explorer_file(
     path: &Path,
     base: rfx_core::explore::ExplorerConfig,
-) -> Result<rfx_core::explore::ExplorerConfig> {
+) -> Result<rfx_core::explore::CheckedExplorerConfig> {
     explorer(&base, [Layer::toml_file(path)?])
 }
 

@@ -295,7 +295,7 @@ impl Sweep {
                                 layers.push(self.axis_layer(path, v)?);
                             }
                             layers.push(named_layer(&self.source, strategy, model, seed));
-                            let mut config = settings::explorer(&base, layers)?;
+                            let mut config = settings::explorer(&base, layers)?.into_inner();
                             // A reward-free strategy takes no task, as in `rfx compare`.
                             if !config.strategy.plans_task() {
                                 config.exploration_task = None;

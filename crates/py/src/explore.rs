@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rfx_core::explore::{EvaluationSet, Event, ExplorerConfig};
+use rfx_core::explore::{CheckedExplorerConfig, EvaluationSet, Event, ExplorerConfig};
 use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
 use rfx_core::{Bounds, System};
@@ -72,7 +72,7 @@ fn builtin_preset(env: EnvKind) -> ExplorerConfig {
     preset::preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
 }
 
-fn config_for(base: ExplorerConfig, layers: Layers) -> PyResult<ExplorerConfig> {
+fn config_for(base: ExplorerConfig, layers: Layers) -> PyResult<CheckedExplorerConfig> {
     rfx_lab::settings::explorer(&base, settings::layers(layers)?).map_err(errors::lab)
 }
 
@@ -178,7 +178,7 @@ pub fn explore_python(
 fn run(
     py: Python<'_>,
     testbed: Testbed,
-    config: ExplorerConfig,
+    config: CheckedExplorerConfig,
     log: Option<PathBuf>,
     progress: bool,
     raised: Raised,

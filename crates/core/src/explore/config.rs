@@ -74,7 +74,55 @@ impl Default for ExplorerConfig {
     }
 }
 
+/// Settings that passed [`ExplorerConfig::check`]: only valid settings can have this type (its
+/// field is private and nothing changes it), so what takes one need not check it again. It
+/// reads as the [`ExplorerConfig`] it holds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(transparent)]
+pub struct CheckedExplorerConfig(ExplorerConfig);
+
+impl CheckedExplorerConfig {
+    /// The settings, to change them (and check them again).
+    pub fn into_inner(self) -> ExplorerConfig {
+        self.0
+    }
+}
+
+impl std::ops::Deref for CheckedExplorerConfig {
+    type Target = ExplorerConfig;
+
+    fn deref(&self) -> &ExplorerConfig {
+        &self.0
+    }
+}
+
+/// Settings an explorer accepts: an [`ExplorerConfig`] is checked, a [`CheckedExplorerConfig`]
+/// is not checked again.
+pub trait ExplorerSettings {
+    /// The settings as checked ones.
+    fn into_checked(self) -> Result<CheckedExplorerConfig>;
+}
+
+impl ExplorerSettings for ExplorerConfig {
+    fn into_checked(self) -> Result<CheckedExplorerConfig> {
+        self.check()
+    }
+}
+
+impl ExplorerSettings for CheckedExplorerConfig {
+    fn into_checked(self) -> Result<CheckedExplorerConfig> {
+        Ok(self)
+    }
+}
+
 impl ExplorerConfig {
+    /// The settings as a [`CheckedExplorerConfig`], or the error [`ExplorerConfig::validate`]
+    /// finds.
+    pub fn check(self) -> Result<CheckedExplorerConfig> {
+        self.validate()?;
+        Ok(CheckedExplorerConfig(self))
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if self.episodes == 0 {

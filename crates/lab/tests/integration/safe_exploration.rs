@@ -18,7 +18,9 @@ fn config(strategy: Strategy, seed: u64, safe: bool, episodes: usize) -> Explore
     let base = rfx_lab::preset::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
     let mut c = if safe {
         let path = example_configs().join("cartpole_safe.toml");
-        rfx_lab::settings::explorer_file(&path, base).unwrap()
+        rfx_lab::settings::explorer_file(&path, base)
+            .unwrap()
+            .into_inner()
     } else {
         base
     };

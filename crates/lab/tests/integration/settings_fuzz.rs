@@ -8,7 +8,7 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
-use rfx_core::explore::ExplorerConfig;
+use rfx_core::explore::{CheckedExplorerConfig, ExplorerConfig};
 use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy as Explore;
 use rfx_lab::Error;
@@ -32,7 +32,7 @@ fn preset_texts() -> Vec<String> {
 }
 
 /// The property every outcome must have.
-fn check(result: rfx_lab::Result<ExplorerConfig>) -> Result<(), TestCaseError> {
+fn check(result: rfx_lab::Result<CheckedExplorerConfig>) -> Result<(), TestCaseError> {
     let e = match result {
         Ok(c) => {
             prop_assert!(c.validate().is_ok(), "merged settings that do not validate");
