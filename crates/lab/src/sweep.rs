@@ -295,7 +295,7 @@ impl Sweep {
                                 layers.push(self.axis_layer(path, v)?);
                             }
                             layers.push(named_layer(&self.source, strategy, model, seed));
-                            let mut config = settings::explorer(&base, layers)?;
+                            let mut config = settings::explorer(&base, layers)?.into_inner();
                             // A reward-free strategy takes no task, as in `rfx compare`.
                             if !config.strategy.plans_task() {
                                 config.exploration_task = None;
@@ -595,9 +595,9 @@ impl SweepDir {
                 std::fs::rename(&old, &kept).map_err(|e| Error::file(&old, e))?;
             }
         }
-        let target = crate::target::Target::builtin(point.env, point.config.seed)?;
-        let result = session::run_target(
-            target,
+        let testbed = crate::testbed::Testbed::builtin(point.env, point.config.seed)?;
+        let result = session::run_testbed(
+            testbed,
             point.config.clone(),
             Some(&LogTarget::file(log)),
             |_| check(),
