@@ -426,6 +426,26 @@ impl Explorer {
 
     /// σ on every evaluation set, in the model's units and the reference's, and the error
     /// against the truth where the set has it.
+    /// `(set, max, mean)` of `Σ_j σ_ep,j` on each evaluation set before any data, in raw units
+    /// as [`EpisodeMetrics::uncertainty`]: the model as initialised
+    /// ([`AnyModel::predict_before_any_data`]), the point the reference's curves start from.
+    pub fn before_any_data(&self) -> Result<Vec<(String, f64, f64)>> {
+        let (din, dout) = (
+            self.system.observation_dim() + self.system.action_dim(),
+            self.system.observation_dim(),
+        );
+        let mut prediction = Prediction::default();
+        self.sets
+            .iter()
+            .map(|set| {
+                self.model
+                    .predict_before_any_data(din, dout, &set.inputs, &mut prediction)?;
+                let (max, mean) = sigma_max_mean(&prediction);
+                Ok((set.name.clone(), max, mean))
+            })
+            .collect()
+    }
+
     fn measure_sets(&self, interval: &[f64], prediction: &mut Prediction) -> Result<SetMeasures> {
         let mut out = SetMeasures {
             uncertainty: Vec::new(),
@@ -436,13 +456,7 @@ impl Explorer {
         for set in &self.sets {
             self.model.predict_into(&set.inputs, prediction)?;
             let d = prediction.dim();
-            let sums: Vec<f64> = prediction
-                .epistemic_std
-                .chunks_exact(d)
-                .map(|r| r.iter().sum())
-                .collect();
-            let max = sums.iter().copied().fold(0.0, f64::max);
-            let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
+            let (max, mean) = sigma_max_mean(prediction);
             out.uncertainty.push((set.name.clone(), max, mean));
             let scaled: Vec<f64> = prediction
                 .epistemic_std
@@ -544,4 +558,16 @@ pub fn column_std(values: &[f64], d: usize) -> Vec<f64> {
             var.sqrt().max(1e-12)
         })
         .collect()
+}
+
+/// The max and the mean over rows of `Σ_j σ_ep,j`.
+fn sigma_max_mean(prediction: &Prediction) -> (f64, f64) {
+    let sums: Vec<f64> = prediction
+        .epistemic_std
+        .chunks_exact(prediction.dim())
+        .map(|r| r.iter().sum())
+        .collect();
+    let max = sums.iter().copied().fold(0.0, f64::max);
+    let mean = sums.iter().sum::<f64>() / sums.len().max(1) as f64;
+    (max, mean)
 }

@@ -13,6 +13,9 @@ pub struct RunResult {
     pub config: ExplorerConfig,
     /// Per-episode metrics.
     pub episodes: Vec<EpisodeMetrics>,
+    /// `(set, max, mean)` of `Σ_j σ_ep,j` on each evaluation set before any data, in raw
+    /// units: the reference's episode 0 ([`rfx_core::explore::Explorer::before_any_data`]).
+    pub before_any_data: Vec<(String, f64, f64)>,
     /// Wall-clock seconds of the whole run.
     pub seconds: f64,
     /// The run's MCAP log, when one was written.

@@ -153,6 +153,7 @@ pub fn run_testbed(
         seconds: start.elapsed().as_secs_f64(),
         log,
         log_seconds,
+        before_any_data: open.before_any_data,
         model: open.explorer.into_any_model(),
     };
     // The run's own error comes first; the log's joins it, or stands alone.
@@ -181,6 +182,8 @@ pub struct OpenRun {
     pub finished: Vec<EpisodeMetrics>,
     /// Seconds spent writing the log.
     pub log_seconds: f64,
+    /// `(set, max, mean)` of `Σ_j σ_ep,j` before any data ([`Explorer::before_any_data`]).
+    pub before_any_data: Vec<(String, f64, f64)>,
 }
 
 /// [`run_testbed`] without finishing the log.
@@ -198,6 +201,7 @@ pub fn run_open(
         sigma_map,
     } = testbed;
     let mut explorer = Explorer::new(config, system, sets, zero_shot)?;
+    let before_any_data = explorer.before_any_data()?;
     let mut recorder = match log {
         Some(log) => {
             let recorder = log.create(&name, &explorer)?;
@@ -229,6 +233,7 @@ pub fn run_open(
         outcome,
         finished,
         log_seconds,
+        before_any_data,
     })
 }
 

@@ -34,6 +34,9 @@ pub struct Run {
     log: Option<PathBuf>,
     #[pyo3(get)]
     log_seconds: f64,
+    /// `[(set, max, mean)]` of `Σ_j σ_ep,j` before any data.
+    #[pyo3(get)]
+    before_any_data: Vec<(String, f64, f64)>,
     model: AnyModel,
 }
 
@@ -207,6 +210,7 @@ fn run(
         seconds: r.seconds,
         log: r.log.clone(),
         log_seconds: r.log_seconds,
+        before_any_data: r.before_any_data,
         model: r.model,
     })
 }

@@ -10,7 +10,7 @@ use super::{
     Ensemble, FitReport, GaussianProcess, MemberPredictions, Model, ModelKind, Prediction, Samples,
     SparseGaussianProcess,
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// A model of one of the built-in families. It implements [`Model`] by delegating every
 /// method to the model it holds, so it predicts bit for bit as that model does.
@@ -60,6 +60,42 @@ impl AnyModel {
             AnyModel::SparseGp(_) => ModelKind::SparseGp,
             AnyModel::Ensemble(_) => ModelKind::Ensemble,
         }
+    }
+
+    /// Predicts `inputs` (`rows × input_dim`) with the model as it stands before any data, in
+    /// raw units: the ensemble's members as drawn from its seed behind identity normalisers
+    /// ([`Ensemble::untrained`]); a GP's prior with its initial hyperparameters (mean 0,
+    /// epistemic std `√initial_variance`, aleatoric std `√noise_variance` in every output).
+    /// The reference's uncertainty curves start at this point.
+    pub fn predict_before_any_data(
+        &self,
+        input_dim: usize,
+        output_dim: usize,
+        inputs: &[f64],
+        out: &mut Prediction,
+    ) -> Result<()> {
+        if input_dim == 0 || !inputs.len().is_multiple_of(input_dim) {
+            return Err(Error::invalid(
+                "inputs before any data",
+                format!("{} values", inputs.len()),
+                format!("a non-empty multiple of input_dim = {input_dim}"),
+            ));
+        }
+        let gp = match self {
+            AnyModel::Ensemble(m) => {
+                return m
+                    .untrained(input_dim, output_dim)?
+                    .predict_into(inputs, out);
+            }
+            AnyModel::Gp(m) => m.config(),
+            AnyModel::SparseGp(m) => &m.config().gp,
+        };
+        crate::error::check_all_finite("inputs before any data", inputs)?;
+        out.resize(inputs.len() / input_dim, output_dim);
+        out.mean.fill(0.0);
+        out.epistemic_std.fill(gp.initial_variance.sqrt());
+        out.aleatoric_std.fill(gp.noise_variance.sqrt());
+        Ok(())
     }
 
     /// A copy of a built-in model behind a `&dyn Model`; `None` for any other model.

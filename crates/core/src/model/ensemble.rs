@@ -137,6 +137,24 @@ impl Ensemble {
             .ok_or(Error::NotFitted { model: "ensemble" })
     }
 
+    /// The ensemble before any data, for `input_dim` inputs and `output_dim` outputs: the
+    /// members a first fit starts from (drawn from the seed) behind identity normalisers, so
+    /// it predicts in raw units what the untrained networks output. The reference's curves
+    /// start at this model (their episode 0).
+    pub fn untrained(&self, input_dim: usize, output_dim: usize) -> Result<Ensemble> {
+        self.config.footprint(0, input_dim, output_dim).check()?;
+        Ok(Ensemble {
+            config: self.config.clone(),
+            members: self.fresh_members(input_dim, output_dim)?,
+            fitted: Some(Fitted {
+                inputs: Standardizer::identity(input_dim),
+                targets: Standardizer::identity(output_dim),
+            }),
+            fits: 0,
+            scratch: ScratchPool::default(),
+        })
+    }
+
     fn fresh_members(&self, input_dim: usize, output_dim: usize) -> Result<Vec<Member>> {
         (0..self.config.members)
             .map(|k| {

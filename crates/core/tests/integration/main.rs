@@ -9,6 +9,7 @@
 
 mod common;
 
+mod before_any_data;
 mod config_messages;
 mod determinism;
 mod explore_hucrl;

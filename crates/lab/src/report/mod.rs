@@ -12,15 +12,24 @@ use crate::error::{Error, Result};
 use crate::output::{Format, OutputFile};
 use crate::run_result::RunResult;
 
-/// The runs as JSON: an array of `{env, config, seconds, episodes}`.
+/// The runs as JSON: an array of `{env, config, seconds, before_any_data, episodes}`, where
+/// `before_any_data` holds `{set, max_sigma, mean_sigma}` of the model before any data.
 pub fn json(results: &[RunResult]) -> Result<String> {
     let runs: Vec<serde_json::Value> = results
         .iter()
         .map(|r| {
+            let before: Vec<serde_json::Value> = r
+                .before_any_data
+                .iter()
+                .map(|(set, max, mean)| {
+                    serde_json::json!({"set": set, "max_sigma": max, "mean_sigma": mean})
+                })
+                .collect();
             serde_json::json!({
                 "env": r.env,
                 "config": r.config,
                 "seconds": r.seconds,
+                "before_any_data": before,
                 "episodes": r.episodes,
             })
         })

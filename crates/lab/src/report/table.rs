@@ -9,7 +9,16 @@ use crate::run_result::RunResult;
 /// The results table: one row per episode, with the model's mean error (`err`, mean of
 /// `Σ_j |μ_j − Δs_j|`) and joint coverage (`cov`) beside σ on sets with true transitions.
 pub fn table(r: &RunResult) -> String {
-    episode_table(&r.episodes)
+    let mut out = String::new();
+    if !r.before_any_data.is_empty() {
+        out.push_str("before any data: max Σσ_ep");
+        for (set, max, _) in &r.before_any_data {
+            let _ = write!(out, " {set} {max:.4}");
+        }
+        out.push('\n');
+    }
+    out.push_str(&episode_table(&r.episodes));
+    out
 }
 
 /// [`table`] of any episodes (from a run log, say).
@@ -85,8 +94,8 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
     let error = |set: &str| m.model_error.iter().find(|e| e.set == set);
     for (name, max, mean) in &m.uncertainty {
         let _ = write!(s, "  {name} max {max:.4} mean {mean:.4}");
-        if let Some((_, paper, _)) = m.uncertainty_normalized.iter().find(|u| &u.0 == name) {
-            let _ = write!(s, " (ref. units {paper:.4})");
+        if let Some((_, relative, _)) = m.uncertainty_normalized.iter().find(|u| &u.0 == name) {
+            let _ = write!(s, " (relative {relative:.4})");
         }
         if let Some(e) = error(name) {
             let _ = write!(s, " err {:.4} cov {:.2}", e.mean, e.coverage_joint);

@@ -50,6 +50,9 @@ class ExploreResult:
     seconds: float
     log: Path | None
     model: Model | None = field(repr=False, default=None)
+    #: ``{set: (max, mean)}`` of Σ_j σ_ep,j before any data (the untrained model, in raw
+    #: units): the point the reference's curves start from.
+    before_any_data: dict = field(default_factory=dict)
 
     @property
     def strategy(self) -> str:
@@ -335,6 +338,7 @@ def explore(
         seconds=run.seconds,
         log=None if run.log is None else Path(run.log),
         model=Model._wrap(run.model()),
+        before_any_data={s: (mx, mn) for s, mx, mn in run.before_any_data},
     )
 
 
