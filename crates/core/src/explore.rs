@@ -411,7 +411,7 @@ impl Explorer {
         self.fitted = true;
         let mut coverage = Vec::new();
         if self.holdout.len() >= 2 {
-            // The scale must make `|f* − μ| ≤ α σ_ep` hold (REFERENCE §1): calibrate the
+            // The scale must make `|f* − μ| ≤ α σ_ep` hold (OpAX's well-calibration assumption): calibrate the
             // epistemic std alone against held-out residuals. A learned aleatoric std would
             // otherwise absorb the residuals and drive α to its lower bound, switching
             // optimism off; observation noise in the residuals only makes α conservative.

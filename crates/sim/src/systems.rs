@@ -75,7 +75,7 @@ impl EnvKind {
 
     /// The points where exploration's progress is measured, `n` uniform draws each (seeded):
     ///
-    /// - pendulum `reference`: θ ∈ [−π, π], θ̇ ∈ [−1, 1], u ∈ [−1, 1] (REFERENCE §6), and
+    /// - pendulum `reference`: θ ∈ [−π, π], θ̇ ∈ [−1, 1], u ∈ [−1, 1] (the reference implementation's box), and
     ///   `wide`: θ̇ ∈ [−8, 8] (the whole reachable speed range);
     /// - cart-pole `reference`: x ∈ [−1, 1], ẋ ∈ [−1, 1], θ ∈ [−π, π], θ̇ ∈ [−1, 1],
     ///   u ∈ [−1, 1], and `wide`: x ∈ [−2.4, 2.4], ẋ ∈ [−4, 4], θ̇ ∈ [−8, 8].

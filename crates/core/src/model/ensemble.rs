@@ -1,4 +1,4 @@
-//! A probabilistic ensemble of swish MLPs (PETS, Chua et al. 2018; REFERENCE §4).
+//! A probabilistic ensemble of swish MLPs (PETS, Chua et al. 2018).
 //!
 //! Each of the `K` members predicts a Gaussian `N(μₖ(z), σₖ²(z))` over the normalised change
 //! of state and is trained by minimising the Gaussian negative log-likelihood (summed over

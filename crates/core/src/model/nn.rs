@@ -31,7 +31,7 @@ pub enum VarianceHead {
     /// `penalty · (Σ max − Σ min)` so that the bounds tighten around the data.
     #[default]
     SoftBoundedLogVar,
-    /// REFERENCE §4: `σ = softplus(raw) + 1e-3`, `lv = 2 ln σ`.
+    /// As the reference implementation: `σ = softplus(raw) + 1e-3`, `lv = 2 ln σ`.
     Softplus,
 }
 

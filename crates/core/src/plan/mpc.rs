@@ -7,7 +7,7 @@
 //! scale per dimension). The whole population is advanced with one `predict` per time step.
 //!
 //! The exploration objective is `Σ_t Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`, the
-//! information-gain bound of REFERENCE §2 with its ½ (the reference code drops it, which only
+//! information-gain bound of the OpAX paper with its ½ (the reference code drops it, which only
 //! scales the objective); the floor keeps a near-noise-free model from turning the ratio
 //! infinite.
 

@@ -19,8 +19,8 @@ pub struct MpcConfig {
     /// only with it.
     pub particles: usize,
     /// Add `σ_al ∘ ε`, ε ~ N(0, I), to every predicted step (the reference's particles).
-    /// Off by default: one mean-propagated particle (REFERENCE §3's point about its ten nearly
-    /// identical particles).
+    /// Off by default: one mean-propagated particle (the reference implementation's ten
+    /// particles are nearly identical when σ_al is fixed at 10⁻³).
     pub sample_aleatoric: bool,
     /// State constraints to respect while planning (safe exploration); none by default.
     pub safety: Option<Safety>,

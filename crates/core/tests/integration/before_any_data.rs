@@ -55,7 +55,10 @@ fn the_untrained_ensemble_is_fixed_by_its_seed_and_untouched_by_training() {
     let mut e = explorer(ModelKind::Ensemble, 0);
     let before = e.before_any_data().unwrap();
     for (set, max, mean) in &before {
-        assert!(max.is_finite() && *mean > 0.0 && max >= mean, "{set}: {max} {mean}");
+        assert!(
+            max.is_finite() && *mean > 0.0 && max >= mean,
+            "{set}: {max} {mean}"
+        );
     }
     e.run(|_| Ok(())).unwrap();
     assert_eq!(e.before_any_data().unwrap(), before);
@@ -73,13 +76,15 @@ fn predicting_before_any_data_checks_its_inputs_and_leaves_the_model_unfitted() 
     let untrained = AnyModel::Ensemble(Ensemble::new(config).unwrap());
     let x: Vec<f64> = (0..40).map(|i| (i as f64 * 0.37).sin()).collect();
     let mut p = Prediction::default();
-    untrained
-        .predict_before_any_data(4, 3, &x, &mut p)
-        .unwrap();
+    untrained.predict_before_any_data(4, 3, &x, &mut p).unwrap();
     assert_eq!(p.rows(), 10);
     assert!(p.epistemic_std.iter().all(|s| s.is_finite() && *s > 0.0));
     // The shape is checked.
-    assert!(untrained.predict_before_any_data(3, 3, &x[..10], &mut p).is_err());
+    assert!(
+        untrained
+            .predict_before_any_data(3, 3, &x[..10], &mut p)
+            .is_err()
+    );
     assert!(untrained.predict_before_any_data(0, 3, &x, &mut p).is_err());
     // Unfitted, the model itself still refuses to predict.
     assert!(untrained.predict(&x).is_err());

@@ -16,8 +16,8 @@ pub enum Bootstrap {
     Resample,
 }
 
-/// Options of [`Ensemble`]. The defaults are the PETS variant of REFERENCE §4 sized as the
-/// benchmark network (`4 → 200 → 200 → 200 → 6` for the cart-pole).
+/// Options of [`Ensemble`]. The defaults are the PETS variant of the reference
+/// implementation's ensemble, sized as the benchmark network (`4 → 200 → 200 → 200 → 6` for the cart-pole).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnsembleConfig {
@@ -25,15 +25,15 @@ pub struct EnsembleConfig {
     pub members: usize,
     /// Widths of the swish hidden layers (default `[200, 200, 200]`, as PETS).
     pub hidden: Vec<usize>,
-    /// AdamW learning rate (default 1e-3, as PETS; REFERENCE §4 uses 5e-4 with 7 members).
+    /// AdamW learning rate (default 1e-3, as PETS; the reference uses 5e-4 with 7 members).
     pub learning_rate: f64,
-    /// Decoupled weight decay of AdamW (default 1e-4, REFERENCE §4).
+    /// Decoupled weight decay of AdamW (default 1e-4, as the reference).
     pub weight_decay: f64,
-    /// Minibatch size (default 64, REFERENCE §4).
+    /// Minibatch size (default 64, as the reference).
     pub batch_size: usize,
-    /// Passes over each member's training set per fit (default 50, REFERENCE §4).
+    /// Passes over each member's training set per fit (default 50, as the reference).
     pub epochs: usize,
-    /// Cap on gradient steps per member per fit (default 5000, REFERENCE §4).
+    /// Cap on gradient steps per member per fit (default 5000, as the reference).
     pub max_steps: usize,
     /// How members resample the data (default [`Bootstrap::Resample`], PETS).
     pub bootstrap: Bootstrap,
