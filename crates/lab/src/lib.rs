@@ -29,7 +29,8 @@
 //! let config = rfx_lab::settings::merge(&base, [flags])?;
 //! let result = session::run(EnvKind::Pendulum, config, None, |_| {})?;
 //! assert_eq!(result.episodes.len(), 2);
-//! assert!(report::table(&result).starts_with("episode"));
+//! // The table opens with the untrained model's σ, then one row per episode.
+//! assert!(report::table(&result).starts_with("before any data"));
 //! # Ok::<(), rfx_lab::Error>(())
 //! ```
 

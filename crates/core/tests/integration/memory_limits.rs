@@ -1,5 +1,5 @@
 //! Sizes a user sets that this machine cannot hold are refused with `Error::Memory` naming
-//! the setting, before anything is allocated (issue 17, group 1). None of these tests
+//! the setting, before anything is allocated. None of these tests
 //! allocates more than a few kilobytes: a test that regressed would abort instead.
 //!
 //! The "more than this machine has" cases need the machine's memory (Linux's MemTotal); the
@@ -7,7 +7,6 @@
 
 use rfx_core::Error;
 use rfx_core::explore::{EvaluationSet, Explorer, ExplorerConfig};
-use rfx_core::memory::total_memory;
 use rfx_core::model::{
     Ensemble, EnsembleConfig, GaussianProcess, GpConfig, Model, ModelKind, Samples,
     SparseGaussianProcess, SparseGpConfig,
@@ -30,15 +29,12 @@ fn memory_error<T>(result: rfx_core::Result<T>) -> (String, String) {
     }
 }
 
-fn linux() -> bool {
-    total_memory().is_some()
-}
-
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_billion_episodes_are_refused_naming_episodes_and_steps() {
-    if !linux() {
-        return;
-    }
     let config = ExplorerConfig {
         episodes: 1_000_000_000,
         ..Default::default()
@@ -66,10 +62,11 @@ fn episodes_times_steps_that_overflow_are_refused_everywhere() {
 }
 
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn a_huge_icem_horizon_is_refused_before_its_noise_tables() {
-    if !linux() {
-        return;
-    }
     let mut config = ExplorerConfig::default();
     config.mpc.icem.horizon = 100_000_000;
     let (setting, _) = memory_error(config.validate());
@@ -91,10 +88,11 @@ fn a_huge_icem_horizon_is_refused_before_its_noise_tables() {
 }
 
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn huge_particles_and_evaluation_sets_are_counted() {
-    if !linux() {
-        return;
-    }
     let mut config = ExplorerConfig::default();
     config.mpc.particles = 1 << 40;
     let (setting, _) = memory_error(config.validate());
@@ -116,10 +114,11 @@ fn huge_particles_and_evaluation_sets_are_counted() {
 }
 
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn an_ensemble_too_large_for_this_machine_is_refused_when_built() {
-    if !linux() {
-        return;
-    }
     let (setting, message) = memory_error(Ensemble::new(EnsembleConfig {
         hidden: vec![1_000_000_000_000],
         ..Default::default()
@@ -148,10 +147,11 @@ fn ensemble_widths_that_overflow_are_refused_everywhere() {
 }
 
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn an_ensemble_is_checked_again_with_the_data_it_is_fitted_on() {
-    if !linux() {
-        return;
-    }
     // Fits for one input; 2^20 inputs wide needs 2^20 × 2^20 first-layer weights per member.
     let config = EnsembleConfig {
         members: 2,
@@ -174,10 +174,11 @@ fn an_ensemble_is_checked_again_with_the_data_it_is_fitted_on() {
 }
 
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn an_exact_gp_on_too_many_rows_is_refused_before_its_kernel_matrix() {
-    if !linux() {
-        return;
-    }
     // 2^22 rows need 2^44 kernel entries (128 TiB); the data itself is 64 MiB.
     let n = 1 << 22;
     let x: Vec<f64> = (0..n).map(|i| i as f64).collect();

@@ -2,7 +2,6 @@
 //! `Error::Memory` naming the setting, before anything is allocated.
 
 use rfx_core::Error;
-use rfx_core::memory::total_memory;
 use rfx_rl::robust::{PolicyKind, SearchConfig, search_from};
 
 /// The error's setting text; panics on any other outcome.
@@ -14,15 +13,12 @@ fn memory_setting<T>(result: rfx_core::Result<T>) -> String {
     }
 }
 
-fn linux() -> bool {
-    total_memory().is_some()
-}
-
 #[test]
+#[cfg_attr(
+    not(target_os = "linux"),
+    ignore = "needs the machine's memory from /proc/meminfo"
+)]
 fn policy_search_sizes_are_refused_before_the_search() {
-    if !linux() {
-        return;
-    }
     let config = SearchConfig {
         iterations: 1 << 50,
         ..Default::default()
