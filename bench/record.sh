@@ -4,6 +4,7 @@
 #
 #   bash bench/record.sh rl_vs_sb3 --rounds 3        # -> results/bench/rl_vs_sb3.txt
 #   OUT=results/bench/rl_vs_sb3_dqn.txt bash bench/record.sh rl_vs_sb3 --algorithms dqn
+#   PY=.venv/bin/python bash bench/record.sh python_overhead   # a script that imports rfx itself
 #
 # The script's own output is kept unedited after the header; a failed run keeps what it
 # printed and exits with the script's status.
@@ -13,7 +14,7 @@ name=${1:?usage: bench/record.sh SCRIPT [ARGS...]}
 shift
 script="bench/$name.py"
 [ -f "$script" ] || { echo "bench/record.sh: no $script" >&2; exit 2; }
-py=bench/.venv/bin/python
+py=${PY:-bench/.venv/bin/python}
 [ -x "$py" ] || { echo "bench/record.sh: run bash bench/setup.sh first (no $py)" >&2; exit 2; }
 out=${OUT:-results/bench/$name.txt}
 mkdir -p "$(dirname "$out")"
