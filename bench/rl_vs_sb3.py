@@ -21,10 +21,12 @@ Settings:
 - SB3 PPO uses its defaults (n_steps 2048, batch 64, 10 epochs, 64×64 tanh) on one
   environment.
 - rfx PPO uses the same numbers, but on 8 worlds of 256 steps (a 2048-step rollout too).
-- SB3 DQN uses the rl-zoo CartPole-v1 settings (256×256, lr 2.3·10⁻³, batch 64, train every
-  256 steps with 128 gradient steps, target update every 10 steps, ε to 0.04 over 16 %).
-- rfx DQN uses the source document's DDQN table (32, 100 000, τ 0.01, 2.5·10⁻⁴, γ 0.98) on
-  64×64 (`rfx rl train --print-config`).
+- DQN uses rfx's defaults on both sides (`rfx rl train --algorithm dqn --print-config`: the
+  source document's table, 64×64 ReLU, minibatch 32, buffer 100 000, learning rate 2.5·10⁻⁴,
+  γ 0.98, soft target updates τ 0.01 every step, one gradient step per environment step after
+  1 000, ε from 1 to 0.05 over 10 %, Huber loss, gradient norm clipped at 10). SB3's `DQN` is
+  vanilla DQN (its target takes the max of the target network), so rfx runs `dqn`, not
+  `ddqn`.
 
 The rounds alternate between the two, so that load from other processes hits both alike.
 Medians over the rounds are reported, with the spread (min–max).
@@ -103,10 +105,11 @@ def sb3_run(algorithm: str, steps: int, seed: int, threads: int) -> dict:
         model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
     else:
         model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
-                    learning_rate=2.3e-3, batch_size=64, buffer_size=100_000,
-                    learning_starts=1000, gamma=0.99, target_update_interval=10,
-                    train_freq=256, gradient_steps=128, exploration_fraction=0.16,
-                    exploration_final_eps=0.04, policy_kwargs={"net_arch": [256, 256]})
+                    learning_rate=2.5e-4, batch_size=32, buffer_size=100_000,
+                    learning_starts=1000, gamma=0.98, tau=0.01, target_update_interval=1,
+                    train_freq=1, gradient_steps=1, exploration_fraction=0.1,
+                    exploration_initial_eps=1.0, exploration_final_eps=0.05,
+                    max_grad_norm=10.0, policy_kwargs={"net_arch": [64, 64]})
     callback = Solved()
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=callback)
