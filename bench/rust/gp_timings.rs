@@ -98,8 +98,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut gp = GaussianProcess::new(fixed.clone())?;
             gp.fit(data)
         });
+        // One L-BFGS run per output on every point, as scikit-learn's default
+        // (`n_restarts_optimizer = 0`) does; rfx's default adds restarts.
         let full = GpConfig {
             max_optimization_points: n,
+            restarts: 0,
             ..Default::default()
         };
         let opt_repeats = if n > 2000 { 1 } else { repeats };
