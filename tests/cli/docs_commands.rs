@@ -1,4 +1,4 @@
-//! Every shell command of README.md and docs/*.md still runs: each line of a ```sh block is
+//! Every shell command of README.md, RESULTS.md and docs/**/*.md still runs: each line of a ```sh block is
 //! checked against what it needs. `cargo run --release -- ARGS` must parse with the CLI's
 //! parser and name existing input files; `--example NAME`, `cargo test [-p PACKAGE] --test NAME [MODULE::]`,
 //! `python -m MODULE`, `python SCRIPT.py`, `bash SCRIPT.sh` and the Python set-up commands
@@ -9,27 +9,35 @@ use std::path::{Path, PathBuf};
 
 use crate::common::root;
 
-/// README.md and every `docs/*.md`, in a fixed order.
-fn doc_pages(root: &Path) -> Vec<PathBuf> {
-    let mut pages = vec![root.join("README.md")];
-    let mut docs: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
-        .map(|dir| {
-            dir.filter_map(|entry| entry.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|e| e == "md"))
-                .collect()
-        })
-        .unwrap_or_default();
+/// README.md, RESULTS.md and every Markdown page under `docs/`, in a fixed order.
+pub(crate) fn doc_pages(root: &Path) -> Vec<PathBuf> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for path in entries.filter_map(|e| e.ok().map(|e| e.path())) {
+            if path.is_dir() {
+                walk(&path, out);
+            } else if path.extension().is_some_and(|e| e == "md") {
+                out.push(path);
+            }
+        }
+    }
+    let mut docs = Vec::new();
+    walk(&root.join("docs"), &mut docs);
     docs.sort();
+    let mut pages = vec![root.join("README.md"), root.join("RESULTS.md")];
     pages.extend(docs);
     pages
 }
 
-/// A shell command of a doc page: the line it starts on and its text, with continuation
-/// lines joined and comments removed.
+/// A shell command of a doc page: the line it starts on, the index of its ```sh block on
+/// the page, and its text, with continuation lines joined and comments removed.
 #[derive(Debug, PartialEq)]
-struct Command {
-    line: usize,
-    text: String,
+pub(crate) struct Command {
+    pub(crate) line: usize,
+    pub(crate) block: usize,
+    pub(crate) text: String,
 }
 
 /// Fences whose commands this test would not see: the docs write shell commands in ```sh.
@@ -37,12 +45,14 @@ const OTHER_SHELLS: [&str; 5] = ["bash", "shell", "console", "zsh", "shell-sessi
 
 /// The commands of the ```sh blocks of `markdown`; an error for a shell block under another
 /// name or an unclosed block.
-fn sh_commands(markdown: &str) -> Result<Vec<Command>, String> {
+pub(crate) fn sh_commands(markdown: &str) -> Result<Vec<Command>, String> {
     let mut commands = Vec::new();
     // The fence we are in (its info string's first word), if any.
     let mut fence: Option<String> = None;
     // A command whose line ended with a backslash: its first line and text so far.
     let mut pending: Option<(usize, String)> = None;
+    // The ```sh blocks opened so far.
+    let mut blocks = 0;
     for (index, raw) in markdown.lines().enumerate() {
         let number = index + 1;
         let trimmed = raw.trim();
@@ -55,6 +65,9 @@ fn sh_commands(markdown: &str) -> Result<Vec<Command>, String> {
                             "line {number}: a ```{kind} block; write shell commands in ```sh \
                              so that this test checks them"
                         ));
+                    }
+                    if kind == "sh" {
+                        blocks += 1;
                     }
                     fence = Some(kind);
                 }
@@ -86,6 +99,7 @@ fn sh_commands(markdown: &str) -> Result<Vec<Command>, String> {
         } else if !text.trim().is_empty() {
             commands.push(Command {
                 line,
+                block: blocks - 1,
                 text: text.trim().to_string(),
             });
         }
@@ -409,7 +423,7 @@ fn every_documented_command_is_covered_and_valid() {
     }
     assert!(
         count > 0,
-        "no ```sh commands found in README.md or docs/*.md: the extractor or the docs broke"
+        "no ```sh commands found in README.md, RESULTS.md or docs/: the extractor or the docs broke"
     );
     assert!(
         failures.is_empty(),

@@ -6,66 +6,21 @@
 //! that sets no algorithm, or a flag that names another, fails here.
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::common::root;
+use crate::docs_commands::{doc_pages, sh_commands};
 
-/// RESULTS.md and every Markdown page under `docs/`, in a fixed order.
-fn pages(root: &Path) -> Vec<PathBuf> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for path in entries.filter_map(|e| e.ok().map(|e| e.path())) {
-            if path.is_dir() {
-                walk(&path, out);
-            } else if path.extension().is_some_and(|e| e == "md") {
-                out.push(path);
-            }
+/// The commands of each ```sh block of `markdown`, in order.
+fn sh_blocks(markdown: &str) -> Result<Vec<Vec<String>>, String> {
+    let mut blocks: Vec<Vec<String>> = Vec::new();
+    for command in sh_commands(markdown)? {
+        if blocks.len() <= command.block {
+            blocks.resize_with(command.block + 1, Vec::new);
         }
+        blocks[command.block].push(command.text);
     }
-    let mut out = vec![root.join("RESULTS.md")];
-    walk(&root.join("docs"), &mut out);
-    out.sort();
-    out
-}
-
-/// The lines of each ```sh block of `markdown`, continuation lines joined, comments dropped.
-fn sh_blocks(markdown: &str) -> Vec<Vec<String>> {
-    let mut blocks = Vec::new();
-    let mut in_fence = false;
-    let mut block: Option<Vec<String>> = None;
-    let mut pending = String::new();
-    for line in markdown.lines() {
-        let trimmed = line.trim();
-        if let Some(info) = trimmed.strip_prefix("```") {
-            if in_fence {
-                blocks.extend(block.take());
-            } else if info.trim() == "sh" {
-                block = Some(Vec::new());
-            }
-            in_fence = !in_fence;
-            continue;
-        }
-        let Some(lines) = block.as_mut() else {
-            continue;
-        };
-        if trimmed.starts_with('#') {
-            continue;
-        }
-        let code = trimmed.split(" #").next().unwrap_or("").trim_end();
-        match code.strip_suffix('\\') {
-            Some(head) => {
-                pending.push_str(head);
-                pending.push(' ');
-            }
-            None => {
-                pending.push_str(code);
-                lines.push(std::mem::take(&mut pending));
-            }
-        }
-    }
-    blocks
+    Ok(blocks)
 }
 
 /// The words of `line` after `rfx rl SUB`, up to the first shell operator, with shell
@@ -180,14 +135,21 @@ fn every_documented_rl_command_trains_what_its_csv_records() {
     let root = root();
     let mut failures = Vec::new();
     let (mut trains, mut compares) = (0, 0);
-    for page in pages(&root) {
+    for page in doc_pages(&root) {
         let text = std::fs::read_to_string(&page).unwrap();
         let name = page
             .strip_prefix(&root)
             .unwrap_or(&page)
             .display()
             .to_string();
-        for block in sh_blocks(&text) {
+        let blocks = match sh_blocks(&text) {
+            Ok(blocks) => blocks,
+            Err(e) => {
+                failures.push(format!("{name}: {e}"));
+                continue;
+            }
+        };
+        for block in blocks {
             let csvs = redirected_csvs(&block);
             for line in &block {
                 if let Some(args) = rl_args(line, "train") {
