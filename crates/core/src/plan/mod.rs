@@ -16,6 +16,6 @@ pub use filter::{FilterConfig, Filtered, SafetyFilter};
 pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
 pub use mpc::{Decision, Mpc, PessimisticMpc};
 pub use mpc_config::MpcConfig;
-pub use objective::{Objective, Strategy, information_gain};
+pub use objective::{ExplorationReward, Objective, Strategy, information_gain};
 pub use rhucrl::{RobustMpc, RobustStrategy};
 pub use safety::{Safety, StateConstraint};

@@ -1,6 +1,7 @@
 //! The settings of the model-predictive controllers.
 
 use super::icem::IcemConfig;
+use super::objective::ExplorationReward;
 use super::safety::Safety;
 use crate::error::{Error, Result};
 
@@ -10,6 +11,8 @@ use crate::error::{Error, Result};
 pub struct MpcConfig {
     /// The planner.
     pub icem: IcemConfig,
+    /// What exploring rollouts maximise.
+    pub reward: ExplorationReward,
     /// Optimism scale β (multiplies the calibration scale α).
     pub beta: f64,
     /// Lower bound on σ_al in the information-gain ratio, in target units.
@@ -30,6 +33,7 @@ impl Default for MpcConfig {
     fn default() -> Self {
         MpcConfig {
             icem: IcemConfig::default(),
+            reward: ExplorationReward::default(),
             beta: 1.0,
             noise_floor: 1e-3,
             particles: 1,

@@ -38,6 +38,38 @@ impl Strategy {
     }
 }
 
+crate::name_enum! {
+    /// The reward-free objective an exploring rollout sums over its steps.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub enum ExplorationReward as "exploration reward" {
+        /// The information-gain bound `Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`: every
+        /// output counts by its epistemic std relative to its noise.
+        #[default]
+        InformationGain => "information-gain" | "log",
+        /// `Σ_j σ_ep,j²` in the targets' raw units, the reference implementation's default:
+        /// large absolute uncertainty counts most, whatever the noise, which is what the
+        /// raw-unit uncertainty metric measures.
+        Variance => "variance" | "sigma2",
+    }
+}
+
+impl ExplorationReward {
+    /// The reward of row `row` of a prediction (`floor` bounds σ_al below in the
+    /// information gain).
+    pub fn of(self, p: &Prediction, row: usize, floor: f64) -> f64 {
+        match self {
+            ExplorationReward::InformationGain => information_gain(p, row, floor),
+            ExplorationReward::Variance => {
+                let d = p.dim();
+                p.epistemic_std[row * d..(row + 1) * d]
+                    .iter()
+                    .map(|e| e * e)
+                    .sum()
+            }
+        }
+    }
+}
+
 /// The information-gain reward of row `row` of a prediction:
 /// `Σ_j ½ log(1 + σ_ep,j² / max(σ_al,j, floor)²)`.
 pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
@@ -56,7 +88,8 @@ pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
 /// What a rollout accumulates.
 #[derive(Clone, Copy)]
 pub enum Objective<'a> {
-    /// The information-gain bound (exploration).
+    /// The reward-free objective, [`MpcConfig::reward`](super::MpcConfig::reward)
+    /// (exploration).
     InformationGain,
     /// A task's reward (H-UCRL and zero-shot control).
     Task(&'a dyn Task),

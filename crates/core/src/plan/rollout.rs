@@ -7,7 +7,7 @@ use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 
 use super::mpc_config::MpcConfig;
-use super::objective::{Objective, Strategy, information_gain};
+use super::objective::{Objective, Strategy};
 use crate::error::{Error, Result};
 use crate::model::{MemberPredictions, Model, Prediction};
 
@@ -90,6 +90,7 @@ impl<'a> Rollout<'a> {
         self.rewards.resize(rows, 0.0);
         let beta = self.config.beta;
         let floor = self.config.noise_floor;
+        let reward = self.config.reward;
         // A task on the mean model reads no std: η = 0, no noise, no information gain.
         let mean_only = self.strategy == Strategy::Mean
             && matches!(objective, Objective::Task(_))
@@ -112,7 +113,7 @@ impl<'a> Rollout<'a> {
             match objective {
                 Objective::InformationGain => {
                     for (r, score) in self.row_scores.iter_mut().enumerate() {
-                        *score += information_gain(p, r, floor);
+                        *score += reward.of(p, r, floor);
                     }
                 }
                 Objective::Task(task) => {
