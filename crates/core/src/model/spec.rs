@@ -7,6 +7,7 @@ use super::{
 };
 use crate::error::Result;
 use crate::memory::Footprint;
+use crate::seed::derive;
 
 crate::name_enum! {
     /// The model family, by name.
@@ -73,6 +74,18 @@ impl ModelSpec {
             ModelKind::Ensemble => self.ensemble.members,
             ModelKind::Gp | ModelKind::SparseGp => 1,
         }
+    }
+
+    /// The settings of the model of a run with seed `run_seed`: each family's own seed
+    /// mixed with the run's, so that runs of different seeds start from different weights
+    /// (and draw different optimisation subsets and batches), while the same pair of seeds
+    /// gives the same model.
+    pub fn for_run(&self, run_seed: u64) -> ModelSpec {
+        let mut spec = self.clone();
+        spec.ensemble.seed = derive(run_seed, spec.ensemble.seed);
+        spec.gp.seed = derive(run_seed, spec.gp.seed);
+        spec.sparse_gp.gp.seed = derive(run_seed, spec.sparse_gp.gp.seed);
+        spec
     }
 
     /// Builds the model (validating its settings), unfitted.

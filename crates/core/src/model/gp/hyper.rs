@@ -62,7 +62,8 @@ pub struct GpConfig {
     /// Largest jitter added to the diagonal, relative to the signal variance, before a kernel
     /// matrix is declared not positive definite.
     pub max_jitter: f64,
-    /// Seed of the optimisation subset.
+    /// Seed of the optimisation subset (an explorer mixes it with the run's seed:
+    /// [`ModelSpec::for_run`](crate::model::ModelSpec::for_run)).
     pub seed: u64,
 }
 
