@@ -159,11 +159,12 @@ impl Ensemble {
         (0..self.config.members)
             .map(|k| {
                 let seed = derive(derive(self.config.seed, stream::INIT), k as u64);
-                let net = Mlp::new(
+                let net = Mlp::with_init(
                     input_dim,
                     &self.config.hidden,
                     output_dim,
                     self.config.variance,
+                    self.config.init,
                     &mut StdRng::seed_from_u64(seed),
                 )?;
                 let opt = AdamW::new(net.params().len());

@@ -14,6 +14,7 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use rand::RngExt;
 use rand::rngs::StdRng;
+use rand_distr::Distribution;
 
 use self::activation::{SoftBounds, SumRows, SwishGrad, sigmoid, softplus, swish, swish_keep};
 pub use self::adamw::AdamW;
@@ -22,6 +23,23 @@ use crate::error::{Error, Result};
 
 mod activation;
 mod adamw;
+
+/// How a network's weights are drawn; biases start at zero either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum WeightInit {
+    /// He-uniform, `U(±√(6/fan_in))`, for the swish layers and Glorot-uniform,
+    /// `U(±√(6/(fan_in + fan_out)))`, for the linear output layer.
+    #[default]
+    HeUniform,
+    /// LeCun-normal for every layer: a normal of variance `1/fan_in` truncated at two standard
+    /// deviations, its scale raised so that the truncated draw keeps that variance (flax's
+    /// `Dense` default, which the reference implementation's networks use). Half He's variance
+    /// per layer: untrained members disagree less, so σ far from the data starts lower.
+    LecunNormal,
+}
+
+/// The std of a unit normal truncated to ±2: LeCun-normal divides by it.
+const TRUNCATED_STD: f32 = 0.879_625_66;
 
 /// How the raw second half of the output layer becomes a log-variance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -80,6 +98,25 @@ impl Mlp {
         head: VarianceHead,
         rng: &mut StdRng,
     ) -> Result<Self> {
+        Mlp::with_init(
+            input_dim,
+            hidden,
+            output_dim,
+            head,
+            WeightInit::HeUniform,
+            rng,
+        )
+    }
+
+    /// As [`Mlp::new`], with the weights drawn as `init` says.
+    pub fn with_init(
+        input_dim: usize,
+        hidden: &[usize],
+        output_dim: usize,
+        head: VarianceHead,
+        init: WeightInit,
+        rng: &mut StdRng,
+    ) -> Result<Self> {
         if input_dim == 0 || output_dim == 0 {
             return Err(Error::invalid(
                 "network dimensions",
@@ -134,13 +171,24 @@ impl Mlp {
         )?;
         let last = layers.len() - 1;
         for (l, layer) in layers.iter().enumerate() {
-            let limit = if l == last {
-                (6.0 / (layer.inputs + layer.outputs) as f32).sqrt()
-            } else {
-                (6.0 / layer.inputs as f32).sqrt()
-            };
-            for w in &mut params[layer.weights..layer.biases] {
-                *w = rng.random_range(-limit..limit);
+            let weights = &mut params[layer.weights..layer.biases];
+            match init {
+                WeightInit::HeUniform => {
+                    let limit = if l == last {
+                        (6.0 / (layer.inputs + layer.outputs) as f32).sqrt()
+                    } else {
+                        (6.0 / layer.inputs as f32).sqrt()
+                    };
+                    for w in weights {
+                        *w = rng.random_range(-limit..limit);
+                    }
+                }
+                WeightInit::LecunNormal => {
+                    let std = (1.0 / layer.inputs as f32).sqrt() / TRUNCATED_STD;
+                    for w in weights {
+                        *w = std * truncated_unit_normal(rng);
+                    }
+                }
             }
         }
         if let Some(b) = bounds {
@@ -541,5 +589,14 @@ impl Workspace {
     }
 }
 
+/// A unit normal draw truncated to ±2, by rejection (4.6 % of draws are redrawn).
+fn truncated_unit_normal(rng: &mut StdRng) -> f32 {
+    loop {
+        let z: f64 = rand_distr::StandardNormal.sample(rng);
+        if z.abs() <= 2.0 {
+            return z as f32;
+        }
+    }
+}
 #[cfg(test)]
 mod tests;

@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::memory::{Footprint, Need};
-use crate::model::nn::VarianceHead;
+use crate::model::nn::{VarianceHead, WeightInit};
 
 /// How each member's training set is drawn from the data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -45,11 +45,15 @@ pub struct EnsembleConfig {
     pub patience: usize,
     /// How the network parameterises the variance (default soft-bounded log-variance, PETS).
     pub variance: VarianceHead,
+    /// How each member's weights are drawn (default He-uniform; the reference's networks
+    /// are LeCun-normal).
+    pub init: WeightInit,
     /// Weight of `Σ max − Σ min` of the learned log-variance bounds (default 0.01, PETS).
     pub logvar_penalty: f64,
     /// Continue from the current weights when refitting (default `true`).
     pub warm_start: bool,
-    /// Seed of initialisation, bootstrap, batch order and validation split.
+    /// Seed of initialisation, bootstrap, batch order and validation split (an explorer
+    /// mixes it with the run's seed: [`ModelSpec::for_run`](crate::model::ModelSpec::for_run)).
     pub seed: u64,
 }
 
@@ -67,6 +71,7 @@ impl Default for EnsembleConfig {
             validation_fraction: 0.0,
             patience: 5,
             variance: VarianceHead::default(),
+            init: WeightInit::default(),
             logvar_penalty: 0.01,
             warm_start: true,
             seed: 0,

@@ -307,3 +307,37 @@ fn bad_architectures_are_rejected() {
     assert!(Mlp::new(2, &[], 1, head, &mut rng).is_err());
     assert!(Mlp::new(2, &[4, 0], 1, head, &mut rng).is_err());
 }
+
+#[test]
+fn each_weight_init_draws_its_variance_per_layer_and_zero_biases() {
+    let mut rng = StdRng::seed_from_u64(3);
+    for init in [WeightInit::HeUniform, WeightInit::LecunNormal] {
+        let net =
+            Mlp::with_init(4, &[256, 256], 3, VarianceHead::Softplus, init, &mut rng).unwrap();
+        let last = net.layers().len() - 1;
+        for (l, layer) in net.layers().iter().enumerate() {
+            let w = &net.params()[layer.weights..layer.biases];
+            let n = w.len() as f64;
+            let var = w.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n;
+            let fan_in = layer.inputs as f64;
+            let expected = match init {
+                WeightInit::HeUniform if l == last => 2.0 / (fan_in + layer.outputs as f64),
+                WeightInit::HeUniform => 2.0 / fan_in,
+                WeightInit::LecunNormal => 1.0 / fan_in,
+            };
+            // The sample variance of n draws is within a few standard errors of its
+            // expectation (a uniform's or truncated normal's kurtosis is below 3).
+            let tolerance = 4.0 * expected * (2.0 / n).sqrt() + 1e-12;
+            assert!(
+                (var - expected).abs() <= tolerance,
+                "{init:?} layer {l}: variance {var} against {expected} ± {tolerance}"
+            );
+            if init == WeightInit::LecunNormal {
+                let bound = 2.0 * (1.0 / fan_in).sqrt() / TRUNCATED_STD as f64;
+                assert!(w.iter().all(|&v| (v as f64).abs() <= bound * (1.0 + 1e-6)));
+            }
+            let b = &net.params()[layer.biases..layer.biases + layer.outputs];
+            assert!(b.iter().all(|&v| v == 0.0));
+        }
+    }
+}
