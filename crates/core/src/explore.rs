@@ -9,8 +9,10 @@
 //! Episode 0 collects data with uniform random actions for every strategy (there is no model
 //! to plan with yet), so runs with the same seed share it. After each episode:
 //! - every `holdout_every`-th transition goes to a held-out set, the rest to the training set;
-//! - the model is refitted on the training set and its epistemic std calibrated on the
-//!   held-out set, against the residuals alone (a learned aleatoric std would absorb them);
+//! - the model is refitted on the training set and its epistemic std calibrated against
+//!   out-of-sample residuals alone (a learned aleatoric std would absorb them): those of the
+//!   held-out set, or, with [`CalibrationData::Forecast`], the latest episodes' transitions
+//!   as the model that chose them predicted them before they joined the training set;
 //! - the epistemic uncertainty is measured on each evaluation set: `Σ_j σ_ep,j` per point, its
 //!   maximum and mean (uncalibrated, in the units of `Δs`);
 //! - each zero-shot task is solved with the model alone (MPC with the task's reward on the mean
@@ -34,7 +36,9 @@ mod config;
 mod metrics;
 mod zero_shot;
 
-pub use self::config::{CheckedExplorerConfig, ExplorerConfig, ExplorerSettings, ZeroShotPlanner};
+pub use self::config::{
+    CalibrationData, CheckedExplorerConfig, ExplorerConfig, ExplorerSettings, ZeroShotPlanner,
+};
 pub use self::metrics::{EpisodeMetrics, Event};
 pub use self::zero_shot::{ZeroShot, ZeroShotRun, solve_zero_shot, zero_shot_seed};
 
@@ -81,6 +85,8 @@ pub struct Explorer {
     model: AnyModel,
     train: Dataset,
     holdout: Dataset,
+    /// The latest episodes' forecasts (`calibration_data = "forecast"`), oldest first.
+    forecasts: std::collections::VecDeque<Forecast>,
     alpha: Vec<f64>,
     fitted: bool,
     /// Real steps taken, for the simulated clock.
@@ -141,10 +147,11 @@ impl Explorer {
             .max()
             .unwrap_or(0);
         config.footprint(ds, da, rows, zero_shot.len()).check()?;
-        let model = config.model.build()?;
+        let model = config.model.for_run(config.seed).build()?;
         Ok(Explorer {
             train: Dataset::new(ds, da)?,
             holdout: Dataset::new(ds, da)?,
+            forecasts: std::collections::VecDeque::new(),
             alpha: vec![1.0; ds],
             fitted: false,
             steps_taken: 0,
@@ -407,21 +414,58 @@ impl Explorer {
     /// Refits the model on the training set and recalibrates it on the held-out set; the fit's
     /// loss and the calibrated coverage (empty without two held-out transitions).
     fn refit(&mut self) -> Result<(f64, Vec<f64>)> {
+        let forecast = self.config.calibration_data == CalibrationData::Forecast;
+        if forecast && self.fitted {
+            self.forecast_latest_episode()?;
+        }
         let report = self.model.fit(Samples::from_dataset(&self.train)?)?;
         self.fitted = true;
-        let mut coverage = Vec::new();
-        if self.holdout.len() >= 2 {
-            // The scale must make `|f* − μ| ≤ α σ_ep` hold (OpAX's well-calibration assumption): calibrate the
-            // epistemic std alone against held-out residuals. A learned aleatoric std would
-            // otherwise absorb the residuals and drive α to its lower bound, switching
-            // optimism off; observation noise in the residuals only makes α conservative.
+        // The scale must make `|f* − μ| ≤ α σ_ep` hold (OpAX's well-calibration assumption):
+        // calibrate the epistemic std alone against out-of-sample residuals. A learned
+        // aleatoric std would otherwise absorb the residuals and drive α to its lower bound,
+        // switching optimism off; observation noise in the residuals only makes α
+        // conservative.
+        let (prediction, targets) = if forecast {
+            pooled(&self.forecasts)
+        } else if self.holdout.len() >= 2 {
             let mut p = self.model.predict(self.holdout.inputs())?;
             p.aleatoric_std.fill(0.0);
-            let cal = calibrate(&p, self.holdout.targets(), &self.config.calibration)?;
+            (p, self.holdout.targets().to_vec())
+        } else {
+            (Prediction::default(), Vec::new())
+        };
+        let mut coverage = Vec::new();
+        if prediction.rows() >= 2 {
+            let cal = calibrate(&prediction, &targets, &self.config.calibration)?;
             coverage = cal.coverage_after.clone();
             self.alpha = cal.alpha.clone();
         }
         Ok((report.loss, coverage))
+    }
+
+    /// Predicts the latest episode's training transitions with the model that chose them
+    /// (not yet refitted on them) and keeps the forecast, dropping the oldest past
+    /// `forecast_episodes`.
+    fn forecast_latest_episode(&mut self) -> Result<()> {
+        let Some(rows) = self.train.episodes().last().cloned() else {
+            return Ok(());
+        };
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let (din, ds) = (self.train.input_dim(), self.train.observation_dim());
+        let mut prediction = self
+            .model
+            .predict(&self.train.inputs()[rows.start * din..rows.end * din])?;
+        prediction.aleatoric_std.fill(0.0);
+        self.forecasts.push_back(Forecast {
+            prediction,
+            targets: self.train.targets()[rows.start * ds..rows.end * ds].to_vec(),
+        });
+        while self.forecasts.len() > self.config.forecast_episodes {
+            self.forecasts.pop_front();
+        }
+        Ok(())
     }
 
     /// σ on every evaluation set, in the model's units and the reference's, and the error
@@ -527,6 +571,30 @@ impl Explorer {
         }
         Ok(zero_shot)
     }
+}
+
+/// One episode's transitions as the model that chose them predicted them.
+struct Forecast {
+    prediction: Prediction,
+    targets: Vec<f64>,
+}
+
+/// The forecasts as one prediction and its targets, oldest first.
+fn pooled(forecasts: &std::collections::VecDeque<Forecast>) -> (Prediction, Vec<f64>) {
+    let rows: usize = forecasts.iter().map(|f| f.prediction.rows()).sum();
+    let dim = forecasts.front().map_or(0, |f| f.prediction.dim());
+    let mut out = Prediction::zeros(rows, dim);
+    let mut targets = Vec::with_capacity(rows * dim);
+    let mut at = 0;
+    for f in forecasts {
+        let n = f.prediction.rows() * dim;
+        out.mean[at..at + n].copy_from_slice(&f.prediction.mean);
+        out.epistemic_std[at..at + n].copy_from_slice(&f.prediction.epistemic_std);
+        out.aleatoric_std[at..at + n].copy_from_slice(&f.prediction.aleatoric_std);
+        targets.extend_from_slice(&f.targets);
+        at += n;
+    }
+    (out, targets)
 }
 
 /// What an episode's real steps add up to.

@@ -48,8 +48,14 @@ pub struct ExplorerConfig {
     pub zero_shot_every: usize,
     /// Calibration settings.
     pub calibration: CalibrationConfig,
-    /// Every `holdout_every`-th transition is held out for calibration (0: none; α stays 1).
+    /// Every `holdout_every`-th transition is held out of training (0: none). With
+    /// `calibration_data = "held-out"` these calibrate α (none: α stays 1).
     pub holdout_every: usize,
+    /// The transitions the calibration scale α is fitted on.
+    pub calibration_data: CalibrationData,
+    /// With `calibration_data = "forecast"`: the forecasts of this many latest episodes
+    /// calibrate α (older models' forecasts say little about the current one).
+    pub forecast_episodes: usize,
     /// The run's seed.
     pub seed: u64,
 }
@@ -69,8 +75,25 @@ impl Default for ExplorerConfig {
             zero_shot_every: 1,
             calibration: CalibrationConfig::default(),
             holdout_every: 5,
+            calibration_data: CalibrationData::HeldOut,
+            forecast_episodes: 3,
             seed: 0,
         }
+    }
+}
+
+crate::name_enum! {
+    /// The transitions the calibration scale α is fitted on.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub enum CalibrationData as "calibration data" {
+        /// The held-out transitions (every `holdout_every`-th), residuals of the model fitted
+        /// without them. They lie where the data already is.
+        #[default]
+        HeldOut => "held-out",
+        /// Each episode's transitions as the model that chose them predicted them, before
+        /// they join the training data: out of sample, and where exploration went. Every
+        /// transition then trains.
+        Forecast => "forecast",
     }
 }
 
@@ -165,6 +188,13 @@ impl ExplorerConfig {
                 "0 (hold nothing out) or at least 2 (every N-th transition held out for calibration)",
             ));
         }
+        if self.calibration_data == CalibrationData::Forecast && self.forecast_episodes == 0 {
+            return Err(Error::invalid(
+                "forecast_episodes",
+                0,
+                "at least 1 (the episodes whose forecasts calibrate α)",
+            ));
+        }
         self.model.validate().map_err(|e| e.within("model"))?;
         self.mpc.validate().map_err(|e| e.within("mpc"))?;
         self.zero_shot_mpc
@@ -229,6 +259,14 @@ impl ExplorerConfig {
             0 => 0,
             h => self.steps / h,
         };
+        if self.calibration_data == CalibrationData::Forecast {
+            f.add(Need::count(
+                "forecast_episodes × steps",
+                &[self.forecast_episodes.min(self.episodes), self.steps],
+                "forecasts",
+                3 * ds * 8,
+            ));
+        }
         match self.episodes.checked_mul(self.steps - held) {
             Some(rows) => {
                 f.extend(self.model.footprint(rows, ds + da, ds));

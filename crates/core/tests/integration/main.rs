@@ -13,6 +13,7 @@ mod before_any_data;
 mod config_messages;
 mod determinism;
 mod explore_hucrl;
+mod forecast_calibration;
 mod memory_limits;
 mod model_calibrated;
 mod model_calibration;
