@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 use rfx_core::explore::CheckedExplorerConfig;
 use rfx_core::model::ModelKind;
 use rfx_core::plan::Strategy;
-use rfx_lab::preset::preset;
+use rfx_lab::preset::{Preset, explorer_settings};
 use rfx_lab::session::LogTarget;
 use rfx_lab::settings::Layer;
 use rfx_lab::simulate::Policy;
@@ -332,6 +332,10 @@ pub struct Settings {
     /// The system: pendulum or cartpole.
     #[arg(long, default_value = "pendulum")]
     pub env: EnvKind,
+    /// The settings to start from: default (spends planning compute to save episodes) or
+    /// fast (the earlier default, runs in seconds) [default: default].
+    #[arg(long)]
+    pub preset: Option<Preset>,
     /// gp, sparse-gp or ensemble [default: ensemble].
     #[arg(long)]
     pub model: Option<ModelKind>,
@@ -397,9 +401,9 @@ impl Settings {
         seed: Option<u64>,
         last: Option<Layer>,
     ) -> rfx::Result<CheckedExplorerConfig> {
-        let mut base = preset(self.env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
-        base.zero_shot_every = zero_shot_every;
-        let mut layers = Vec::new();
+        let mut command = serde_json::Map::new();
+        command.insert("zero_shot_every".into(), zero_shot_every.into());
+        let mut layers = vec![Layer::new("the command's defaults", command)];
         if let Some(path) = &self.config {
             layers.push(Layer::toml_file(path)?);
         }
@@ -412,6 +416,7 @@ impl Settings {
                 flags.insert(key.into(), v);
             }
         };
+        set("preset", self.preset.map(|p| p.name().into()));
         set("episodes", self.episodes.map(Into::into));
         set("steps", self.steps.map(Into::into));
         set("zero_shot_every", self.zero_shot_every.map(Into::into));
@@ -423,7 +428,7 @@ impl Settings {
         set("seed", seed.map(Into::into));
         layers.push(Layer::new("flags", flags));
         layers.extend(last);
-        let c = rfx::lab::settings::explorer(&base, layers)?;
+        let c = explorer_settings(self.env, layers)?;
         let tasks = self.env.tasks();
         let names: Vec<&str> = tasks.iter().map(|t| t.name()).collect();
         c.exploration_task_index(&names)?;

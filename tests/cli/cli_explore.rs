@@ -379,3 +379,38 @@ fn robust_writes_tables_and_json_and_refuses_bad_settings() {
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_preset_is_a_flag_or_a_key_and_the_flag_wins() {
+    let printed = |args: &[&str]| {
+        let mut all = vec!["explore"];
+        all.extend_from_slice(args);
+        all.push("--print-config");
+        let out = rfx(&all);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let default = printed(&[]);
+    let fast = printed(&["--preset", "fast"]);
+    assert!(default.contains("reward = \"variance\"") && default.contains("holdout_every = 0"));
+    assert!(fast.contains("reward = \"information-gain\"") && fast.contains("holdout_every = 5"));
+    let dir = cli_dir("preset");
+    let file = dir.join("fast.toml");
+    std::fs::write(&file, "preset = \"fast\"\n").unwrap();
+    assert_eq!(printed(&["--config", file.to_str().unwrap()]), fast);
+    assert_eq!(
+        printed(&["--config", file.to_str().unwrap(), "--preset", "default"]),
+        default
+    );
+    let bad = rfx(&["explore", "--preset", "quick", "--print-config"]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("quick") && err.contains("fast"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -1,19 +1,103 @@
-//! Settings that finish a run in minutes on 2 cores, per system.
+//! The settings runs start from: named presets per built-in system ([`Preset`]), and the
+//! settings for a system rfx knows nothing about ([`foreign`]).
 
-use rfx_core::explore::ExplorerConfig;
+use rfx_core::explore::{CalibrationData, CheckedExplorerConfig, ExplorerConfig};
 use rfx_core::model::ModelKind;
-use rfx_core::plan::{IcemConfig, MpcConfig, Strategy};
+use rfx_core::model::nn::WeightInit;
+use rfx_core::plan::{ExplorationReward, IcemConfig, MpcConfig, Strategy};
 use rfx_sim::EnvKind;
+
+use crate::error::{Error, Result};
+use crate::settings::{self, Layer};
 
 /// Seconds the exploration planner looks ahead: the pendulum's 15 steps of 0.05 s.
 const LOOK_AHEAD_SECONDS: f64 = 0.75;
 
-/// Settings that finish a pendulum run in minutes on 2 cores: iCEM with 100 candidates decaying
+rfx_core::name_enum! {
+    /// The built-in systems' presets, by name: a settings layer selects one with a top-level
+    /// `preset = "fast"` (`rfx explore --preset fast`, `rfx.explore(preset="fast")`, a
+    /// sweep's `[settings]`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+    pub enum Preset as "preset" {
+        /// Spends compute to save episodes, as a user whose episodes are a robot's time
+        /// would: [`fast`](Preset::Fast)'s planner with the reference implementation's
+        /// exploration reward (Σσ² in raw units) and initial weights (LeCun-normal), 100
+        /// epochs per fit, and α fitted on forecasts, so that every transition trains
+        /// (`docs/results/sample-efficiency.md`).
+        #[default]
+        Default => "default",
+        /// Settings that finish a pendulum run in seconds: the earlier default, for quick
+        /// looks and for reproducing the results made with it.
+        Fast => "fast",
+    }
+}
+
+impl Preset {
+    /// The preset's settings for `env`.
+    pub fn config(
+        self,
+        env: EnvKind,
+        strategy: Strategy,
+        model: ModelKind,
+        episodes: usize,
+        seed: u64,
+    ) -> ExplorerConfig {
+        let mut config = fast(env, strategy, model, episodes, seed);
+        if self == Preset::Default {
+            config.mpc.reward = ExplorationReward::Variance;
+            config.holdout_every = 0;
+            config.calibration_data = CalibrationData::Forecast;
+            config.model.ensemble.init = WeightInit::LecunNormal;
+            config.model.ensemble.epochs = 100;
+        }
+        config
+    }
+}
+
+/// The settings of a run on `env`: the preset the layers name (a top-level `preset` key;
+/// the last layer that sets one wins; [`Preset::Default`] when none does), with the layers
+/// merged over it, checked.
+pub fn explorer_settings(
+    env: EnvKind,
+    layers: impl IntoIterator<Item = Layer>,
+) -> Result<CheckedExplorerConfig> {
+    let mut layers: Vec<Layer> = layers.into_iter().collect();
+    let mut name = Preset::default();
+    for layer in &mut layers {
+        if let Some(value) = layer.take("preset") {
+            let text = value.as_str().ok_or_else(|| {
+                Error::Config(format!(
+                    "{}: preset = {value}: expected a name, one of {}",
+                    layer.source(),
+                    Preset::NAMES.join(", ")
+                ))
+            })?;
+            name = text
+                .parse()
+                .map_err(|e| Error::Config(format!("{}: {e}", layer.source())))?;
+        }
+    }
+    let base = name.config(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+    settings::explorer(&base, layers)
+}
+
+/// The [default preset](Preset::Default)'s settings for `env`.
+pub fn preset(
+    env: EnvKind,
+    strategy: Strategy,
+    model: ModelKind,
+    episodes: usize,
+    seed: u64,
+) -> ExplorerConfig {
+    Preset::Default.config(env, strategy, model, episodes, seed)
+}
+
+/// The [fast preset](Preset::Fast)'s settings: iCEM with 100 candidates decaying
 /// over 3 iterations and horizon 15 during exploration (information gain is a smooth, dense
 /// reward), 200 candidates and 4 iterations with horizon 20 for the zero-shot tasks (a
 /// swing-up needs the longer search), and a 5 × 2×64 ensemble. The cart-pole's horizons are
 /// 30 and 50 steps.
-pub fn preset(
+fn fast(
     env: EnvKind,
     strategy: Strategy,
     model: ModelKind,
@@ -32,7 +116,7 @@ pub fn preset(
 }
 
 /// Settings for a system rfx knows nothing about (a Gymnasium environment, say): the
-/// pendulum's planner and model, with the exploration horizon covering the same 0.75 s
+/// pendulum's [fast](Preset::Fast) planner and model, with the exploration horizon covering the same 0.75 s
 /// at the system's `dt` (5 to 50 steps), episodes of `episode_steps` when the environment
 /// has a step limit (200 otherwise), and no zero-shot tasks (a foreign system has none).
 pub fn foreign(dt: f64, episode_steps: Option<usize>, seed: u64) -> ExplorerConfig {
@@ -90,7 +174,7 @@ mod tests {
 
     #[test]
     fn a_foreign_system_looks_as_far_ahead_in_seconds() {
-        let pendulum = preset(
+        let pendulum = Preset::Fast.config(
             EnvKind::Pendulum,
             Strategy::Opax,
             ModelKind::Ensemble,
@@ -105,5 +189,59 @@ mod tests {
         assert_eq!(foreign(1.0, None, 0).mpc.icem.horizon, 5);
         assert_eq!(foreign(1e-4, Some(500), 0).mpc.icem.horizon, 50);
         assert_eq!(foreign(f64::NAN, Some(500), 0).steps, 500);
+    }
+
+    fn layer(key: &str, value: serde_json::Value) -> Layer {
+        let mut m = serde_json::Map::new();
+        m.insert(key.into(), value);
+        Layer::new(format!("test {key}"), m)
+    }
+
+    #[test]
+    fn a_layer_names_the_preset_and_the_last_one_wins() {
+        let env = EnvKind::Pendulum;
+        let default = explorer_settings(env, []).unwrap();
+        assert_eq!(
+            *default,
+            preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
+        );
+        let fast = explorer_settings(env, [layer("preset", "fast".into())]).unwrap();
+        assert_eq!(
+            *fast,
+            Preset::Fast.config(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
+        );
+        assert_ne!(*fast, *default);
+        let back = explorer_settings(
+            env,
+            [
+                layer("preset", "fast".into()),
+                layer("preset", "default".into()),
+            ],
+        )
+        .unwrap();
+        assert_eq!(*back, *default);
+        // Keys after the preset still apply over it.
+        let seeded = explorer_settings(
+            env,
+            [layer("preset", "fast".into()), layer("seed", 7.into())],
+        )
+        .unwrap();
+        assert_eq!((seeded.seed, seeded.holdout_every), (7, fast.holdout_every));
+    }
+
+    #[test]
+    fn an_unknown_preset_is_named_with_the_valid_ones() {
+        let env = EnvKind::Pendulum;
+        let e = explorer_settings(env, [layer("preset", "quick".into())])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("test preset") && e.contains("quick") && e.contains("fast"),
+            "{e}"
+        );
+        let e = explorer_settings(env, [layer("preset", 3.into())])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("expected a name"), "{e}");
     }
 }

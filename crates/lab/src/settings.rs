@@ -50,6 +50,11 @@ impl Layer {
         }
     }
 
+    /// Removes the top-level key `key` and returns its value, if the layer sets it.
+    pub fn take(&mut self, key: &str) -> Option<Value> {
+        self.value.remove(key)
+    }
+
     /// A layer from JSON-like data (Python keyword arguments, say): it must be an object.
     pub fn json(source: impl Into<String>, value: Value) -> Result<Self> {
         let source = source.into();

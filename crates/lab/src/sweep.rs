@@ -51,9 +51,9 @@ use serde_json::{Map, Value};
 
 use crate::error::{Error, Result};
 use crate::output::OutputFile;
-use crate::preset::preset;
+use crate::preset;
 use crate::session::{self, LogTarget};
-use crate::settings::{self, Layer};
+use crate::settings::Layer;
 
 /// The `format` of a finished point's `metrics.json`.
 pub const RUN_FORMAT: &str = "rfx-sweep-run";
@@ -256,14 +256,13 @@ impl Sweep {
         let n = self.size()?;
         // Each value alone first, so that an error names the axis that holds it.
         for env in &self.envs {
-            let base = base(*env);
-            settings::explorer(&base, [self.settings_layer()])
+            preset::explorer_settings(*env, [self.settings_layer()])
                 .map_err(|e| naming(&format!("{} [settings]", self.source), e))?;
             for (path, values) in &self.settings_axes {
                 for v in values {
                     let layer = self.axis_layer(path, v)?;
                     let source = layer.source().to_string();
-                    settings::explorer(&base, [self.settings_layer(), layer])
+                    preset::explorer_settings(*env, [self.settings_layer(), layer])
                         .map_err(|e| naming(&source, e))?;
                 }
             }
@@ -282,7 +281,6 @@ impl Sweep {
         };
         let mut points = Vec::with_capacity(n);
         for &env in &self.envs {
-            let base = base(env);
             let task_names: Vec<String> =
                 env.tasks().iter().map(|t| t.name().to_string()).collect();
             let task_names: Vec<&str> = task_names.iter().map(String::as_str).collect();
@@ -295,7 +293,7 @@ impl Sweep {
                                 layers.push(self.axis_layer(path, v)?);
                             }
                             layers.push(named_layer(&self.source, strategy, model, seed));
-                            let mut config = settings::explorer(&base, layers)?.into_inner();
+                            let mut config = preset::explorer_settings(env, layers)?.into_inner();
                             // A reward-free strategy takes no task, as in `rfx compare`.
                             if !config.strategy.plans_task() {
                                 config.exploration_task = None;
@@ -374,10 +372,6 @@ fn naming(source: &str, e: Error) -> Error {
 }
 
 /// The settings a point starts from: `rfx explore`'s for the system.
-fn base(env: EnvKind) -> ExplorerConfig {
-    preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
-}
-
 fn named_layer(
     source: &str,
     strategy: Option<Strategy>,

@@ -5,8 +5,6 @@ use std::path::PathBuf;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rfx_core::explore::{CheckedExplorerConfig, EvaluationSet, Event, ExplorerConfig};
-use rfx_core::model::ModelKind;
-use rfx_core::plan::Strategy;
 use rfx_core::{Bounds, System};
 use rfx_lab::preset;
 use rfx_lab::{RunResult, Testbed};
@@ -64,15 +62,17 @@ pub fn explorer_config(
     dt: f64,
     episode_steps: Option<usize>,
 ) -> PyResult<String> {
-    let base = match env {
-        Some(name) => builtin_preset(name.parse().map_err(errors::core)?),
-        None => preset::foreign(dt, episode_steps, 0),
+    let config = match env {
+        Some(name) => builtin_config(name.parse().map_err(errors::core)?, layers)?,
+        None => config_for(preset::foreign(dt, episode_steps, 0), layers)?,
     };
-    settings::to_json("explorer config", &config_for(base, layers)?)
+    settings::to_json("explorer config", &config)
 }
 
-fn builtin_preset(env: EnvKind) -> ExplorerConfig {
-    preset::preset(env, Strategy::Opax, ModelKind::Ensemble, 10, 0)
+/// A built-in system's settings: the preset the layers name (`preset = "fast"`), or the
+/// default one, with the layers over it.
+fn builtin_config(env: EnvKind, layers: Layers) -> PyResult<CheckedExplorerConfig> {
+    preset::explorer_settings(env, settings::layers(layers)?).map_err(errors::lab)
 }
 
 fn config_for(base: ExplorerConfig, layers: Layers) -> PyResult<CheckedExplorerConfig> {
@@ -89,7 +89,7 @@ pub fn explore_builtin(
     log: Option<PathBuf>,
     progress: bool,
 ) -> PyResult<Run> {
-    let config = config_for(builtin_preset(env.kind), layers)?;
+    let config = builtin_config(env.kind, layers)?;
     let testbed = Testbed::configured(&env.config, config.seed).map_err(errors::lab)?;
     run(py, testbed, config, log, progress, Raised::default())
 }

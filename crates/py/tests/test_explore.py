@@ -163,8 +163,8 @@ def test_gymnasium_pendulum_through_the_adapter(tmp_path):
 
 
 def test_a_gymnasium_environment_gets_the_foreign_preset():
-    pendulum = rfx.explorer_config("pendulum")
-    # Pendulum-v1 steps at 0.05 s for at most 200 steps: the pendulum's own look-ahead.
+    pendulum = rfx.explorer_config("pendulum", preset="fast")
+    # Pendulum-v1 steps at 0.05 s for at most 200 steps: the fast pendulum's look-ahead.
     gym_pendulum = rfx.explorer_config("Pendulum-v1")
     assert gym_pendulum["mpc"] == pendulum["mpc"] and gym_pendulum["model"] == pendulum["model"]
     assert gym_pendulum["zero_shot_every"] == 0 and pendulum["zero_shot_every"] == 1
@@ -175,6 +175,21 @@ def test_a_gymnasium_environment_gets_the_foreign_preset():
     assert rfx.explorer_config("MountainCarContinuous-v0")["steps"] == 999
     with pytest.raises(rfx.ConfigError, match="horizn.*valid.*horizon"):
         rfx.explorer_config("Pendulum-v1", mpc={"icem": {"horizn": 3}})
+
+
+def test_a_keyword_argument_or_a_file_names_the_preset(tmp_path):
+    default, fast = rfx.explorer_config("pendulum"), rfx.explorer_config("pendulum", preset="fast")
+    assert (default["mpc"]["reward"], fast["mpc"]["reward"]) == ("variance", "information-gain")
+    assert (default["holdout_every"], fast["holdout_every"]) == (0, 5)
+    assert default["mpc"]["icem"] == fast["mpc"]["icem"]
+    path = tmp_path / "fast.toml"
+    path.write_text('preset = "fast"\nseed = 3\n')
+    from_file = rfx.explorer_config("pendulum", config=path)
+    assert from_file == {**fast, "seed": 3}
+    # A keyword argument comes after the file: it wins.
+    assert rfx.explorer_config("pendulum", config=path, preset="default")["holdout_every"] == 0
+    with pytest.raises(rfx.ConfigError, match="quick.*default.*fast"):
+        rfx.explorer_config("pendulum", preset="quick")
 
 
 def test_config_files_and_keyword_arguments_merge_in_order(tmp_path):

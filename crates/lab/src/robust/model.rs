@@ -65,7 +65,7 @@ pub fn learn_model(
 /// The settings of the `model` experiment's exploration of the joint input.
 pub(super) fn explore_config(config: &RobustConfig, seed: u64) -> ExplorerConfig {
     let m = &config.model;
-    let mut explore = crate::preset::preset(
+    let mut explore = crate::preset::Preset::Fast.config(
         EnvKind::CartPole,
         Strategy::Random,
         ModelKind::SparseGp,

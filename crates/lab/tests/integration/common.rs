@@ -22,7 +22,7 @@ pub fn log_dir(name: &str) -> PathBuf {
 /// The pendulum OpAX preset (seed 4) shrunk to seconds: 25 steps per episode, a zero-shot
 /// evaluation every second episode, a small ensemble and planner.
 pub fn tiny(episodes: usize) -> ExplorerConfig {
-    let mut c = rfx_lab::preset::preset(
+    let mut c = rfx_lab::preset::Preset::Fast.config(
         EnvKind::Pendulum,
         Strategy::Opax,
         ModelKind::Ensemble,

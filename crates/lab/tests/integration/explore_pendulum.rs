@@ -13,7 +13,8 @@ use rfx_sim::EnvKind;
 use crate::common::with_threads;
 
 fn config(strategy: Strategy, seed: u64) -> ExplorerConfig {
-    let mut c = rfx_lab::preset::preset(EnvKind::Pendulum, strategy, ModelKind::Gp, 5, seed);
+    let mut c =
+        rfx_lab::preset::Preset::Fast.config(EnvKind::Pendulum, strategy, ModelKind::Gp, 5, seed);
     c.steps = 100;
     c.model.gp.max_optimization_points = 300;
     c.zero_shot_every = 0;

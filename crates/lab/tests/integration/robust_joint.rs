@@ -24,8 +24,13 @@ fn pendulum() -> Box<dyn Disturbable> {
 fn the_joint_model_sees_the_disturbance_and_rh_ucrl_plans_with_it() {
     let joint = JointInputs::new(pendulum()).unwrap();
     assert_eq!((joint.action_dim(), joint.agent_dim()), (2, 1));
-    let mut config =
-        rfx_lab::preset::preset(EnvKind::Pendulum, Strategy::Random, ModelKind::Gp, 2, 0);
+    let mut config = rfx_lab::preset::Preset::Fast.config(
+        EnvKind::Pendulum,
+        Strategy::Random,
+        ModelKind::Gp,
+        2,
+        0,
+    );
     config.steps = 100;
     config.zero_shot_every = 0;
     let mut explorer = Explorer::new(config, Box::new(joint), vec![], vec![]).unwrap();

@@ -15,7 +15,13 @@ use crate::common::example_configs;
 const LIMIT: f64 = 2.0;
 
 fn config(strategy: Strategy, seed: u64, safe: bool, episodes: usize) -> ExplorerConfig {
-    let base = rfx_lab::preset::preset(EnvKind::CartPole, strategy, ModelKind::Ensemble, 6, seed);
+    let base = rfx_lab::preset::Preset::Fast.config(
+        EnvKind::CartPole,
+        strategy,
+        ModelKind::Ensemble,
+        6,
+        seed,
+    );
     let mut c = if safe {
         let path = example_configs().join("cartpole_safe.toml");
         rfx_lab::settings::explorer_file(&path, base)
