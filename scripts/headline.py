@@ -23,9 +23,11 @@ from collections import defaultdict
 
 # RESULTS.md's headline rows: (system · model, settings, CSVs, zero-shot task, page#anchor).
 FRONT = [
+    ("pendulum · ensemble (default preset)", "10 ep × 200 steps", ["results/sample_efficiency/default.csv"],
+     "swing-up", "docs/results/sample-efficiency.md#the-default-preset-judged-on-seeds-09"),
     ("pendulum · exact GP", "15 ep × 100 steps", ["results/pendulum_gp_15ep.csv"], "swing-up",
      "docs/results/exploration.md#pendulum-exact-gp-15-episodes-of-100-steps--3-seeds-opax-orx-mean-random"),
-    ("pendulum · ensemble (preset)", "25 ep × 200 steps", ["results/pendulum_ensemble_25ep.csv"], "swing-up",
+    ("pendulum · ensemble (fast preset)", "25 ep × 200 steps", ["results/pendulum_ensemble_25ep.csv"], "swing-up",
      "docs/results/exploration.md#pendulum-ensemble-25-episodes--3-seeds-every-strategy"),
     ("pendulum · sparse GP, M = 200", "15 ep × 200 steps", ["results/pendulum_sparse_gp_15ep.csv"], "swing-up",
      "docs/results/sparse-gp.md#pendulum-sparse-gp-with-a-fixed-m-15-episodes-of-200-steps--3-seeds-opax-orx-mean-random"),
@@ -33,7 +35,7 @@ FRONT = [
      ["results/pendulum_sparse_gp_adaptive_15ep.csv", "results/pendulum_sparse_gp_adaptive_15ep_orx.csv",
       "results/pendulum_sparse_gp_adaptive_15ep_random.csv"], None,
      "docs/results/sparse-gp.md#pendulum-adaptive-sparse-gp-against-the-exact-gp"),
-    ("cart-pole · ensemble (preset)", "10 ep × 200 steps", ["results/cartpole_ensemble_10ep.csv"], "balance",
+    ("cart-pole · ensemble (fast preset)", "10 ep × 200 steps", ["results/cartpole_ensemble_10ep.csv"], "balance",
      "docs/results/exploration.md#cart-pole-ensemble-10-episodes--3-seeds-opax-orx-mean-pets-random"),
 ]
 

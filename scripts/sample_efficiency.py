@@ -1,0 +1,261 @@
+"""The sample-efficiency study: which differences between rfx's preset and the reference
+implementation make the reference's episodes worth more, one cell of settings at a time.
+
+    .venv/bin/python scripts/sample_efficiency.py run preset variance --seeds 10-14
+    .venv/bin/python scripts/sample_efficiency.py summary     # the table of the results page
+    .venv/bin/python scripts/sample_efficiency.py front       # results/sample_efficiency/front.png
+
+Each cell is a set of overrides of the pendulum's `fast` preset, the default before this
+study (`rfx explore --preset fast --print-config` shows every key). `run` runs each named cell as an `rfx.sweep` (one engine thread per run, two runs
+at a time), under `sweeps/sample_efficiency/<cell>/`, and copies the sweep's table to
+`results/sample_efficiency/<cell>.csv`; a cell already run resumes where it stopped. `summary`
+reads those CSVs and prints, per cell and strategy, the medians over seeds of the reference
+set's raw max Σσ_ep and mean true error after each episode, and the episodes each seed needs
+to reach the criterion:
+- raw max Σσ_ep ≤ 0.03 on the reference set (θ̇ ∈ [−1, 1], the reference's box),
+- mean true error ≤ 0.005 there,
+- and, at the end of the run, a zero-shot swing-up return ≥ −380.
+
+An episode count is the number of episodes of data (CSV episode + 1; the first is random).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import shutil
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "sample_efficiency"
+SWEEPS = ROOT / "sweeps" / "sample_efficiency"
+
+SIGMA, ERROR, SWING_UP = 0.03, 0.005, -380.0
+
+# The reference implementation's ensemble and training (7 × 2×256, softplus std head, AdamW
+# 5·10⁻⁴, shared batches, every fit from the same initial weights).
+REFERENCE_MODEL = {
+    "model.ensemble.members": 7,
+    "model.ensemble.hidden": [256, 256],
+    "model.ensemble.learning_rate": 5e-4,
+    "model.ensemble.bootstrap": "None",
+    "model.ensemble.variance": "Softplus",
+    "model.ensemble.warm_start": False,
+    "model.ensemble.init": "LecunNormal",
+}
+BIG_PLANNER = {
+    "mpc.icem.population": 500,
+    "mpc.icem.elites": 50,
+    "mpc.icem.iterations": 5,
+    "mpc.icem.horizon": 20,
+}
+
+# name -> (what it changes, overrides). The preset's own values are in crates/lab/src/preset.rs.
+FORECAST = {"holdout_every": 0, "calibration_data": "forecast"}
+VARIANCE = {"mpc.reward": "variance"}
+LECUN = {"model.ensemble.init": "LecunNormal"}
+
+CELLS: dict[str, tuple[str, dict]] = {
+    "preset": ("the preset", {}),
+    "variance": ("reward Σσ² in raw units", VARIANCE),
+    "all-data": ("every transition trains, α = 1", {"holdout_every": 0}),
+    "forecast": ("every transition trains, α fitted on forecasts", FORECAST),
+    "beta2": ("β = 2", {"mpc.beta": 2.0}),
+    "shared-batches": ("no bootstrap", {"model.ensemble.bootstrap": "None"}),
+    "variance-forecast": ("Σσ², α on forecasts", {**VARIANCE, **FORECAST}),
+    "variance-forecast-beta2": ("Σσ², α on forecasts, β = 2",
+                                {**VARIANCE, **FORECAST, "mpc.beta": 2.0}),
+    "lecun": ("LeCun-normal initial weights (the reference's)",
+              {"model.ensemble.init": "LecunNormal"}),
+    "vf-lecun": ("Σσ², α on forecasts, LeCun-normal weights",
+                                {**VARIANCE, **FORECAST, "model.ensemble.init": "LecunNormal"}),
+    "default": ("the default preset", {"preset": "default"}),
+    "big-planner": ("500 candidates × 5 iterations × horizon 20", BIG_PLANNER),
+    "vfl-wide": ("Σσ², α on forecasts, LeCun-normal, 5 × 2×128 members",
+                 {**VARIANCE, **FORECAST, **LECUN, "model.ensemble.hidden": [128, 128]}),
+    "vfl-epochs": ("Σσ², α on forecasts, LeCun-normal, 100 epochs per fit",
+                   {**VARIANCE, **FORECAST, **LECUN, "model.ensemble.epochs": 100}),
+    "vf-big-planner": ("Σσ², α on forecasts, 500 candidates × 5 iterations × horizon 20",
+                       {**VARIANCE, **FORECAST, **BIG_PLANNER}),
+    "vf-wide": ("Σσ², α on forecasts, 5 × 2×128 members",
+                {**VARIANCE, **FORECAST, "model.ensemble.hidden": [128, 128]}),
+    "reference-model": ("the reference's ensemble and training", REFERENCE_MODEL),
+    "reference-like": ("the reference's ensemble, Σσ², α on forecasts, β = 2",
+                       {**REFERENCE_MODEL, **VARIANCE, **FORECAST, "mpc.beta": 2.0}),
+}
+
+
+def seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def spec(cell: str, strategies: list[str], seed_list: list[int], episodes: int) -> dict:
+    # Every cell is a change of the fast preset (the default until this study).
+    settings = {"preset": "fast", "episodes": episodes, "zero_shot_every": 1000}
+    settings.update(nested(CELLS[cell][1]))
+    return {
+        "sweep": {"name": cell},
+        "settings": settings,
+        "axes": {"env": ["pendulum"], "model": ["ensemble"], "strategy": strategies,
+                 "seeds": seed_list},
+    }
+
+
+def nested(flat: dict) -> dict:
+    out: dict = {}
+    for path, value in flat.items():
+        node = out
+        *parents, leaf = path.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def run(args: argparse.Namespace) -> None:
+    import rfx
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    for cell in args.cells:
+        if cell not in CELLS:
+            sys.exit(f"unknown cell {cell!r}: expected one of {', '.join(CELLS)}")
+    for cell in args.cells:
+        result = rfx.sweep(spec(cell, args.strategies.split(","), seeds(args.seeds),
+                                args.episodes),
+                           out=SWEEPS / cell, workers=args.workers, cpus_per_run=1)
+        shutil.copyfile(result.table, RESULTS / f"{cell}.csv")
+
+
+def rows(path: Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def number(v: str) -> float | None:
+    return float(v) if v not in ("", None) else None
+
+
+def summary(args: argparse.Namespace) -> None:
+    print("| cell | strategy | seeds | max Σσ after episode 1 / 3 / 5 / 10 (median) "
+          "| mean error after 10 | swing-up at the end | episodes to criterion (per seed) "
+          "| reached within 10 | plan s / episode |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for cell in CELLS:
+        path = RESULTS / f"{cell}.csv"
+        if not path.exists():
+            continue
+        runs: dict[tuple[str, str], dict[int, dict]] = defaultdict(dict)
+        for r in rows(path):
+            if r["set"] != "reference":
+                continue
+            runs[(r["strategy"], r["seed"])][int(r["episode"])] = r
+        by_strategy: dict[str, list[dict[int, dict]]] = defaultdict(list)
+        for (strategy, _), episodes in sorted(runs.items(), key=lambda kv: int(kv[0][1])):
+            by_strategy[strategy].append(episodes)
+        for strategy, per_seed in by_strategy.items():
+            def at(k: int, column: str) -> str:
+                v = [number(e[k - 1][column]) for e in per_seed if k - 1 in e]
+                v = [x for x in v if x is not None]
+                return f"{statistics.median(v):.3g}" if v else "–"
+
+            last = max(max(e) for e in per_seed) + 1
+            reached = []
+            for e in per_seed:
+                final = number(e[max(e)]["swing-up"])
+                hit = next((k + 1 for k in sorted(e)
+                            if float(e[k]["max_sigma"]) <= SIGMA
+                            and float(e[k]["mean_error"]) <= ERROR), None)
+                ok = final is not None and final >= SWING_UP
+                reached.append(hit if (hit is not None and ok) else None)
+            within = sum(1 for h in reached if h is not None and h <= 10)
+            swing = [number(e[max(e)]["swing-up"]) for e in per_seed]
+            swing = [s for s in swing if s is not None]
+            plan = [float(e[k]["plan_seconds"]) for e in per_seed for k in e if k > 0]
+            swing_text = f"{statistics.median(swing):.0f}" if swing else "–"
+            plan_text = f"{statistics.median(plan):.1f}" if plan else "–"
+            sigmas = " / ".join(at(k, "max_sigma") for k in (1, 3, 5, min(10, last)))
+            hits = ", ".join(str(h) if h else "–" for h in reached)
+            print(f"| {cell} | {strategy} | {len(per_seed)} | {sigmas} | "
+                  f"{at(min(10, last), 'mean_error')} | {swing_text} | {hits} | "
+                  f"{within}/{len(per_seed)} | {plan_text} |")
+
+
+def front(args: argparse.Namespace) -> None:
+    """What each cell reaches after its last episode against its planning seconds per
+    episode: the reference set's raw max Σσ_ep and mean true error, median and min–max over
+    seeds, with the criterion's lines; the label counts the seeds that met the whole
+    criterion (swing-up included) within 10 episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharex=True)
+    # The study's cells (seeds 10–14); the default preset is judged apart, on seeds 0–9.
+    cells = [c for c in CELLS if c != "default" and (RESULTS / f"{c}.csv").exists()]
+    for i, cell in enumerate(cells):
+        runs: dict[str, dict[int, dict]] = defaultdict(dict)
+        for r in rows(RESULTS / f"{cell}.csv"):
+            if r["set"] == "reference" and r["strategy"] == "opax":
+                runs[r["seed"]][int(r["episode"])] = r
+        if not runs:
+            continue
+        plan, reached = [], 0
+        sigma = [float(e[max(e)]["max_sigma"]) for e in runs.values()]
+        error = [float(e[max(e)]["mean_error"]) for e in runs.values()]
+        for e in runs.values():
+            plan.extend(float(e[k]["plan_seconds"]) for k in e if k > 0)
+            final = number(e[max(e)]["swing-up"])
+            hit = next((k + 1 for k in sorted(e)
+                        if float(e[k]["max_sigma"]) <= SIGMA
+                        and float(e[k]["mean_error"]) <= ERROR), None)
+            reached += hit is not None and hit <= 10 and final is not None and final >= SWING_UP
+        x = statistics.median(plan)
+        for ax, v in zip(axes, (sigma, error)):
+            m = statistics.median(v)
+            ax.errorbar([x], [m], yerr=[[m - min(v)], [max(v) - m]], fmt="o", capsize=3)
+            ax.annotate(f"{cell} ({reached}/{len(v)})", (x, m), textcoords="offset points",
+                        xytext=(6, (i % 3 - 1) * 7), fontsize=7)
+    for ax, line, name in zip(axes, (SIGMA, ERROR), ("raw max Σσ_ep", "mean true error")):
+        ax.axhline(line, color="grey", lw=0.8, ls="--")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("planning seconds per exploration episode (one thread, median)")
+        ax.set_ylabel(f"{name} after the last episode (median, min–max)")
+    axes[0].set_title("uncertainty on the reference set (criterion 0.03)")
+    axes[1].set_title("error against the truth there (criterion 0.005)")
+    fig.suptitle("Pendulum ensemble, OpAX, 10 episodes, seeds 10–14; "
+                 "label: seeds meeting the criterion within 10")
+    out = RESULTS / "front.png"
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run cells as sweeps")
+    r.add_argument("cells", nargs="+")
+    r.add_argument("--seeds", default="10-14")
+    r.add_argument("--strategies", default="opax")
+    r.add_argument("--episodes", type=int, default=10)
+    r.add_argument("--workers", type=int, default=2)
+    r.set_defaults(go=run)
+    s = sub.add_parser("summary", help="print the study's table from results/")
+    s.set_defaults(go=summary)
+    f = sub.add_parser("front", help="draw results/sample_efficiency/front.png")
+    f.set_defaults(go=front)
+    args = p.parse_args()
+    args.go(args)
+
+
+if __name__ == "__main__":
+    main()
