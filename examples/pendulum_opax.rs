@@ -2,7 +2,7 @@
 //! probabilistic ensemble, and show the epistemic uncertainty falling faster under OpAX.
 //!
 //! `cargo run --release --example pendulum_opax [-- EPISODES [SEED]]` (default 8 episodes,
-//! seed 0; about two to three minutes on 2 cores). Writes `pendulum_opax.csv` with the
+//! seed 0; about 75 s on 2 cores). Writes `pendulum_opax.csv` with the
 //! per-episode metrics of both runs. Ends with `ok` only when OpAX leaves less uncertainty,
 //! a model closer to the truth (mean error on the reference set) and a better zero-shot
 //! swing-up than random; otherwise says which failed and exits with status 1.

@@ -6,12 +6,13 @@ implementation make the reference's episodes worth more, one cell of settings at
     .venv/bin/python scripts/sample_efficiency.py front       # results/sample_efficiency/front.png
 
 Each cell is a set of overrides of the pendulum's `fast` preset, the default before this
-study (`rfx explore --preset fast --print-config` shows every key). `run` runs each named cell as an `rfx.sweep` (one engine thread per run, two runs
-at a time), under `sweeps/sample_efficiency/<cell>/`, and copies the sweep's table to
-`results/sample_efficiency/<cell>.csv`; a cell already run resumes where it stopped. `summary`
-reads those CSVs and prints, per cell and strategy, the medians over seeds of the reference
-set's raw max Σσ_ep and mean true error after each episode, and the episodes each seed needs
-to reach the criterion:
+study (`rfx explore --preset fast --print-config` shows every key). `run` runs each named
+cell as an `rfx.sweep` (one engine thread per run, two runs at a time), under
+`sweeps/sample_efficiency/<cell>/`, and copies the sweep's table and its spec to
+`results/sample_efficiency/<cell>.csv` and `<cell>.sweep.json`; a cell already run resumes
+where it stopped. `summary` reads those CSVs and prints, per cell and strategy, the medians
+over seeds of the reference set's raw max Σσ_ep and mean true error after each episode, and
+the episodes each seed needs to reach the criterion:
 - raw max Σσ_ep ≤ 0.03 on the reference set (θ̇ ∈ [−1, 1], the reference's box),
 - mean true error ≤ 0.005 there,
 - and, at the end of the run, a zero-shot swing-up return ≥ −380.
@@ -131,6 +132,7 @@ def run(args: argparse.Namespace) -> None:
                                 args.episodes),
                            out=SWEEPS / cell, workers=args.workers, cpus_per_run=1)
         shutil.copyfile(result.table, RESULTS / f"{cell}.csv")
+        shutil.copyfile(SWEEPS / cell / "sweep.json", RESULTS / f"{cell}.sweep.json")
 
 
 def rows(path: Path) -> list[dict]:
