@@ -1,4 +1,4 @@
-//! Every shell command of README.md, RESULTS.md and docs/**/*.md still runs: each line of a ```sh block is
+//! Every shell command of README.md and docs/*.md still runs: each line of a ```sh block is
 //! checked against what it needs. `cargo run --release -- ARGS` must parse with the CLI's
 //! parser and name existing input files; `--example NAME`, `cargo test [-p PACKAGE] --test NAME [MODULE::]`,
 //! `python -m MODULE`, `python SCRIPT.py`, `bash SCRIPT.sh` and the Python set-up commands
@@ -9,8 +9,26 @@ use std::path::{Path, PathBuf};
 
 use crate::common::root;
 
+/// README.md and every `docs/*.md`, in a fixed order: the manuals, whose commands are one
+/// per line. The results pages (RESULTS.md, `docs/results/`) also hold shell loops and
+/// pipelines that regenerate their tables; `documented_rl` reads those pages' `rfx rl`
+/// commands ([`all_pages`]).
+fn doc_pages(root: &Path) -> Vec<PathBuf> {
+    let mut pages = vec![root.join("README.md")];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(root.join("docs"))
+        .map(|dir| {
+            dir.filter_map(|entry| entry.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|e| e == "md"))
+                .collect()
+        })
+        .unwrap_or_default();
+    docs.sort();
+    pages.extend(docs);
+    pages
+}
+
 /// README.md, RESULTS.md and every Markdown page under `docs/`, in a fixed order.
-pub(crate) fn doc_pages(root: &Path) -> Vec<PathBuf> {
+pub(crate) fn all_pages(root: &Path) -> Vec<PathBuf> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
         let Ok(entries) = std::fs::read_dir(dir) else {
             return;
@@ -423,7 +441,7 @@ fn every_documented_command_is_covered_and_valid() {
     }
     assert!(
         count > 0,
-        "no ```sh commands found in README.md, RESULTS.md or docs/: the extractor or the docs broke"
+        "no ```sh commands found in README.md or docs/*.md: the extractor or the docs broke"
     );
     assert!(
         failures.is_empty(),

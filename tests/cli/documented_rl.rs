@@ -9,7 +9,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crate::common::root;
-use crate::docs_commands::{doc_pages, sh_commands};
+use crate::docs_commands::{all_pages, sh_commands};
 
 /// The commands of each ```sh block of `markdown`, in order.
 fn sh_blocks(markdown: &str) -> Result<Vec<Vec<String>>, String> {
@@ -135,7 +135,7 @@ fn every_documented_rl_command_trains_what_its_csv_records() {
     let root = root();
     let mut failures = Vec::new();
     let (mut trains, mut compares) = (0, 0);
-    for page in doc_pages(&root) {
+    for page in all_pages(&root) {
         let text = std::fs::read_to_string(&page).unwrap();
         let name = page
             .strip_prefix(&root)
