@@ -95,9 +95,13 @@ fn alpha_is_fitted_on_the_latest_episodes_forecasts_and_every_transition_trains(
         p.mean.copy_from_slice(&pooled.mean);
         p.epistemic_std.copy_from_slice(&pooled.std);
         let expected = calibrate(&p, &pooled.targets, &calibration).unwrap();
+        // The steps report one-row predictions and the explorer forecasts the episode in
+        // one batch: the ensemble's f32 products round differently by shape (about 10⁻⁷
+        // relative), which moves α by as much. A wrong window or episode would change the
+        // residuals themselves, not their last bits.
         for (j, (a, b)) in m.alpha.iter().zip(&expected.alpha).enumerate() {
             assert!(
-                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                (a - b).abs() <= 1e-5 * b.abs().max(1.0),
                 "episode {k}, dimension {j}: α {a} against {b} from the reported forecasts"
             );
         }
