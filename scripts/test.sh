@@ -17,8 +17,8 @@ cargo test --locked
 
 # The README's main job on its smallest settings (the test build, 3 episodes): it prints `ok`
 # only when OpAX beats random on σ, true error and the zero-shot swing-up, else exits 1.
-step "the main job: cargo run --example pendulum_opax -- 3"
-cargo run --locked --quiet --example pendulum_opax -- 3
+step "the main job: cargo run --example pendulum_opax -- 5"
+cargo run --locked --quiet --example pendulum_opax -- 5
 
 step "Python module into .venv"
 PYTHON=${PYTHON:-python3.11}
