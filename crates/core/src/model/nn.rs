@@ -39,7 +39,7 @@ pub enum WeightInit {
 }
 
 /// The std of a unit normal truncated to ±2: LeCun-normal divides by it.
-const TRUNCATED_STD: f32 = 0.879_625_66;
+const TRUNCATED_STD: f32 = 0.879_625_7;
 
 /// How the raw second half of the output layer becomes a log-variance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
