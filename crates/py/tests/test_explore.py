@@ -16,7 +16,8 @@ def test_explore_returns_metrics_and_the_fitted_model(tmp_path):
     r = rfx.explore(env="pendulum", strategy="opax", seed=1, log=log, **QUICK)
     assert r.env == "pendulum" and r.strategy == "opax" and r.seed == 1
     assert list(r.episode()) == [0, 1, 2]
-    assert list(r.train_size()) == [32, 64, 96]
+    # The default preset trains on every transition (α is fitted on forecasts).
+    assert list(r.train_size()) == [40, 80, 120]
     assert set(r.set_names()) == {"reference", "wide"}
     sigma = r.max_sigma("reference")
     assert sigma.shape == (3,) and np.all(sigma > 0)
