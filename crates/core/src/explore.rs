@@ -579,7 +579,8 @@ struct Forecast {
     targets: Vec<f64>,
 }
 
-/// The forecasts as one prediction and its targets, oldest first.
+/// The forecasts as one prediction (epistemic std only, as calibration reads it) and its
+/// targets, oldest first.
 fn pooled(forecasts: &std::collections::VecDeque<Forecast>) -> (Prediction, Vec<f64>) {
     let rows: usize = forecasts.iter().map(|f| f.prediction.rows()).sum();
     let dim = forecasts.front().map_or(0, |f| f.prediction.dim());
@@ -590,7 +591,6 @@ fn pooled(forecasts: &std::collections::VecDeque<Forecast>) -> (Prediction, Vec<
         let n = f.prediction.rows() * dim;
         out.mean[at..at + n].copy_from_slice(&f.prediction.mean);
         out.epistemic_std[at..at + n].copy_from_slice(&f.prediction.epistemic_std);
-        out.aleatoric_std[at..at + n].copy_from_slice(&f.prediction.aleatoric_std);
         targets.extend_from_slice(&f.targets);
         at += n;
     }

@@ -27,7 +27,10 @@ rfx_core::name_enum! {
         #[default]
         Default => "default",
         /// Settings that finish a pendulum run in seconds: the earlier default, for quick
-        /// looks and for reproducing the results made with it.
+        /// looks and for reproducing the results made with it. iCEM with 100 candidates
+        /// decaying over 3 iterations and horizon 15 while exploring, 200 candidates and 4
+        /// iterations with horizon 20 for the zero-shot tasks (a swing-up needs the longer
+        /// search), a 5 × 2×64 ensemble; the cart-pole's horizons are 30 and 50 steps.
         Fast => "fast",
     }
 }
@@ -42,7 +45,15 @@ impl Preset {
         episodes: usize,
         seed: u64,
     ) -> ExplorerConfig {
-        let mut config = fast(env, strategy, model, episodes, seed);
+        let mut config = common(strategy, model, episodes, seed);
+        // The cart-pole steps at dt = 0.02 s against the pendulum's 0.05 s: its horizons look
+        // as far ahead in seconds (0.6 s exploring, 1 s for the tasks, whose swing-up reward
+        // is sparse in time and whose balance reward is 0/1, so a short look-ahead sees only
+        // ties).
+        if env == EnvKind::CartPole {
+            config.mpc.icem.horizon = 30;
+            config.zero_shot_mpc.icem.horizon = 50;
+        }
         if self == Preset::Default {
             config.mpc.reward = ExplorationReward::Variance;
             config.holdout_every = 0;
@@ -90,29 +101,6 @@ pub fn preset(
     seed: u64,
 ) -> ExplorerConfig {
     Preset::Default.config(env, strategy, model, episodes, seed)
-}
-
-/// The [fast preset](Preset::Fast)'s settings: iCEM with 100 candidates decaying
-/// over 3 iterations and horizon 15 during exploration (information gain is a smooth, dense
-/// reward), 200 candidates and 4 iterations with horizon 20 for the zero-shot tasks (a
-/// swing-up needs the longer search), and a 5 × 2×64 ensemble. The cart-pole's horizons are
-/// 30 and 50 steps.
-fn fast(
-    env: EnvKind,
-    strategy: Strategy,
-    model: ModelKind,
-    episodes: usize,
-    seed: u64,
-) -> ExplorerConfig {
-    let mut config = common(strategy, model, episodes, seed);
-    // The cart-pole steps at dt = 0.02 s against the pendulum's 0.05 s: its horizons look
-    // as far ahead in seconds (0.6 s exploring, 1 s for the tasks, whose swing-up reward is
-    // sparse in time and whose balance reward is 0/1, so a short look-ahead sees only ties).
-    if env == EnvKind::CartPole {
-        config.mpc.icem.horizon = 30;
-        config.zero_shot_mpc.icem.horizon = 50;
-    }
-    config
 }
 
 /// Settings for a system rfx knows nothing about (a Gymnasium environment, say): the
