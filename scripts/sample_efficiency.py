@@ -144,6 +144,17 @@ def number(v: str) -> float | None:
     return float(v) if v not in ("", None) else None
 
 
+def episodes_to_criterion(episodes: dict[int, dict]) -> int | None:
+    """The episodes of data after which one run first meets the criterion (its reference-set
+    rows by CSV episode), or None: never, or its swing-up at the end falls short."""
+    final = number(episodes[max(episodes)]["swing-up"])
+    if final is None or final < SWING_UP:
+        return None
+    return next((k + 1 for k in sorted(episodes)
+                 if float(episodes[k]["max_sigma"]) <= SIGMA
+                 and float(episodes[k]["mean_error"]) <= ERROR), None)
+
+
 def summary(args: argparse.Namespace) -> None:
     print("| cell | strategy | seeds | max Σσ after episode 1 / 3 / 5 / 10 (median) "
           "| mean error after 10 | swing-up at the end | episodes to criterion (per seed) "
@@ -168,14 +179,7 @@ def summary(args: argparse.Namespace) -> None:
                 return f"{statistics.median(v):.3g}" if v else "–"
 
             last = max(max(e) for e in per_seed) + 1
-            reached = []
-            for e in per_seed:
-                final = number(e[max(e)]["swing-up"])
-                hit = next((k + 1 for k in sorted(e)
-                            if float(e[k]["max_sigma"]) <= SIGMA
-                            and float(e[k]["mean_error"]) <= ERROR), None)
-                ok = final is not None and final >= SWING_UP
-                reached.append(hit if (hit is not None and ok) else None)
+            reached = [episodes_to_criterion(e) for e in per_seed]
             within = sum(1 for h in reached if h is not None and h <= 10)
             swing = [number(e[max(e)]["swing-up"]) for e in per_seed]
             swing = [s for s in swing if s is not None]
@@ -214,11 +218,8 @@ def front(args: argparse.Namespace) -> None:
         error = [float(e[max(e)]["mean_error"]) for e in runs.values()]
         for e in runs.values():
             plan.extend(float(e[k]["plan_seconds"]) for k in e if k > 0)
-            final = number(e[max(e)]["swing-up"])
-            hit = next((k + 1 for k in sorted(e)
-                        if float(e[k]["max_sigma"]) <= SIGMA
-                        and float(e[k]["mean_error"]) <= ERROR), None)
-            reached += hit is not None and hit <= 10 and final is not None and final >= SWING_UP
+            hit = episodes_to_criterion(e)
+            reached += hit is not None and hit <= 10
         x = statistics.median(plan)
         for ax, v in zip(axes, (sigma, error)):
             m = statistics.median(v)
