@@ -45,6 +45,7 @@ pub mod run_result;
 pub mod session;
 pub mod settings;
 pub mod simulate;
+mod stats;
 pub mod sweep;
 pub mod testbed;
 

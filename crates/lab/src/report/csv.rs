@@ -17,7 +17,7 @@ const LEADING: [&str; 9] = [
     "max_sigma",
     "mean_sigma",
 ];
-const TRAILING: [&str; 14] = [
+const TRAILING: [&str; 15] = [
     "information_gain",
     "plan_seconds",
     "fit_seconds",
@@ -29,6 +29,7 @@ const TRAILING: [&str; 14] = [
     "max_error",
     "mean_error",
     "coverage",
+    "coverage_per_output",
     "max_sigma_normalized",
     "mean_sigma_normalized",
     "exploration_task",
@@ -151,6 +152,18 @@ pub fn csv_rows(runs: &[RunView<'_>]) -> (Vec<String>, Vec<Vec<String>>, Vec<usi
                         error.map(|e| e.coverage_joint),
                     ]
                     .map(|v| v.map(|v| v.to_string()).unwrap_or_default()),
+                );
+                // One cell, `;`-separated, so the columns stay the same for any system.
+                row.push(
+                    error
+                        .map(|e| {
+                            e.coverage
+                                .iter()
+                                .map(f64::to_string)
+                                .collect::<Vec<_>>()
+                                .join(";")
+                        })
+                        .unwrap_or_default(),
                 );
                 let normalized = m.uncertainty_normalized.iter().find(|u| &u.0 == set);
                 row.extend(

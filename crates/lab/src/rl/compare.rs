@@ -10,6 +10,7 @@ use rfx_rl::attack::AttackKind;
 use super::{Algorithm, AttackRow, RlConfig, RlEnv, run::train_attacked};
 use crate::error::Result;
 use crate::session::LogTarget;
+use crate::stats::median;
 
 /// Every row of a comparison and its medians.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -49,16 +50,6 @@ pub struct Summary {
     pub kept: f64,
     /// The median return under each attack.
     pub per_attack: Vec<(AttackKind, f64)>,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    match n {
-        0 => f64::NAN,
-        _ if n % 2 == 1 => v[n / 2],
-        _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
 }
 
 /// What tells agents' settings apart: the rows of one key and one attack radius are
@@ -122,16 +113,16 @@ pub fn summarize(rows: &[AttackRow]) -> Vec<Summary> {
             let per_attack = kinds
                 .iter()
                 .map(|&k| {
-                    let v = attacked
+                    let v: Vec<f64> = attacked
                         .iter()
                         .filter(|r| r.attack == k)
                         .map(|r| r.mean)
                         .collect();
-                    (k, median(v))
+                    (k, median(&v))
                 })
                 .collect();
-            let nominal = median(nominal);
-            let strongest = median(strongest);
+            let nominal = median(&nominal);
+            let strongest = median(&strongest);
             Summary {
                 env,
                 algorithm,
