@@ -3,7 +3,7 @@
 //! falling faster under OpAX.
 //!
 //! `cargo run --release --example pendulum_opax [-- EPISODES [SEED]]` (default 10 episodes,
-//! seed 0; about two minutes on 2 cores). Writes `pendulum_opax.csv` with the per-episode
+//! seed 0; a few minutes on 2 cores). Writes `pendulum_opax.csv` with the per-episode
 //! metrics of both runs. Ends with `ok` only when OpAX leaves less uncertainty, a model closer
 //! to the truth (mean error on the reference set) and a better zero-shot swing-up than random;
 //! otherwise says which failed and exits with status 1. The final line gives both ratios and

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
+import math
 import shutil
 import statistics
 import sys
@@ -86,6 +88,27 @@ CELLS: dict[str, tuple[str, dict]] = {
     "reference-model": ("the reference's ensemble and training", REFERENCE_MODEL),
     "reference-like": ("the reference's ensemble, Σσ², α on forecasts, β = 2",
                        {**REFERENCE_MODEL, **VARIANCE, **FORECAST, "mpc.beta": 2.0}),
+    # The default preset's 10-seed tables: every strategy, the zero-shot tasks solved after
+    # episodes 0, 3, 6 and 9 (each that episode's return); H-UCRL apart, exploring on
+    # keep-down as in the paper (a reward-free strategy takes no task).
+    "baselines": ("the default preset, every reward-free strategy",
+                  {"preset": "default", "zero_shot_every": 3}),
+    "baselines-hucrl": ("the default preset, H-UCRL on keep-down",
+                        {"preset": "default", "zero_shot_every": 3,
+                         "exploration_task": "keep-down"}),
+    # The default preset on the exact GP (run on seeds 10–19: its hyperparameter policy was
+    # tuned on 0–2) and on the cart-pole.
+    "gp-default": ("the default preset on the exact GP", {"preset": "default"}),
+    "cartpole-default": ("the default preset on the cart-pole",
+                         {"preset": "default", "zero_shot_every": 3}),
+}
+
+# Cells on another system or model than the pendulum ensemble.
+SYSTEM = {
+    "baselines": ("pendulum", "ensemble"),
+    "baselines-hucrl": ("pendulum", "ensemble"),
+    "gp-default": ("pendulum", "gp"),
+    "cartpole-default": ("cartpole", "ensemble"),
 }
 
 
@@ -104,7 +127,8 @@ def spec(cell: str, strategies: list[str], seed_list: list[int], episodes: int) 
     return {
         "sweep": {"name": cell},
         "settings": settings,
-        "axes": {"env": ["pendulum"], "model": ["ensemble"], "strategy": strategies,
+        "axes": {"env": [SYSTEM.get(cell, ("pendulum", "ensemble"))[0]],
+                 "model": [SYSTEM.get(cell, ("pendulum", "ensemble"))[1]], "strategy": strategies,
                  "seeds": seed_list},
     }
 
@@ -242,6 +266,84 @@ def front(args: argparse.Namespace) -> None:
     print(f"wrote {out}")
 
 
+def quartiles(v: list[float]) -> str:
+    """`median [q1, q3]` over seeds, as the paper reports its 10 seeds."""
+    if not v:
+        return "–"
+    if len(v) == 1:
+        return f"{v[0]:.3g}"
+    q1, q2, q3 = statistics.quantiles(v, n=4, method="inclusive")
+    return f"{q2:.3g} [{q1:.3g}, {q3:.3g}]"
+
+
+def by_run(cells: list[str], set_name: str) -> dict[str, list[dict[int, dict]]]:
+    """The cells' rows of one evaluation set: per strategy, one {CSV episode: row} per seed."""
+    runs: dict[tuple[str, str], dict[int, dict]] = defaultdict(dict)
+    for cell in cells:
+        for r in rows(RESULTS / f"{cell}.csv"):
+            if r["set"] == set_name:
+                runs[(r["strategy"], r["seed"])][int(r["episode"])] = r
+    out: dict[str, list[dict[int, dict]]] = defaultdict(list)
+    for (strategy, _), episodes in sorted(runs.items(), key=lambda kv: int(kv[0][1])):
+        out[strategy].append(episodes)
+    return out
+
+
+def table(args: argparse.Namespace) -> None:
+    """Per strategy, median [interquartile range] over seeds after each episode the zero-shot
+    tasks were solved: the reference set's raw max Σσ_ep and mean true error, and each
+    task's return in that episode."""
+    per = by_run(args.cells, "reference")
+    tasks = [t for t in ("swing-up", "keep-down", "balance")
+             if any(t in e[0] for runs in per.values() for e in runs)]
+    solved = sorted({k for runs in per.values() for e in runs for k in e
+                     if any(number(e[k].get(t, "")) is not None for t in tasks)})
+    for column, title in [("max_sigma", "raw max Σσ_ep, reference set"),
+                          ("mean_error", "mean true error, reference set"),
+                          *[(t, f"zero-shot {t} return") for t in tasks]]:
+        print(f"\n{title}, median [q1, q3] over seeds\n")
+        print("| strategy | seeds | " + " | ".join(f"after {k + 1}" for k in solved) + " |")
+        print("|---|---|" + "---|" * len(solved))
+        for strategy, runs in per.items():
+            cells = []
+            for k in solved:
+                v = [number(e[k][column]) for e in runs if k in e]
+                cells.append(quartiles([x for x in v if x is not None]))
+            print(f"| {strategy} | {len(runs)} | " + " | ".join(cells) + " |")
+
+
+def coverage(args: argparse.Namespace) -> None:
+    """How often the interval the planner uses (μ ± β α σ_ep, per output) holds the truth on
+    each evaluation set from episode `--from` on: per strategy and output, the median over
+    seeds of each run's mean coverage over those episodes, its range over seeds, and the same
+    for the joint coverage (all outputs at once); beside the level a calibrated Gaussian
+    interval of that width has, 2Φ(β) − 1."""
+    betas = {json.loads((RESULTS / f"{c}.sweep.json").read_text())["settings"]
+             .get("mpc", {}).get("beta", 1.0) for c in args.cells}
+    if len(betas) != 1:
+        sys.exit(f"the cells plan with different β: {sorted(betas)}")
+    beta = betas.pop()
+    level = math.erf(beta / math.sqrt(2.0))
+    print(f"β = {beta}: a calibrated Gaussian interval μ ± β α σ holds {level:.3f}; "
+          f"episodes of data ≥ {args.start}\n")
+    print("| set | strategy | seeds | per output: median (min–max) over seeds | joint |")
+    print("|---|---|---|---|---|")
+    for set_name in args.sets.split(","):
+        for strategy, runs in by_run(args.cells, set_name).items():
+            per_output: list[list[float]] = []
+            joint: list[float] = []
+            for e in runs:
+                late = [e[k] for k in sorted(e) if k + 1 >= args.start]
+                dims = [[float(x) for x in r["coverage_per_output"].split(";")] for r in late]
+                per_output.append([statistics.fmean(d) for d in zip(*dims)])
+                joint.append(statistics.fmean(float(r["coverage"]) for r in late))
+            outputs = []
+            for j, v in enumerate(zip(*per_output)):
+                outputs.append(f"{statistics.median(v):.2f} ({min(v):.2f}–{max(v):.2f})")
+            print(f"| {set_name} | {strategy} | {len(runs)} | " + "; ".join(outputs)
+                  + f" | {statistics.median(joint):.2f} ({min(joint):.2f}–{max(joint):.2f}) |")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -256,6 +358,15 @@ def main() -> None:
     s.set_defaults(go=summary)
     f = sub.add_parser("front", help="draw results/sample_efficiency/front.png")
     f.set_defaults(go=front)
+    t = sub.add_parser("table", help="cells' 10-seed tables, median and quartiles")
+    t.add_argument("cells", nargs="+")
+    t.set_defaults(go=table)
+    c = sub.add_parser("coverage", help="cells' interval coverage, per output")
+    c.add_argument("cells", nargs="+")
+    c.add_argument("--sets", default="reference,wide")
+    c.add_argument("--from", dest="start", type=int, default=3,
+                   help="the first episode of data counted (the first is random)")
+    c.set_defaults(go=coverage)
     args = p.parse_args()
     args.go(args)
 
