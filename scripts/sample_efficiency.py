@@ -37,6 +37,13 @@ RESULTS = ROOT / "results" / "sample_efficiency"
 SWEEPS = ROOT / "sweeps" / "sample_efficiency"
 
 SIGMA, ERROR, SWING_UP = 0.03, 0.005, -380.0
+# Per system: (max Σσ_ep, mean error, the task, its least return). The cart-pole's σ and
+# error are the pendulum's as fractions of what each system's model predicts
+# (scripts/criterion_scale.py), its task the balance for the whole 200 steps.
+CRITERION = {
+    "pendulum": (SIGMA, ERROR, "swing-up", SWING_UP),
+    "cartpole": (0.0188, 0.0031, "balance", 200.0),
+}
 
 # The reference implementation's ensemble and training (7 × 2×256, softplus std head, AdamW
 # 5·10⁻⁴, shared batches, every fit from the same initial weights).
@@ -99,15 +106,26 @@ CELLS: dict[str, tuple[str, dict]] = {
     # The default preset on the exact GP (run on seeds 10–19: its hyperparameter policy was
     # tuned on 0–2) and on the cart-pole.
     "gp-default": ("the default preset on the exact GP", {"preset": "default"}),
+    "gp-information-gain": ("the default preset on the exact GP, the log information gain "
+                            "(the reference's GP experiment explores on Σ log σ²)",
+                            {"preset": "default", "mpc.reward": "information-gain"}),
+    "gp-fast": ("the fast preset on the exact GP", {"preset": "fast"}),
     "cartpole-default": ("the default preset on the cart-pole",
                          {"preset": "default", "zero_shot_every": 3}),
 }
+
+# The study's cells: each a change of the fast preset, on seeds 10–14.
+STUDY = [c for c in CELLS if c not in
+         ("default", "baselines", "baselines-hucrl", "gp-default", "gp-information-gain",
+          "gp-fast", "cartpole-default")]
 
 # Cells on another system or model than the pendulum ensemble.
 SYSTEM = {
     "baselines": ("pendulum", "ensemble"),
     "baselines-hucrl": ("pendulum", "ensemble"),
     "gp-default": ("pendulum", "gp"),
+    "gp-information-gain": ("pendulum", "gp"),
+    "gp-fast": ("pendulum", "gp"),
     "cartpole-default": ("cartpole", "ensemble"),
 }
 
@@ -170,18 +188,20 @@ def number(v: str) -> float | None:
 
 def episodes_to_criterion(episodes: dict[int, dict]) -> int | None:
     """The episodes of data after which one run first meets the criterion (its reference-set
-    rows by CSV episode), or None: never, or its swing-up at the end falls short."""
-    final = number(episodes[max(episodes)]["swing-up"])
-    if final is None or final < SWING_UP:
+    rows by CSV episode), or None: never, or its task at the end falls short."""
+    sigma, error, task, least = CRITERION[episodes[max(episodes)]["env"]]
+    final = number(episodes[max(episodes)][task])
+    if final is None or final < least:
         return None
     return next((k + 1 for k in sorted(episodes)
-                 if float(episodes[k]["max_sigma"]) <= SIGMA
-                 and float(episodes[k]["mean_error"]) <= ERROR), None)
+                 if float(episodes[k]["max_sigma"]) <= sigma
+                 and float(episodes[k]["mean_error"]) <= error), None)
 
 
 def summary(args: argparse.Namespace) -> None:
     print("| cell | strategy | seeds | max Σσ after episode 1 / 3 / 5 / 10 (median) "
-          "| mean error after 10 | swing-up at the end | episodes to criterion (per seed) "
+          "| mean error after 10 | the task at the end (swing-up; cart-pole: balance) "
+          "| episodes to criterion (per seed) "
           "| reached within 10 | plan s / episode |")
     print("|---|---|---|---|---|---|---|---|---|")
     for cell in CELLS:
@@ -205,7 +225,8 @@ def summary(args: argparse.Namespace) -> None:
             last = max(max(e) for e in per_seed) + 1
             reached = [episodes_to_criterion(e) for e in per_seed]
             within = sum(1 for h in reached if h is not None and h <= 10)
-            swing = [number(e[max(e)]["swing-up"]) for e in per_seed]
+            task = CRITERION[per_seed[0][max(per_seed[0])]["env"]][2]
+            swing = [number(e[max(e)][task]) for e in per_seed]
             swing = [s for s in swing if s is not None]
             plan = [float(e[k]["plan_seconds"]) for e in per_seed for k in e if k > 0]
             swing_text = f"{statistics.median(swing):.0f}" if swing else "–"
@@ -227,9 +248,10 @@ def front(args: argparse.Namespace) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharex=True)
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5), sharex=True)
     # The study's cells (seeds 10–14); the default preset is judged apart, on seeds 0–9.
-    cells = [c for c in CELLS if c != "default" and (RESULTS / f"{c}.csv").exists()]
+    cells = [c for c in CELLS if c in STUDY and (RESULTS / f"{c}.csv").exists()]
+    censored = 11  # where a run that never met the criterion within 10 episodes is drawn
     for i, cell in enumerate(cells):
         runs: dict[str, dict[int, dict]] = defaultdict(dict)
         for r in rows(RESULTS / f"{cell}.csv"):
@@ -237,27 +259,33 @@ def front(args: argparse.Namespace) -> None:
                 runs[r["seed"]][int(r["episode"])] = r
         if not runs:
             continue
-        plan, reached = [], 0
+        plan, hits = [], []
         sigma = [float(e[max(e)]["max_sigma"]) for e in runs.values()]
         error = [float(e[max(e)]["mean_error"]) for e in runs.values()]
         for e in runs.values():
             plan.extend(float(e[k]["plan_seconds"]) for k in e if k > 0)
             hit = episodes_to_criterion(e)
-            reached += hit is not None and hit <= 10
+            hits.append(hit if hit is not None and hit <= 10 else censored)
+        reached = sum(h < censored for h in hits)
         x = statistics.median(plan)
-        for ax, v in zip(axes, (sigma, error)):
+        for ax, v in zip(axes, (sigma, error, hits)):
             m = statistics.median(v)
             ax.errorbar([x], [m], yerr=[[m - min(v)], [max(v) - m]], fmt="o", capsize=3)
             ax.annotate(f"{cell} ({reached}/{len(v)})", (x, m), textcoords="offset points",
                         xytext=(6, (i % 3 - 1) * 7), fontsize=7)
     for ax, line, name in zip(axes, (SIGMA, ERROR), ("raw max Σσ_ep", "mean true error")):
         ax.axhline(line, color="grey", lw=0.8, ls="--")
-        ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("planning seconds per exploration episode (one thread, median)")
         ax.set_ylabel(f"{name} after the last episode (median, min–max)")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("planning seconds per exploration episode (one thread, median)")
     axes[0].set_title("uncertainty on the reference set (criterion 0.03)")
     axes[1].set_title("error against the truth there (criterion 0.005)")
+    axes[2].set_title("episodes to the whole criterion (11: not within 10)")
+    axes[2].set_ylabel("episodes of data (median, min–max over seeds)")
+    axes[2].axhline(10.5, color="grey", lw=0.8, ls="--")
+    axes[2].set_ylim(0, 12)
     fig.suptitle("Pendulum ensemble, OpAX, 10 episodes, seeds 10–14; "
                  "label: seeds meeting the criterion within 10")
     out = RESULTS / "front.png"
