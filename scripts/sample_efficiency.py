@@ -296,12 +296,15 @@ def front(args: argparse.Namespace) -> None:
 
 def quartiles(v: list[float]) -> str:
     """`median [q1, q3]` over seeds, as the paper reports its 10 seeds."""
+    def f(x: float) -> str:
+        return f"{x:.0f}" if abs(x) >= 100 else f"{x:.3g}"
+
     if not v:
         return "–"
     if len(v) == 1:
-        return f"{v[0]:.3g}"
+        return f(v[0])
     q1, q2, q3 = statistics.quantiles(v, n=4, method="inclusive")
-    return f"{q2:.3g} [{q1:.3g}, {q3:.3g}]"
+    return f"{f(q2)} [{f(q1)}, {f(q3)}]"
 
 
 def by_run(cells: list[str], set_name: str) -> dict[str, list[dict[int, dict]]]:
@@ -319,22 +322,24 @@ def by_run(cells: list[str], set_name: str) -> dict[str, list[dict[int, dict]]]:
 
 def table(args: argparse.Namespace) -> None:
     """Per strategy, median [interquartile range] over seeds after each episode the zero-shot
-    tasks were solved: the reference set's raw max Σσ_ep and mean true error, and each
+    tasks were solved: an evaluation set's raw max Σσ_ep and mean true error, and each
     task's return in that episode."""
-    per = by_run(args.cells, "reference")
+    per = by_run(args.cells, args.set)
     tasks = [t for t in ("swing-up", "keep-down", "balance")
              if any(t in e[0] for runs in per.values() for e in runs)]
     solved = sorted({k for runs in per.values() for e in runs for k in e
                      if any(number(e[k].get(t, "")) is not None for t in tasks)})
-    for column, title in [("max_sigma", "raw max Σσ_ep, reference set"),
-                          ("mean_error", "mean true error, reference set"),
-                          *[(t, f"zero-shot {t} return") for t in tasks]]:
-        print(f"\n{title}, median [q1, q3] over seeds\n")
-        print("| strategy | seeds | " + " | ".join(f"after {k + 1}" for k in solved) + " |")
-        print("|---|---|" + "---|" * len(solved))
+    every = sorted({k for runs in per.values() for e in runs for k in e})
+    early = [k for k in every if k < 5 or k in solved]
+    for column, title, at in [("max_sigma", f"raw max Σσ_ep, {args.set} set", early),
+                              ("mean_error", f"mean true error, {args.set} set", early),
+                              *[(t, f"zero-shot {t} return", solved) for t in tasks]]:
+        print(f"\n{title}, median [q1, q3] over seeds, after each number of episodes\n")
+        print("| strategy | seeds | " + " | ".join(f"{k + 1}" for k in at) + " |")
+        print("|---|---|" + "---|" * len(at))
         for strategy, runs in per.items():
             cells = []
-            for k in solved:
+            for k in at:
                 v = [number(e[k][column]) for e in runs if k in e]
                 cells.append(quartiles([x for x in v if x is not None]))
             print(f"| {strategy} | {len(runs)} | " + " | ".join(cells) + " |")
@@ -388,6 +393,7 @@ def main() -> None:
     f.set_defaults(go=front)
     t = sub.add_parser("table", help="cells' 10-seed tables, median and quartiles")
     t.add_argument("cells", nargs="+")
+    t.add_argument("--set", default="reference", help="the evaluation set (reference, wide)")
     t.set_defaults(go=table)
     c = sub.add_parser("coverage", help="cells' interval coverage, per output")
     c.add_argument("cells", nargs="+")

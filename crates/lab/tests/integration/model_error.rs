@@ -47,6 +47,23 @@ fn each_episode_measures_the_model_against_the_truth() {
         let cell = row.split(',').nth(column).unwrap();
         assert!(cell.parse::<f64>().unwrap() > 0.0, "{row}");
     }
+    // Each output's coverage, in one cell, as the metrics hold it.
+    let per_output = header
+        .iter()
+        .position(|h| *h == "coverage_per_output")
+        .unwrap();
+    let set = header.iter().position(|h| *h == "set").unwrap();
+    let episode = header.iter().position(|h| *h == "episode").unwrap();
+    for row in csv.lines().skip(1) {
+        let cells: Vec<&str> = row.split(',').collect();
+        let m = &r.episodes[cells[episode].parse::<usize>().unwrap()];
+        let e = m.model_error.iter().find(|e| e.set == cells[set]).unwrap();
+        let parsed: Vec<f64> = cells[per_output]
+            .split(';')
+            .map(|c| c.parse().unwrap())
+            .collect();
+        assert_eq!(parsed, e.coverage, "{row}");
+    }
     // The last column names the task a task-planning strategy explored on, empty otherwise.
     let task_of = |csv: &str| -> Vec<String> {
         csv.lines()
