@@ -256,13 +256,13 @@ impl Sweep {
         let n = self.size()?;
         // Each value alone first, so that an error names the axis that holds it.
         for env in &self.envs {
-            preset::explorer_settings(*env, [self.settings_layer()])
+            merged(*env, vec![self.settings_layer()])
                 .map_err(|e| naming(&format!("{} [settings]", self.source), e))?;
             for (path, values) in &self.settings_axes {
                 for v in values {
                     let layer = self.axis_layer(path, v)?;
                     let source = layer.source().to_string();
-                    preset::explorer_settings(*env, [self.settings_layer(), layer])
+                    merged(*env, vec![self.settings_layer(), layer])
                         .map_err(|e| naming(&source, e))?;
                 }
             }
@@ -293,11 +293,7 @@ impl Sweep {
                                 layers.push(self.axis_layer(path, v)?);
                             }
                             layers.push(named_layer(&self.source, strategy, model, seed));
-                            let mut config = preset::explorer_settings(env, layers)?.into_inner();
-                            // A reward-free strategy takes no task, as in `rfx compare`.
-                            if !config.strategy.plans_task() {
-                                config.exploration_task = None;
-                            }
+                            let config = merged(env, layers)?;
                             config.exploration_task_index(&task_names)?;
                             let name = point_name(env, &config, &values);
                             points.push(Point {
@@ -372,6 +368,33 @@ fn naming(source: &str, e: Error) -> Error {
 }
 
 /// The settings a point starts from: `rfx explore`'s for the system.
+/// The settings `layers` give, where a task to explore on (`exploration_task`) applies only
+/// to a strategy that plans one, as in `rfx compare`: a reward-free strategy's run drops it,
+/// so one sweep can hold both.
+fn merged(env: EnvKind, layers: Vec<Layer>) -> Result<ExplorerConfig> {
+    // The strategy the layers name, the last winning, or the preset's (OpAX). A bad name
+    // counts as reward-free here and is reported by the merge.
+    let strategy = layers
+        .iter()
+        .filter_map(|l| l.clone().take("strategy"))
+        .next_back()
+        .map_or(Some(Strategy::Opax), |v| {
+            v.as_str().and_then(|s| s.parse::<Strategy>().ok())
+        });
+    let layers = match strategy {
+        Some(s) if s.plans_task() => layers,
+        _ => strip_task(layers),
+    };
+    Ok(preset::explorer_settings(env, layers)?.into_inner())
+}
+
+fn strip_task(mut layers: Vec<Layer>) -> Vec<Layer> {
+    for l in &mut layers {
+        l.take("exploration_task");
+    }
+    layers
+}
+
 fn named_layer(
     source: &str,
     strategy: Option<Strategy>,

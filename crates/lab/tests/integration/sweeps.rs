@@ -74,6 +74,37 @@ fn the_grid_is_every_combination_in_a_fixed_order_with_its_own_settings() {
 
 /// Bad sweep files: an error naming the axis (or key), before any run.
 #[test]
+fn a_task_to_explore_on_goes_to_the_strategies_that_plan_one() {
+    let text = SMALL
+        .replace(
+            "zero_shot_every = 0",
+            "zero_shot_every = 0\nexploration_task = \"keep-down\"",
+        )
+        .replace("[\"opax\", \"random\"]", "[\"opax\", \"hucrl\"]");
+    let points = Sweep::from_toml("task.toml", &text)
+        .unwrap()
+        .points()
+        .unwrap();
+    for p in &points {
+        let expected = p
+            .config
+            .strategy
+            .plans_task()
+            .then(|| "keep-down".to_string());
+        assert_eq!(p.config.exploration_task, expected, "{}", p.name);
+    }
+    assert!(points.iter().any(|p| p.config.exploration_task.is_some()));
+    // A task no strategy of the sweep could plan is still checked by name.
+    let unknown = text.replace("\"keep-down\"", "\"keep-up\"");
+    let err = Sweep::from_toml("task.toml", &unknown)
+        .unwrap()
+        .points()
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("keep-up"), "{err}");
+}
+
+#[test]
 fn bad_sweeps_name_the_axis_before_anything_runs() {
     let check = |edit: &str, expected: &[&str]| {
         let text = format!("[sweep]\nname = \"bad\"\n[axes]\n{edit}\n");
