@@ -63,6 +63,12 @@ BIG_PLANNER = {
     "mpc.icem.horizon": 20,
 }
 
+# examples/configs/pendulum_gp.toml: 100-step episodes, a smaller planner, hyperparameters
+# refitted on ≤ 300 points.
+GP = {"steps": 100, "zero_shot_every": 5, "model.gp.max_optimization_points": 300,
+      "mpc.icem.horizon": 10, "mpc.icem.population": 40, "mpc.icem.elites": 5,
+      "mpc.icem.iterations": 2}
+
 # name -> (what it changes, overrides). The preset's own values are in crates/lab/src/preset.rs.
 FORECAST = {"holdout_every": 0, "calibration_data": "forecast"}
 VARIANCE = {"mpc.reward": "variance"}
@@ -100,23 +106,27 @@ CELLS: dict[str, tuple[str, dict]] = {
     # keep-down as in the paper (a reward-free strategy takes no task).
     "baselines": ("the default preset, every reward-free strategy",
                   {"preset": "default", "zero_shot_every": 3}),
+    "forecast-1": ("the default preset, α fitted on the last episode's forecasts only",
+                   {"preset": "default", "forecast_episodes": 1}),
     "baselines-hucrl": ("the default preset, H-UCRL on keep-down",
                         {"preset": "default", "zero_shot_every": 3,
                          "exploration_task": "keep-down"}),
-    # The default preset on the exact GP (run on seeds 10–19: its hyperparameter policy was
-    # tuned on 0–2) and on the cart-pole.
-    "gp-default": ("the default preset on the exact GP", {"preset": "default"}),
+    # The default preset on the exact GP, with examples/configs/pendulum_gp.toml's shorter
+    # episodes and smaller planner (an exact GP's variance costs O(N²) per query); run on
+    # seeds 10–19, as its hyperparameter policy was tuned on 0–2.
+    "gp-default": ("the default preset on the exact GP", {"preset": "default", **GP}),
     "gp-information-gain": ("the default preset on the exact GP, the log information gain "
                             "(the reference's GP experiment explores on Σ log σ²)",
-                            {"preset": "default", "mpc.reward": "information-gain"}),
-    "gp-fast": ("the fast preset on the exact GP", {"preset": "fast"}),
+                            {"preset": "default", **GP, "mpc.reward": "information-gain"}),
+    "gp-fast": ("the fast preset on the exact GP", {"preset": "fast", **GP}),
     "cartpole-default": ("the default preset on the cart-pole",
                          {"preset": "default", "zero_shot_every": 3}),
 }
 
 # The study's cells: each a change of the fast preset, on seeds 10–14.
 STUDY = [c for c in CELLS if c not in
-         ("default", "baselines", "baselines-hucrl", "gp-default", "gp-information-gain",
+         ("default", "baselines", "baselines-hucrl", "forecast-1", "gp-default",
+          "gp-information-gain",
           "gp-fast", "cartpole-default")]
 
 # Cells on another system or model than the pendulum ensemble.
@@ -351,7 +361,7 @@ def coverage(args: argparse.Namespace) -> None:
     seeds of each run's mean coverage over those episodes, its range over seeds, and the same
     for the joint coverage (all outputs at once); beside the level a calibrated Gaussian
     interval of that width has, 2Φ(β) − 1."""
-    betas = {json.loads((RESULTS / f"{c}.sweep.json").read_text())["settings"]
+    betas = {json.loads((RESULTS / f"{c}.sweep.json").read_text())["spec"]["settings"]
              .get("mpc", {}).get("beta", 1.0) for c in args.cells}
     if len(betas) != 1:
         sys.exit(f"the cells plan with different β: {sorted(betas)}")
