@@ -106,6 +106,8 @@ CELLS: dict[str, tuple[str, dict]] = {
     # keep-down as in the paper (a reward-free strategy takes no task).
     "baselines": ("the default preset, every reward-free strategy",
                   {"preset": "default", "zero_shot_every": 3}),
+    "beta-half": ("the default preset, β = 0.5", {"preset": "default", "mpc.beta": 0.5}),
+    "default-probe": ("the default preset (seeds 10–14, beside beta-half)", {"preset": "default"}),
     "forecast-1": ("the default preset, α fitted on the last episode's forecasts only",
                    {"preset": "default", "forecast_episodes": 1}),
     "baselines-hucrl": ("the default preset, H-UCRL on keep-down",
@@ -125,7 +127,8 @@ CELLS: dict[str, tuple[str, dict]] = {
 
 # The study's cells: each a change of the fast preset, on seeds 10–14.
 STUDY = [c for c in CELLS if c not in
-         ("default", "baselines", "baselines-hucrl", "forecast-1", "gp-default",
+         ("default", "baselines", "baselines-hucrl", "forecast-1", "beta-half", "default-probe",
+          "gp-default",
           "gp-information-gain",
           "gp-fast", "cartpole-default")]
 
@@ -353,6 +356,14 @@ def table(args: argparse.Namespace) -> None:
                 v = [number(e[k][column]) for e in runs if k in e]
                 cells.append(quartiles([x for x in v if x is not None]))
             print(f"| {strategy} | {len(runs)} | " + " | ".join(cells) + " |")
+    # A model's σ should fall as data come in; count where it rose instead.
+    print(f"\nepisodes after which raw max Σσ_ep on the {args.set} set rose above twice the "
+          "previous episode's (from the third on), of all seeds' such episodes\n")
+    for strategy, runs in per.items():
+        rises = sum(1 for e in runs for k in e if k >= 2 and k - 1 in e
+                    and float(e[k]["max_sigma"]) > 2 * float(e[k - 1]["max_sigma"]))
+        total = sum(1 for e in runs for k in e if k >= 2 and k - 1 in e)
+        print(f"- {strategy}: {rises} of {total}")
 
 
 def coverage(args: argparse.Namespace) -> None:

@@ -143,4 +143,10 @@ fn print_config_shows_settings_that_load_back() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(String::from_utf8_lossy(&out.stdout), text);
+    // DQN's `double` is the algorithm's: vanilla DQN prints false, Double DQN true.
+    for (algorithm, double) in [("dqn", "false"), ("ddqn", "true")] {
+        let out = rfx(&["rl", "train", "--print-config", "--algorithm", algorithm]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains(&format!("double = {double}")), "{algorithm}: {text}");
+    }
 }

@@ -536,9 +536,12 @@ pub fn configure(layers: impl IntoIterator<Item = Layer>) -> Result<RlConfig> {
     Ok(config)
 }
 
-/// The settings as TOML, the format `--config` reads.
+/// The settings as TOML, the format `--config` reads (`dqn.double` as the algorithm sets it).
 pub fn config_toml(config: &RlConfig) -> Result<String> {
-    crate::settings::to_toml(config)
+    // `dqn.double` follows the algorithm: show what will run.
+    let mut effective = config.clone();
+    effective.dqn = dqn_config(config);
+    crate::settings::to_toml(&effective)
 }
 
 /// The DQN settings of `algorithm`.
