@@ -23,9 +23,14 @@ from collections import defaultdict
 
 # RESULTS.md's headline rows: (system · model, settings, CSVs, zero-shot task, page#anchor).
 FRONT = [
-    ("pendulum · ensemble (default preset)", "10 ep × 200 steps", ["results/sample_efficiency/default.csv"],
-     "swing-up", "docs/results/sample-efficiency.md#the-default-preset-judged-on-seeds-09"),
-    ("pendulum · exact GP", "15 ep × 100 steps", ["results/pendulum_gp_15ep.csv"], "swing-up",
+    ("pendulum · ensemble (default preset)", "10 ep × 200 steps", ["results/sample_efficiency/baselines.csv"],
+     "swing-up", "docs/results/sample-efficiency.md#every-strategy-on-10-seeds"),
+    ("pendulum · exact GP (default preset)", "15 ep × 100 steps", ["results/sample_efficiency/gp-default.csv"],
+     "swing-up", "docs/results/sample-efficiency.md#the-exact-gp-with-the-default-preset-against-the-references-gp-curve"),
+    ("cart-pole · ensemble (default preset)", "10 ep × 200 steps",
+     ["results/sample_efficiency/cartpole-default.csv"], "balance",
+     "docs/results/sample-efficiency.md#the-cart-pole-with-the-default-preset"),
+    ("pendulum · exact GP (fast preset)", "15 ep × 100 steps", ["results/pendulum_gp_15ep.csv"], "swing-up",
      "docs/results/exploration.md#pendulum-exact-gp-15-episodes-of-100-steps--3-seeds-opax-orx-mean-random"),
     ("pendulum · ensemble (fast preset)", "25 ep × 200 steps", ["results/pendulum_ensemble_25ep.csv"], "swing-up",
      "docs/results/exploration.md#pendulum-ensemble-25-episodes--3-seeds-every-strategy"),
