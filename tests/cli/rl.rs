@@ -147,6 +147,9 @@ fn print_config_shows_settings_that_load_back() {
     for (algorithm, double) in [("dqn", "false"), ("ddqn", "true")] {
         let out = rfx(&["rl", "train", "--print-config", "--algorithm", algorithm]);
         let text = String::from_utf8_lossy(&out.stdout);
-        assert!(text.contains(&format!("double = {double}")), "{algorithm}: {text}");
+        assert!(
+            text.contains(&format!("double = {double}")),
+            "{algorithm}: {text}"
+        );
     }
 }
