@@ -1,21 +1,27 @@
 """The sample-efficiency study: which differences between rfx's preset and the reference
-implementation make the reference's episodes worth more, one cell of settings at a time.
+implementation make the reference's episodes worth more, one cell of settings at a time,
+and the default preset judged on every strategy, the exact GP and the cart-pole.
 
     .venv/bin/python scripts/sample_efficiency.py run preset variance --seeds 10-14
     .venv/bin/python scripts/sample_efficiency.py summary     # the table of the results page
     .venv/bin/python scripts/sample_efficiency.py front       # results/sample_efficiency/front.png
+    .venv/bin/python scripts/sample_efficiency.py table baselines baselines-hucrl [--set wide]
+    .venv/bin/python scripts/sample_efficiency.py coverage baselines
 
 Each cell is a set of overrides of the pendulum's `fast` preset, the default before this
-study (`rfx explore --preset fast --print-config` shows every key). `run` runs each named
+study (`rfx explore --preset fast --print-config` shows every key); the later cells name
+`preset = "default"`, and some another system or model (`SYSTEM`). `run` runs each named
 cell as an `rfx.sweep` (one engine thread per run, two runs at a time), under
 `sweeps/sample_efficiency/<cell>/`, and copies the sweep's table and its spec to
 `results/sample_efficiency/<cell>.csv` and `<cell>.sweep.json`; a cell already run resumes
 where it stopped. `summary` reads those CSVs and prints, per cell and strategy, the medians
 over seeds of the reference set's raw max Σσ_ep and mean true error after each episode, and
-the episodes each seed needs to reach the criterion:
+the episodes each seed needs to reach the criterion (`CRITERION`; on the pendulum):
 - raw max Σσ_ep ≤ 0.03 on the reference set (θ̇ ∈ [−1, 1], the reference's box),
 - mean true error ≤ 0.005 there,
 - and, at the end of the run, a zero-shot swing-up return ≥ −380.
+`table` prints a cell's medians and quartiles over seeds after each episode, `coverage` how
+often the planner's interval held the truth per output.
 
 An episode count is the number of episodes of data (CSV episode + 1; the first is random).
 """

@@ -247,7 +247,7 @@ pub fn summary(results: &[RunResult]) -> String {
                             .take(e + 1)
                             .filter_map(|m| m.zero_shot.iter().find(|z| &z.0 == t))
                             .map(|z| z.1)
-                            .last()
+                            .next_back()
                     })
                     .collect();
                 let _ = write!(out, " {} |", median_iqr(&values, 1));
