@@ -132,7 +132,7 @@ fn hucrl_explores_on_the_task_it_is_given() {
     let progress = String::from_utf8_lossy(&out.stderr);
     for run in ["random seed 0", "hucrl seed 0"] {
         for episode in 0..2 {
-            let line = format!("{run}: episode   {episode}  data");
+            let line = format!("{run}: ep  {episode}  n");
             assert!(progress.contains(&line), "{line} in {progress}");
         }
     }

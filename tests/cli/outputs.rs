@@ -82,7 +82,7 @@ fn ctrl_c_finishes_the_log_as_interrupted_and_writes_the_metrics() {
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
     let mut seen = 0;
     for line in lines.by_ref() {
-        if line.unwrap().starts_with("episode") {
+        if line.unwrap().starts_with("ep ") {
             seen += 1;
             if seen == 2 {
                 break;

@@ -32,7 +32,7 @@ fn a_killed_run_leaves_its_finished_episodes_readable() {
     let stderr = BufReader::new(child.stderr.take().unwrap());
     let mut finished = 0;
     for line in stderr.lines() {
-        if line.unwrap().starts_with("episode") {
+        if line.unwrap().starts_with("ep ") {
             finished += 1;
             if finished == 3 {
                 break;
