@@ -54,12 +54,12 @@ fn main() -> rfx::Result<()> {
         (false, false) => "neither meets the criterion yet",
     };
     let details = format!(
-        "after {episodes} episodes random leaves {:.0}× OpAX's max sigma ({:.4} vs {:.4}) and \
-         {:.0}× its error ({:.4} vs {:.4}); swing-up opax={:.1} random={:.1}; {criterion}",
-        sigma(random) / sigma(opax),
+        "after {episodes} episodes random leaves {}× OpAX's max sigma ({:.4} vs {:.4}) and \
+         {}× its error ({:.4} vs {:.4}); swing-up opax={:.1} random={:.1}; {criterion}",
+        ratio(sigma(random), sigma(opax)),
         sigma(random),
         sigma(opax),
-        error(random) / error(opax),
+        ratio(error(random), error(opax)),
         error(random),
         error(opax),
         swing(opax),
@@ -67,6 +67,16 @@ fn main() -> rfx::Result<()> {
     );
     finish("pendulum_opax", &failed, &details);
     Ok(())
+}
+
+/// `a / b` to one decimal below 10 and whole above (`1.2`, `54`).
+fn ratio(a: f64, b: f64) -> String {
+    let r = a / b;
+    if r < 10.0 {
+        format!("{r:.1}")
+    } else {
+        format!("{r:.0}")
+    }
 }
 
 /// 1 when an episode meets the criterion on all three counts, 0 when it does not.
