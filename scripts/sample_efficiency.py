@@ -35,6 +35,7 @@ import math
 import shutil
 import statistics
 import sys
+import tomllib
 from collections import defaultdict
 from pathlib import Path
 
@@ -69,11 +70,19 @@ BIG_PLANNER = {
     "mpc.icem.horizon": 20,
 }
 
-# examples/configs/pendulum_gp.toml: 100-step episodes, a smaller planner, hyperparameters
-# refitted on ≤ 300 points.
-GP = {"steps": 100, "zero_shot_every": 5, "model.gp.max_optimization_points": 300,
-      "mpc.icem.horizon": 10, "mpc.icem.population": 40, "mpc.icem.elites": 5,
-      "mpc.icem.iterations": 2}
+# examples/configs/pendulum_gp.toml (100-step episodes, a smaller planner, hyperparameters
+# refitted on ≤ 300 points), read from the file; the cells set the model and the episodes.
+def flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        path = f"{prefix}{key}"
+        out.update(flat(value, f"{path}.") if isinstance(value, dict) else {path: value})
+    return out
+
+
+GP = {k: v for k, v in flat(tomllib.loads(
+    (ROOT / "examples" / "configs" / "pendulum_gp.toml").read_text())).items()
+      if k not in ("episodes", "model.kind")}
 
 # name -> (what it changes, overrides). The preset's own values are in crates/lab/src/preset.rs.
 FORECAST = {"holdout_every": 0, "calibration_data": "forecast"}

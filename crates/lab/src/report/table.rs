@@ -95,7 +95,7 @@ pub const LINE_WIDTH: usize = 100;
 /// returns when solved (four significant digits), safety counts, and the episode's seconds.
 /// What does not fit (the means, α, coverage, per-phase seconds) is in the run's log and
 /// metrics file; when a line would run over, the least important parts go first: the tasks
-/// (the last first), then the sets after the first, then the safety counts.
+/// (the last first), then the safety counts, then the sets after the first.
 pub fn episode_line(m: &EpisodeMetrics) -> String {
     // (text, priority, group): the lowest priority is dropped first; parts of one group are
     // joined by one space, groups by two.
@@ -144,15 +144,9 @@ pub fn episode_line(m: &EpisodeMetrics) -> String {
         line
     };
     let mut line = join(&parts);
+    // The head has the highest priority, so it is the last part standing.
     while line.chars().count() > LINE_WIDTH && parts.len() > 1 {
-        let Some(lowest) = parts
-            .iter()
-            .enumerate()
-            .min_by_key(|(_, p)| p.1)
-            .map(|(i, _)| i)
-        else {
-            break;
-        };
+        let lowest = (0..parts.len()).min_by_key(|&i| parts[i].1).unwrap_or(0);
         parts.remove(lowest);
         line = join(&parts);
     }
