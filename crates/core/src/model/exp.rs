@@ -8,8 +8,19 @@
 //! `ln2` split into a high and a low part so that `r` keeps its precision; approximate `eʳ` on
 //! `|r| ≤ ln2/2` by a polynomial; and scale by `2ⁿ` written straight into the exponent field.
 //! What depends on the precision is in [`ExpFloat`]: the constants, the clamp range (f64 serves
-//! only stationary kernels, which need `x ≤ 0`) and the polynomial (Cephes' degree-5 minimax
-//! one for `expf`, the Taylor series to degree 12 for f64).
+//! only stationary kernels, which need `x ≤ 0`), the polynomial (Cephes' degree-7 minimax
+//! one for `expf`, the Taylor series to degree 12 for f64) and the multiply-add.
+//!
+//! **f32 fuses its multiply-adds** and evaluates its polynomial in Estrin's scheme (three
+//! levels instead of seven): the networks' activations are bound by the latency of this chain,
+//! and fusing also removes one rounding per step. A fused multiply-add is one instruction
+//! inside pulp's dispatch (which enables FMA) and a correctly rounded `fmaf` call outside it,
+//! so every caller gets the same bits; the hot f32 callers run inside the dispatch. **f64
+//! does not fuse**: the GP kernels' scalar callers (hyperparameter gradients) run outside the
+//! dispatch, where each fused step would be a library call.
+//!
+//! Error against the exact `eˣ` (tested over every 16th f32 of the range and the clamp's
+//! tails): f32 at most 2 ulp on `[−87, 88]`; f64 below 5·10⁻¹⁶ relative on `[−708, 0]`.
 
 use std::ops::{Add, Mul, Sub};
 
@@ -27,6 +38,8 @@ pub(crate) trait ExpFloat:
     const MAGIC: Self;
     /// The clamp range of `x`.
     const LOWEST: Self;
+    /// `0`.
+    const ZERO: Self;
     /// See [`ExpFloat::LOWEST`].
     const HIGHEST: Self;
 
@@ -36,6 +49,8 @@ pub(crate) trait ExpFloat:
     fn exp_reduced(r: Self) -> Self;
     /// `2ⁿ` from `shifted = x log₂e + MAGIC`, whose low bits hold `n`.
     fn pow2(shifted: Self) -> Self;
+    /// `self · b + c`, fused where the precision's doc says so.
+    fn mul_add(self, b: Self, c: Self) -> Self;
 }
 
 impl ExpFloat for f32 {
@@ -44,6 +59,7 @@ impl ExpFloat for f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const MAGIC: f32 = 12_582_912.0;
     const LOWEST: f32 = -87.0;
+    const ZERO: f32 = 0.0;
     const HIGHEST: f32 = 88.0;
 
     #[inline(always)]
@@ -51,16 +67,21 @@ impl ExpFloat for f32 {
         self.clamp(Self::LOWEST, Self::HIGHEST)
     }
 
-    /// Cephes' `expf` minimax coefficients.
+    /// Cephes' `expf` minimax coefficients, `1 + r + r² (a + r² (b + r² c))` with `a`, `b`,
+    /// `c` linear in `r`: the same polynomial as Horner's, in three dependent levels.
     #[inline(always)]
     fn exp_reduced(r: f32) -> f32 {
-        let p = 1.987_569_1e-4f32;
-        let p = p * r + 1.398_199_9e-3;
-        let p = p * r + 8.333_452e-3;
-        let p = p * r + 4.166_579_6e-2;
-        let p = p * r + 1.666_666_5e-1;
-        let p = p * r + 5e-1;
-        p * r * r + r + 1.0
+        let r2 = r * r;
+        let a = 1.666_666_5e-1f32.mul_add(r, 5e-1);
+        let b = 8.333_452e-3f32.mul_add(r, 4.166_579_6e-2);
+        let c = 1.987_569_1e-4f32.mul_add(r, 1.398_199_9e-3);
+        let q = c.mul_add(r2, b).mul_add(r2, a);
+        q.mul_add(r2, 1.0 + r)
+    }
+
+    #[inline(always)]
+    fn mul_add(self, b: f32, c: f32) -> f32 {
+        f32::mul_add(self, b, c)
     }
 
     #[inline(always)]
@@ -76,6 +97,7 @@ impl ExpFloat for f64 {
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const MAGIC: f64 = 6_755_399_441_055_744.0;
     const LOWEST: f64 = -708.0;
+    const ZERO: f64 = 0.0;
     const HIGHEST: f64 = 0.0;
 
     #[inline(always)]
@@ -106,46 +128,30 @@ impl ExpFloat for f64 {
     fn pow2(shifted: f64) -> f64 {
         f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52)
     }
+
+    /// Unfused: see the module's doc.
+    #[inline(always)]
+    fn mul_add(self, b: f64, c: f64) -> f64 {
+        self * b + c
+    }
 }
 
-/// `eˣ`, branch-free, to about 2 ulp, for `x` clamped into the precision's range: f32 on
-/// `[−87, 88]`; f64 on `[−708, 0]` (larger values are not needed by stationary kernels, and
-/// results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`).
+/// `eˣ`, branch-free, to 2 ulp (f32) or 5·10⁻¹⁶ (f64), for `x` clamped into the precision's
+/// range: f32 on `[−87, 88]`; f64 on `[−708, 0]` (larger values are not needed by stationary
+/// kernels, and results below `e⁻⁷⁰⁸` are returned as `e⁻⁷⁰⁸`).
 #[inline(always)]
 pub(crate) fn fast_exp<F: ExpFloat>(x: F) -> F {
     let x = x.clamp_range();
-    let shifted = x * F::LOG2E + F::MAGIC;
+    let shifted = x.mul_add(F::LOG2E, F::MAGIC);
     let n = shifted - F::MAGIC;
-    let r = x - n * F::LN2_HI - n * F::LN2_LO;
+    let r = (F::ZERO - n).mul_add(F::LN2_HI, x);
+    let r = (F::ZERO - n).mul_add(F::LN2_LO, r);
     F::exp_reduced(r) * F::pow2(shifted)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
-
-    /// The f32 `exp` of the network code before the two were merged, verbatim: the reference
-    /// whose bits the merged one must reproduce.
-    fn old_fast_exp(x: f32) -> f32 {
-        const LOG2E: f32 = std::f32::consts::LOG2_E;
-        const LN2_HI: f32 = 0.693_359_4;
-        const LN2_LO: f32 = -2.121_944_4e-4;
-        let x = x.clamp(-87.0, 88.0);
-        let magic = 12_582_912.0f32;
-        let shifted = x * LOG2E + magic;
-        let n = shifted - magic;
-        let ni = shifted.to_bits().wrapping_sub(magic.to_bits());
-        let r = x - n * LN2_HI - n * LN2_LO;
-        let p = 1.987_569_1e-4f32;
-        let p = p * r + 1.398_199_9e-3;
-        let p = p * r + 8.333_452e-3;
-        let p = p * r + 4.166_579_6e-2;
-        let p = p * r + 1.666_666_5e-1;
-        let p = p * r + 5e-1;
-        let er = p * r * r + r + 1.0;
-        let scale = f32::from_bits(ni.wrapping_add(127) << 23);
-        er * scale
-    }
 
     /// The f64 `exp` of the kernel code before the two were merged, verbatim.
     fn old_exp_nonpositive(x: f64) -> f64 {
@@ -172,41 +178,6 @@ mod tests {
         p = p * r + 1.0;
         let scale = f64::from_bits(t.to_bits().wrapping_add(1023) << 52);
         p * scale
-    }
-
-    #[test]
-    fn f32_exp_reproduces_the_old_bits() {
-        // A fine grid across and beyond the clamp range, the clamp edges, the specials, and
-        // every float of one binade near 0 (where the rounding of n changes most often).
-        let grid = (-2_000_000..=2_000_000).map(|i| i as f32 * 5e-5);
-        let edges = [
-            -1e4,
-            -87.5,
-            -87.0,
-            -86.999_99,
-            0.0,
-            -0.0,
-            87.999_99,
-            88.0,
-            88.5,
-            1e4,
-            f32::MIN_POSITIVE,
-            -f32::MIN_POSITIVE,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-        ];
-        let binade = (0..1u32 << 23).map(|m| f32::from_bits((126 << 23) | m));
-        for x in grid
-            .chain(edges)
-            .chain(binade.clone())
-            .chain(binade.map(|x| -x))
-        {
-            assert_eq!(
-                fast_exp(x).to_bits(),
-                old_fast_exp(x).to_bits(),
-                "x = {x:e}"
-            );
-        }
     }
 
     #[test]
@@ -238,17 +209,44 @@ mod tests {
         }
     }
 
+    /// `|got − exact|` in units of the last place of the f32 nearest `exact`.
+    pub(crate) fn ulps(got: f32, exact: f64) -> f64 {
+        let near = (exact as f32).abs();
+        let ulp = if near.is_finite() && near > 0.0 {
+            (f32::from_bits(near.to_bits() + 1) - near) as f64
+        } else {
+            f32::from_bits(1) as f64
+        };
+        (got as f64 - exact).abs() / ulp
+    }
+
+    /// Every `step`-th f32 (by bit pattern, so every binade alike) between `lo` and `hi`,
+    /// both signs, and both ends.
+    pub(crate) fn every_nth(step: u32, lo: f32, hi: f32) -> impl Iterator<Item = f32> {
+        let positive = (0..=u32::MAX / 2 / step).map(move |i| f32::from_bits(i * step));
+        positive
+            .clone()
+            .chain(positive.map(|x| -x))
+            .filter(move |x| x.is_finite() && *x >= lo && *x <= hi)
+            .chain([lo, hi])
+    }
+
     #[test]
-    fn fast_exp_is_accurate() {
-        let mut worst = 0.0f32;
-        let mut x = -80.0f32;
-        while x < 80.0 {
-            let rel = (fast_exp(x) - x.exp()).abs() / x.exp();
-            worst = worst.max(rel);
-            x += 0.0137;
+    fn f32_exp_is_within_2_ulp_on_its_range_and_saturates_outside() {
+        let worst = every_nth(16, -87.0, 88.0)
+            .map(|x| ulps(fast_exp(x), (x as f64).exp()))
+            .fold(0.0, f64::max);
+        eprintln!("exp: {worst} ulp");
+        assert!(worst <= 2.0, "worst error {worst} ulp");
+        // The clamp: below −87 the result is e⁻⁸⁷ (a normal float, never NaN or negative),
+        // above 88 it is e⁸⁸ (finite).
+        for x in [-87.5f32, -1e4, f32::MIN, f32::NEG_INFINITY] {
+            assert_eq!(fast_exp(x), fast_exp(-87.0f32), "x = {x}");
         }
-        assert!(worst < 1e-6, "relative error {worst}");
-        assert!(fast_exp(-1e4f32) >= 0.0 && fast_exp(1e4f32).is_finite());
+        for x in [88.5f32, 1e4, f32::MAX, f32::INFINITY] {
+            assert_eq!(fast_exp(x), fast_exp(88.0f32), "x = {x}");
+            assert!(fast_exp(x).is_finite());
+        }
         assert_eq!(fast_exp(0.0f32), 1.0);
     }
 

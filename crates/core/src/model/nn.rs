@@ -16,9 +16,10 @@ use rand::RngExt;
 use rand::rngs::StdRng;
 use rand_distr::Distribution;
 
-use self::activation::{SoftBounds, SumRows, SwishGrad, sigmoid, softplus, swish, swish_keep};
+use self::activation::{
+    HeadGrad, Nll, SoftBounds, SoftplusStd, SumRows, Swish, SwishGrad, SwishKeep,
+};
 pub use self::adamw::AdamW;
-use super::exp::fast_exp;
 use crate::error::{Error, Result};
 
 mod activation;
@@ -292,9 +293,9 @@ impl Mlp {
                 let arch = pulp::Arch::new();
                 if train {
                     let s = &mut ws.sig[l][..rows * layer.outputs];
-                    arch.dispatch(|| swish_keep(z, s, a));
+                    arch.dispatch(SwishKeep { z, s, a });
                 } else {
-                    arch.dispatch(|| swish(z, a));
+                    arch.dispatch(Swish { z, a });
                 }
             }
         }
@@ -322,11 +323,10 @@ impl Mlp {
                 // operations per element, so the same bits.
                 pulp::Arch::new().dispatch(SoftBounds { logvar, hi, lo });
             }
-            None => {
-                for lv in logvar.iter_mut() {
-                    *lv = 2.0 * (softplus(*lv) + SOFTPLUS_MIN_STD).ln();
-                }
-            }
+            None => pulp::Arch::new().dispatch(SoftplusStd {
+                logvar,
+                min_std: SOFTPLUS_MIN_STD,
+            }),
         }
     }
 
@@ -334,11 +334,11 @@ impl Mlp {
     /// (summed over output dimensions), without the bounds penalty.
     pub fn nll(&self, y: &[f32], rows: usize, ws: &Workspace) -> f32 {
         let n = rows * self.output_dim;
-        let mut total = 0.0f32;
-        for ((m, lv), t) in ws.mean[..n].iter().zip(&ws.logvar[..n]).zip(&y[..n]) {
-            let r = m - t;
-            total += 0.5 * (r * r * fast_exp(-lv) + lv) + HALF_LN_2PI;
-        }
+        let total = pulp::Arch::new().dispatch(Nll {
+            mean: &ws.mean[..n],
+            logvar: &ws.logvar[..n],
+            y: &y[..n],
+        });
         total / rows.max(1) as f32
     }
 
@@ -376,35 +376,21 @@ impl Mlp {
         let inv_rows = 1.0 / rows.max(1) as f32;
         ws.grads.fill(0.0);
         // Gradient of the loss with respect to the raw output layer, through the head.
-        let delta = &mut ws.delta[0][..rows * 2 * d];
-        for r in 0..rows {
-            let raw = &ws.head_raw[r * 2 * d..(r + 1) * 2 * d];
-            let g = &mut delta[r * 2 * d..(r + 1) * 2 * d];
-            for j in 0..d {
-                let i = r * d + j;
-                let (m, lv) = (ws.mean[i], ws.logvar[i]);
-                let res = m - y[i];
-                let precision = fast_exp(-lv);
-                g[j] = res * precision * inv_rows;
-                let dlv = 0.5 * (1.0 - res * res * precision) * inv_rows;
-                g[d + j] = match self.bounds {
-                    Some(b) => {
-                        let (max, min) = (self.params[b + j], self.params[b + d + j]);
-                        let s_upper = sigmoid(max - raw[d + j]);
-                        let upper = max - softplus(max - raw[d + j]);
-                        let s_lower = sigmoid(upper - min);
-                        // lv = min + sp(upper − min), upper = max − sp(max − raw).
-                        ws.grads[b + j] += dlv * s_lower * (1.0 - s_upper);
-                        ws.grads[b + d + j] += dlv * (1.0 - s_lower);
-                        dlv * s_lower * s_upper
-                    }
-                    None => {
-                        let sigma = softplus(raw[d + j]) + SOFTPLUS_MIN_STD;
-                        dlv * 2.0 * sigmoid(raw[d + j]) / sigma
-                    }
-                };
-            }
-        }
+        let bounds = self.bounds.map(|b| {
+            let (bounds, grads) = (&self.params[b..b + 2 * d], &mut ws.grads[b..b + 2 * d]);
+            (bounds, grads)
+        });
+        pulp::Arch::new().dispatch(HeadGrad {
+            delta: &mut ws.delta[0][..rows * 2 * d],
+            head_raw: &ws.head_raw[..rows * 2 * d],
+            mean: &ws.mean[..rows * d],
+            logvar: &ws.logvar[..rows * d],
+            y: &y[..rows * d],
+            bounds,
+            dims: d,
+            min_std: SOFTPLUS_MIN_STD,
+            inv_rows,
+        });
         if let Some(b) = self.bounds {
             for j in 0..d {
                 ws.grads[b + j] += penalty;

@@ -171,6 +171,15 @@ pub struct Plan {
     pub evaluated: usize,
 }
 
+/// Whether an objective gives a candidate the same score each time it is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scores {
+    /// The same bits every time (no noise drawn): a score once computed is reused.
+    Repeatable,
+    /// Each evaluation draws noise: every candidate is scored afresh.
+    Redrawn,
+}
+
 /// iCEM over sequences of `horizon` vectors of `dim` values in `[lower, upper]`.
 #[derive(Debug)]
 pub struct Icem {
@@ -275,8 +284,19 @@ impl Icem {
 
     /// Runs the iterations. `objective(candidates, n, scores)` gets `n` sequences
     /// (`n × horizon × dim`, row-major) and writes `n` values to maximise. A non-finite score
-    /// is an error naming the candidate.
-    pub fn optimize<F>(&mut self, mut objective: F) -> Result<Plan>
+    /// is an error naming the candidate. Every candidate is evaluated, the carried elites again
+    /// in each iteration: right for an objective that draws noise.
+    pub fn optimize<F>(&mut self, objective: F) -> Result<Plan>
+    where
+        F: FnMut(&[f64], usize, &mut [f64]) -> Result<()>,
+    {
+        self.optimize_scored(Scores::Redrawn, objective)
+    }
+
+    /// [`Icem::optimize`], told whether the objective gives a candidate the same score every
+    /// time: with [`Scores::Repeatable`], the elites carried from one iteration to the next
+    /// keep their scores instead of being evaluated again.
+    pub fn optimize_scored<F>(&mut self, scoring: Scores, mut objective: F) -> Result<Plan>
     where
         F: FnMut(&[f64], usize, &mut [f64]) -> Result<()>,
     {
@@ -290,6 +310,9 @@ impl Icem {
         let keep = ((c.elites as f64) * c.keep_elites).round() as usize;
         let iterations = c.iterations;
         let dim = self.dim();
+        // Scores of `carried`, when they are known: never for the elites of the previous step
+        // (they were shifted), and with a repeatable objective from the second iteration on.
+        let mut carried_scores: Option<Vec<f64>> = None;
         for it in 0..iterations {
             let carried = std::mem::take(&mut self.carried);
             let inject = it + 1 == iterations;
@@ -314,22 +337,31 @@ impl Icem {
                     *v = (self.mean[k] + self.std[k] * *v).clamp(self.lower[j], self.upper[j]);
                 }
             }
-            for e in &carried {
-                candidates.extend_from_slice(e);
-            }
+            // The carried elites last, so that the candidates to evaluate are a prefix.
             if inject {
                 candidates.extend_from_slice(&self.mean);
             }
+            for e in &carried {
+                candidates.extend_from_slice(e);
+            }
             scores.clear();
             scores.resize(n, 0.0);
-            objective(&candidates, n, &mut scores)?;
+            let fresh = match carried_scores.take() {
+                Some(known) if known.len() == carried.len() => {
+                    let fresh = n - carried.len();
+                    scores[fresh..].copy_from_slice(&known);
+                    fresh
+                }
+                _ => n,
+            };
+            objective(&candidates[..fresh * len], fresh, &mut scores[..fresh])?;
             if let Some(i) = scores.iter().position(|s| !s.is_finite()) {
                 return Err(Error::Plan {
                     planner: "icem objective",
                     reason: format!("candidate {i} of iteration {it} scored {}", scores[i]),
                 });
             }
-            evaluated += n;
+            evaluated += fresh;
             let mut order: Vec<usize> = (0..n).collect();
             // Stable sort with a total order: ties keep the sampling order, so results repeat.
             order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
@@ -351,10 +383,14 @@ impl Icem {
                 self.mean[t] = c.momentum * self.mean[t] + (1.0 - c.momentum) * m;
                 self.std[t] = c.momentum * self.std[t] + (1.0 - c.momentum) * v.sqrt();
             }
-            self.carried = top[..keep.min(top.len())]
+            let kept = &top[..keep.min(top.len())];
+            self.carried = kept
                 .iter()
                 .map(|&i| candidates[i * len..(i + 1) * len].to_vec())
                 .collect();
+            if scoring == Scores::Repeatable {
+                carried_scores = Some(kept.iter().map(|&i| scores[i]).collect());
+            }
             population = ((population as f64 / c.population_decay) as usize).max(2 * c.elites);
         }
         let (best, value) = best.ok_or_else(|| Error::Plan {

@@ -13,7 +13,7 @@ pub mod safety;
 
 pub use convex::{ConvexMpc, ConvexMpcConfig, ConvexPlan, QpStatus, Tracking};
 pub use filter::{FilterConfig, Filtered, SafetyFilter};
-pub use icem::{ColoredNoise, Icem, IcemConfig, Plan};
+pub use icem::{ColoredNoise, Icem, IcemConfig, Plan, Scores};
 pub use mpc::{Decision, Mpc, PessimisticMpc};
 pub use mpc_config::MpcConfig;
 pub use objective::{ExplorationReward, Objective, Strategy, information_gain};

@@ -167,7 +167,7 @@ impl Mpc {
         }
         let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
         let rng = &mut self.rng;
-        let plan = self.icem.optimize(|cands, n, scores| {
+        let plan = self.icem.optimize_scored(rollout.scores(), |cands, n, scores| {
             rollout.evaluate(model, observation, cands, n, objective, rng, scores)
         })?;
         let step = self.icem.dim();
@@ -268,13 +268,14 @@ impl PessimisticMpc {
         crate::error::check_finite("mpc calibration scale", scale, ds)?;
         let h = self.config.icem.horizon;
         let mut rollout = Rollout::new(Strategy::Hucrl, &self.config, ds, da, scale);
+        let scoring = rollout.scores();
         let mut full = Vec::new();
         let mut best: Option<(Vec<f64>, f64)> = None;
         let (mut iterations, mut evaluated) = (0, 0);
         let rng = &mut self.rng;
         for _ in 0..self.rounds {
             let eta = &self.eta;
-            let plan = self.agent.optimize(|cands, n, scores| {
+            let plan = self.agent.optimize_scored(scoring, |cands, n, scores| {
                 combine(&mut full, cands, eta, n, h, da, ds, true);
                 rollout.evaluate(
                     model,
@@ -287,7 +288,7 @@ impl PessimisticMpc {
                 )
             })?;
             let actions = plan.best;
-            let adv = self.adversary.optimize(|cands, n, scores| {
+            let adv = self.adversary.optimize_scored(scoring, |cands, n, scores| {
                 combine(&mut full, cands, &actions, n, h, da, ds, false);
                 rollout.evaluate(
                     model,

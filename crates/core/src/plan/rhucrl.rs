@@ -306,6 +306,7 @@ impl RobustMpc {
         let adv_w = dd + if strategy.adversary_eta() { ds } else { 0 };
         // The joint model's "action" is (a, d); η rides along as in H-UCRL's rollout.
         let mut rollout = Rollout::new(Strategy::Hucrl, &self.config, ds, da + dd, scale);
+        let scoring = rollout.scores();
         let mut full = Vec::new();
         let mut best: Option<(Vec<f64>, f64)> = None;
         let (mut iterations, mut evaluated) = (0, 0);
@@ -338,7 +339,7 @@ impl RobustMpc {
         let mut each: Vec<f64> = Vec::new();
         let mut column = Vec::new();
         for _ in 0..self.rounds {
-            let plan = self.agent.optimize(|cands, n, scores| {
+            let plan = self.agent.optimize_scored(scoring, |cands, n, scores| {
                 each.clear();
                 for adversary_plan in &adversaries {
                     assemble(&mut full, n, h, ds, |i, t| {
@@ -372,7 +373,7 @@ impl RobustMpc {
                 best = Some((agent_plan, plan.value));
                 break;
             }
-            let adv = self.adversary.optimize(|cands, n, scores| {
+            let adv = self.adversary.optimize_scored(scoring, |cands, n, scores| {
                 assemble(&mut full, n, h, ds, |i, t| {
                     let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
                     let a = &agent_plan[t * agent_w..(t + 1) * agent_w];

@@ -6,6 +6,7 @@ use rand::RngExt;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
 
+use super::icem::Scores;
 use super::mpc_config::MpcConfig;
 use super::objective::{Objective, Strategy};
 use crate::error::{Error, Result};
@@ -54,6 +55,22 @@ impl<'a> Rollout<'a> {
         }
     }
 
+    /// Whether a rollout draws noise: aleatoric samples, ORX's η or PETS's member per row.
+    /// Without any, a candidate's particles are identical (one is rolled out for all) and its
+    /// score is the same every time it is evaluated.
+    pub(crate) fn draws_noise(&self) -> bool {
+        self.config.sample_aleatoric || matches!(self.strategy, Strategy::Orx | Strategy::Pets)
+    }
+
+    /// [`Scores`] of this rollout's objective, for iCEM.
+    pub(crate) fn scores(&self) -> Scores {
+        if self.draws_noise() {
+            Scores::Redrawn
+        } else {
+            Scores::Repeatable
+        }
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn evaluate(
         &mut self,
@@ -72,8 +89,12 @@ impl<'a> Rollout<'a> {
             da
         };
         let horizon = candidates.len() / (n * step);
-        // Row r rolls out candidate r / particles.
-        let particles = self.config.particles;
+        // Row r rolls out candidate r / particles; identical particles are one row.
+        let particles = if self.draws_noise() {
+            self.config.particles
+        } else {
+            1
+        };
         let rows = n * particles;
         self.states.clear();
         for _ in 0..rows {

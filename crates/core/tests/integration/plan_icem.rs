@@ -3,7 +3,7 @@
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rfx_core::Error;
-use rfx_core::plan::{ColoredNoise, Icem, IcemConfig};
+use rfx_core::plan::{ColoredNoise, Icem, IcemConfig, Scores};
 
 fn config(horizon: usize, population: usize, iterations: usize) -> IcemConfig {
     IcemConfig {
@@ -214,4 +214,38 @@ fn bad_settings_and_scores_are_typed_errors() {
         "{err:?}"
     );
     assert!(err.to_string().contains("candidate 3"), "{err}");
+}
+
+#[test]
+fn repeatable_scores_reuse_the_carried_elites_and_give_the_same_plans() {
+    // A deterministic objective: reusing a carried elite's score must change nothing but the
+    // number of evaluations, over several warm-started steps.
+    let (h, d) = (6, 2);
+    let cfg = IcemConfig {
+        keep_elites: 0.5,
+        ..config(h, 60, 5)
+    };
+    let objective = |c: &[f64], n: usize, s: &mut [f64]| {
+        for i in 0..n {
+            s[i] = -c[i * h * d..(i + 1) * h * d]
+                .iter()
+                .enumerate()
+                .map(|(k, x)| (x - 0.1 * (k as f64).cos()).powi(2))
+                .sum::<f64>();
+        }
+        Ok(())
+    };
+    let mut fresh = Icem::new(cfg.clone(), vec![-1.0; d], vec![1.0; d], 3).unwrap();
+    let mut reused = Icem::new(cfg.clone(), vec![-1.0; d], vec![1.0; d], 3).unwrap();
+    let carried = (cfg.elites as f64 * cfg.keep_elites).round() as usize;
+    for step in 0..3 {
+        let a = fresh.optimize_scored(Scores::Redrawn, objective).unwrap();
+        let b = reused.optimize_scored(Scores::Repeatable, objective).unwrap();
+        assert_eq!(a.best, b.best, "step {step}");
+        assert_eq!(a.value.to_bits(), b.value.to_bits(), "step {step}");
+        // Every iteration after the first skips the elites it carries.
+        assert_eq!(a.evaluated - b.evaluated, (cfg.iterations - 1) * carried);
+        fresh.shift();
+        reused.shift();
+    }
 }

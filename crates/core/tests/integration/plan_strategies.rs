@@ -420,3 +420,32 @@ fn particles_sample_aleatoric_noise_and_average_their_scores() {
         Err(Error::InvalidOption { .. })
     ));
 }
+
+#[test]
+fn identical_particles_are_rolled_out_once() {
+    // Without aleatoric samples OpAX's particles of a candidate are the same rollout: the
+    // model sees one row per candidate and the decision is that of one particle.
+    let decide = |particles: usize| {
+        let model = Recorder(Mutex::new(Vec::new()));
+        let config = MpcConfig {
+            icem: IcemConfig {
+                horizon: 4,
+                population: 30,
+                elites: 3,
+                iterations: 2,
+                ..Default::default()
+            },
+            particles,
+            ..Default::default()
+        };
+        let d = Mpc::new(Strategy::Opax, config, 1, Bounds::symmetric_unit(1), 5)
+            .unwrap()
+            .act(&model, &[1.0], &[0.0], Objective::InformationGain)
+            .unwrap();
+        let rows = model.0.lock().unwrap()[0].len() / 2;
+        (d.action, d.value.to_bits(), rows)
+    };
+    let one = decide(1);
+    assert_eq!(decide(10), one);
+    assert_eq!(one.2, 30);
+}

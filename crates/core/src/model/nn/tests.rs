@@ -1,5 +1,6 @@
 //! Tests of the networks: gradients, the variance heads, AdamW and the activations.
 
+use super::activation::{sigmoid, softplus};
 use super::*;
 use rand::SeedableRng;
 
