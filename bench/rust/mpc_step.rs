@@ -14,6 +14,11 @@
 //! (every candidate, particle, time step and member through the network) and faer's f32 GEMM
 //! rate on one hidden layer of one prediction chunk (256 rows), the roofline of
 //! BENCHMARKS.md.
+//!
+//! With `--dump DIR` it also writes the fitted ensemble (`DIR/model.json`, its serde form) and
+//! `DIR/check.json`: 64 seeded candidate sequences and the scores the planner's own rollout
+//! gives them (`Mpc::evaluate`), so that `bench/mpc_step_jax.py` can check that its objective
+//! is rfx's on the same inputs.
 
 mod timing;
 
@@ -47,6 +52,9 @@ struct Args {
     hidden: Vec<usize>,
     #[arg(long, default_value_t = 7)]
     repeats: usize,
+    /// Write the model, candidates and their scores here (see the module docs).
+    #[arg(long)]
+    dump: Option<std::path::PathBuf>,
 }
 
 const OBS: usize = 3;
@@ -87,6 +95,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut mpc = Mpc::new(args.strategy, config, OBS, Bounds::symmetric_unit(ACT), 0)?;
     let observation = [-1.0, 0.0, 0.0];
     let scale = [1.0; OBS];
+    if let Some(dir) = &args.dump {
+        dump(dir, &model, &mut mpc, &scale, &observation, args.horizon)?;
+    }
     let mut evaluated = 0;
     let mut error = None;
     let median = timing::median_seconds(args.repeats, || {
@@ -128,5 +139,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         flops / 1e9,
         flops / median / 1e9,
     );
+    Ok(())
+}
+
+/// The model and 64 candidates with rfx's scores, for an objective check elsewhere.
+fn dump(
+    dir: &std::path::Path,
+    model: &Ensemble,
+    mpc: &mut Mpc,
+    scale: &[f64],
+    observation: &[f64],
+    horizon: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use rand::{RngExt, SeedableRng};
+    std::fs::create_dir_all(dir)?;
+    let step = if mpc.strategy().optimises_eta() {
+        ACT + OBS
+    } else {
+        ACT
+    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    let candidates: Vec<f64> = (0..64 * horizon * step)
+        .map(|_| rng.random_range(-1.0..=1.0))
+        .collect();
+    let scores = mpc.evaluate(
+        model,
+        scale,
+        observation,
+        &candidates,
+        Objective::InformationGain,
+    )?;
+    std::fs::write(dir.join("model.json"), serde_json::to_string(model)?)?;
+    let check = serde_json::json!({
+        "strategy": mpc.strategy().to_string(),
+        "observation": observation,
+        "scale": scale,
+        "beta": MpcConfig::default().beta,
+        "noise_floor": MpcConfig::default().noise_floor,
+        "horizon": horizon,
+        "step": step,
+        "candidates": candidates,
+        "scores": scores,
+    });
+    std::fs::write(dir.join("check.json"), serde_json::to_string(&check)?)?;
     Ok(())
 }

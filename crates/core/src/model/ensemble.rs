@@ -506,6 +506,58 @@ impl Model for Ensemble {
     }
 }
 
+/// `out = e^lv` in f64, under pulp's dispatch (the exponential's multiply-adds are fused
+/// there, a library call outside it).
+struct Variances<'a> {
+    logvar: &'a [f32],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Variances<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for (dst, lv) in self.out.iter_mut().zip(self.logvar) {
+            *dst = fast_exp(*lv) as f64;
+        }
+    }
+}
+
+/// One member's normalised mean and log-variance to raw units: `mean = μ scale + shift`,
+/// `std = e^(lv/2) scale`, per output dimension (`scale.len()` of them per row).
+struct Denormalise<'a> {
+    ws: &'a Workspace,
+    scale: &'a [f64],
+    shift: &'a [f64],
+    mean: &'a mut [f64],
+    std: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Denormalise<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let dout = self.scale.len();
+        if dout == 0 {
+            return;
+        }
+        let rows = self
+            .mean
+            .chunks_exact_mut(dout)
+            .zip(self.std.chunks_exact_mut(dout))
+            .zip(self.ws.mean.chunks_exact(dout))
+            .zip(self.ws.logvar.chunks_exact(dout));
+        for (((mean, std), mu), lv) in rows {
+            for j in 0..dout {
+                mean[j] = mu[j] as f64 * self.scale[j] + self.shift[j];
+                std[j] = fast_exp(0.5 * lv[j]) as f64 * self.scale[j];
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::train::bootstrap;
@@ -557,57 +609,5 @@ mod tests {
         let json = serde_json::to_string(&model).unwrap();
         let back: Ensemble = serde_json::from_str(&json).unwrap();
         assert_eq!(back.predict(&x).unwrap(), model.predict(&x).unwrap());
-    }
-}
-
-/// `out = e^lv` in f64, under pulp's dispatch (the exponential's multiply-adds are fused
-/// there, a library call outside it).
-struct Variances<'a> {
-    logvar: &'a [f32],
-    out: &'a mut [f64],
-}
-
-impl pulp::WithSimd for Variances<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        for (dst, lv) in self.out.iter_mut().zip(self.logvar) {
-            *dst = fast_exp(*lv) as f64;
-        }
-    }
-}
-
-/// One member's normalised mean and log-variance to raw units: `mean = μ scale + shift`,
-/// `std = e^(lv/2) scale`, per output dimension (`scale.len()` of them per row).
-struct Denormalise<'a> {
-    ws: &'a Workspace,
-    scale: &'a [f64],
-    shift: &'a [f64],
-    mean: &'a mut [f64],
-    std: &'a mut [f64],
-}
-
-impl pulp::WithSimd for Denormalise<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        let dout = self.scale.len();
-        if dout == 0 {
-            return;
-        }
-        let rows = self
-            .mean
-            .chunks_exact_mut(dout)
-            .zip(self.std.chunks_exact_mut(dout))
-            .zip(self.ws.mean.chunks_exact(dout))
-            .zip(self.ws.logvar.chunks_exact(dout));
-        for (((mean, std), mu), lv) in rows {
-            for j in 0..dout {
-                mean[j] = mu[j] as f64 * self.scale[j] + self.shift[j];
-                std[j] = fast_exp(0.5 * lv[j]) as f64 * self.scale[j];
-            }
-        }
     }
 }

@@ -114,6 +114,82 @@ impl Mpc {
         self.icem.reset();
     }
 
+    fn check_objective(&self, model: &dyn Model, objective: Objective<'_>) -> Result<()> {
+        if self.strategy == Strategy::Hucrl && matches!(objective, Objective::InformationGain) {
+            return Err(Error::invalid(
+                "strategy",
+                "hucrl",
+                "a task objective (H-UCRL optimises a task's reward)",
+            ));
+        }
+        if self.strategy == Strategy::Pets && model.members() < 2 {
+            return Err(Error::invalid(
+                "strategy",
+                "pets",
+                format!(
+                    "a model with members (an ensemble); '{}' has {}",
+                    model.name(),
+                    model.members()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The scores [`Mpc::act`]'s planner gives `candidates` from `observation`: `n` sequences
+    /// of `horizon` steps, each step the action and, for strategies that optimise η, the η
+    /// (`n × horizon × (actions [+ observations])`, row-major). For checking the planner's
+    /// objective against another implementation, or ranking plans of one's own. Draws from
+    /// the same noise stream as `act` (ORX, PETS, aleatoric particles).
+    pub fn evaluate(
+        &mut self,
+        model: &dyn Model,
+        scale: &[f64],
+        observation: &[f64],
+        candidates: &[f64],
+        objective: Objective<'_>,
+    ) -> Result<Vec<f64>> {
+        let (da, ds) = (self.actions.dim(), self.obs_dim);
+        crate::error::check_finite("mpc observation", observation, ds)?;
+        crate::error::check_finite("mpc calibration scale", scale, ds)?;
+        if self.strategy == Strategy::Random {
+            return Err(Error::invalid(
+                "strategy",
+                "random",
+                "a planning strategy (random does not score plans)",
+            ));
+        }
+        self.check_objective(model, objective)?;
+        let per_candidate = self.icem.config().horizon * self.icem.dim();
+        if candidates.is_empty() || !candidates.len().is_multiple_of(per_candidate) {
+            return Err(Error::Dimension {
+                what: "mpc candidates (a multiple of horizon × step values)",
+                expected: per_candidate,
+                got: candidates.len(),
+            });
+        }
+        if let Some(i) = candidates.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "mpc candidates",
+                candidates[i],
+                format!("finite values (value {i} is not)"),
+            ));
+        }
+        let n = candidates.len() / per_candidate;
+        let mut scores = vec![0.0; n];
+        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
+        rollout.evaluate(
+            model,
+            observation,
+            candidates,
+            n,
+            objective,
+            &mut self.rng,
+            &mut scores,
+        )?;
+        Ok(scores)
+    }
+
     /// Plans from `observation` and returns the first action; warm-starts the next call.
     ///
     /// `scale` is the calibration scale α per observation dimension. `objective` is the
@@ -147,29 +223,14 @@ impl Mpc {
                 seconds: start.elapsed().as_secs_f64(),
             });
         }
-        if self.strategy == Strategy::Hucrl && matches!(objective, Objective::InformationGain) {
-            return Err(Error::invalid(
-                "strategy",
-                "hucrl",
-                "a task objective (H-UCRL optimises a task's reward)",
-            ));
-        }
-        if self.strategy == Strategy::Pets && model.members() < 2 {
-            return Err(Error::invalid(
-                "strategy",
-                "pets",
-                format!(
-                    "a model with members (an ensemble); '{}' has {}",
-                    model.name(),
-                    model.members()
-                ),
-            ));
-        }
+        self.check_objective(model, objective)?;
         let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
         let rng = &mut self.rng;
-        let plan = self.icem.optimize_scored(rollout.scores(), |cands, n, scores| {
-            rollout.evaluate(model, observation, cands, n, objective, rng, scores)
-        })?;
+        let plan = self
+            .icem
+            .optimize_scored(rollout.scores(), |cands, n, scores| {
+                rollout.evaluate(model, observation, cands, n, objective, rng, scores)
+            })?;
         let step = self.icem.dim();
         let first = &plan.best[..step];
         let action = first[..da].to_vec();
@@ -288,20 +349,22 @@ impl PessimisticMpc {
                 )
             })?;
             let actions = plan.best;
-            let adv = self.adversary.optimize_scored(scoring, |cands, n, scores| {
-                combine(&mut full, cands, &actions, n, h, da, ds, false);
-                rollout.evaluate(
-                    model,
-                    observation,
-                    &full,
-                    n,
-                    Objective::Task(task),
-                    rng,
-                    scores,
-                )?;
-                scores[..n].iter_mut().for_each(|s| *s = -*s);
-                Ok(())
-            })?;
+            let adv = self
+                .adversary
+                .optimize_scored(scoring, |cands, n, scores| {
+                    combine(&mut full, cands, &actions, n, h, da, ds, false);
+                    rollout.evaluate(
+                        model,
+                        observation,
+                        &full,
+                        n,
+                        Objective::Task(task),
+                        rng,
+                        scores,
+                    )?;
+                    scores[..n].iter_mut().for_each(|s| *s = -*s);
+                    Ok(())
+                })?;
             iterations += plan.iterations + adv.iterations;
             evaluated += plan.evaluated + adv.evaluated;
             let pessimistic = -adv.value;

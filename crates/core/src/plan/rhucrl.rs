@@ -373,29 +373,31 @@ impl RobustMpc {
                 best = Some((agent_plan, plan.value));
                 break;
             }
-            let adv = self.adversary.optimize_scored(scoring, |cands, n, scores| {
-                assemble(&mut full, n, h, ds, |i, t| {
-                    let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
-                    let a = &agent_plan[t * agent_w..(t + 1) * agent_w];
-                    let eta: &[f64] = match strategy {
-                        RobustStrategy::RhUcrl => &c[dd..],
-                        RobustStrategy::BestResponse => &a[da..],
-                        _ => &[],
-                    };
-                    [&a[..da], &c[..dd], eta]
-                });
-                rollout.evaluate(
-                    model,
-                    observation,
-                    &full,
-                    n,
-                    Objective::Task(&joint),
-                    rng,
-                    scores,
-                )?;
-                scores[..n].iter_mut().for_each(|s| *s = -*s);
-                Ok(())
-            })?;
+            let adv = self
+                .adversary
+                .optimize_scored(scoring, |cands, n, scores| {
+                    assemble(&mut full, n, h, ds, |i, t| {
+                        let c = &cands[(i * h + t) * adv_w..(i * h + t + 1) * adv_w];
+                        let a = &agent_plan[t * agent_w..(t + 1) * agent_w];
+                        let eta: &[f64] = match strategy {
+                            RobustStrategy::RhUcrl => &c[dd..],
+                            RobustStrategy::BestResponse => &a[da..],
+                            _ => &[],
+                        };
+                        [&a[..da], &c[..dd], eta]
+                    });
+                    rollout.evaluate(
+                        model,
+                        observation,
+                        &full,
+                        n,
+                        Objective::Task(&joint),
+                        rng,
+                        scores,
+                    )?;
+                    scores[..n].iter_mut().for_each(|s| *s = -*s);
+                    Ok(())
+                })?;
             iterations += adv.iterations;
             evaluated += adv.evaluated;
             // Worst over the adversary plans known (the agent's score) and the new answer.

@@ -240,7 +240,9 @@ fn repeatable_scores_reuse_the_carried_elites_and_give_the_same_plans() {
     let carried = (cfg.elites as f64 * cfg.keep_elites).round() as usize;
     for step in 0..3 {
         let a = fresh.optimize_scored(Scores::Redrawn, objective).unwrap();
-        let b = reused.optimize_scored(Scores::Repeatable, objective).unwrap();
+        let b = reused
+            .optimize_scored(Scores::Repeatable, objective)
+            .unwrap();
         assert_eq!(a.best, b.best, "step {step}");
         assert_eq!(a.value.to_bits(), b.value.to_bits(), "step {step}");
         // Every iteration after the first skips the elites it carries.

@@ -449,3 +449,39 @@ fn identical_particles_are_rolled_out_once() {
     assert_eq!(decide(10), one);
     assert_eq!(one.2, 30);
 }
+
+#[test]
+fn evaluate_scores_plans_as_the_planner_does() {
+    let model = Recorder(Mutex::new(Vec::new()));
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 5,
+            population: 40,
+            elites: 4,
+            iterations: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut mpc = Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 9).unwrap();
+    let objective = Objective::Task(&StayAtZero);
+    let d = mpc.act(&model, &[1.0], &[0.5], objective).unwrap();
+    let scores = mpc
+        .evaluate(&model, &[1.0], &[0.5], &d.plan, objective)
+        .unwrap();
+    assert_eq!(
+        scores,
+        vec![d.value],
+        "the chosen plan scores its decision's value"
+    );
+    assert!(matches!(
+        mpc.evaluate(&model, &[1.0], &[0.5], &d.plan[..4], objective),
+        Err(Error::Dimension { .. })
+    ));
+    let mut bad = d.plan.clone();
+    bad[2] = f64::NAN;
+    assert!(matches!(
+        mpc.evaluate(&model, &[1.0], &[0.5], &bad, objective),
+        Err(Error::InvalidOption { .. })
+    ));
+}
