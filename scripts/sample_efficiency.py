@@ -414,7 +414,11 @@ def coverage(args: argparse.Namespace) -> None:
 
 
 def main() -> None:
+    global RESULTS, SWEEPS
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--results", default=RESULTS.name,
+                   help="results/NAME and sweeps/NAME: where cells are written and read "
+                        "(another name reruns cells beside the committed ones)")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run cells as sweeps")
     r.add_argument("cells", nargs="+")
@@ -438,6 +442,7 @@ def main() -> None:
                    help="the first episode of data counted (the first is random)")
     c.set_defaults(go=coverage)
     args = p.parse_args()
+    RESULTS, SWEEPS = ROOT / "results" / args.results, ROOT / "sweeps" / args.results
     args.go(args)
 
 
