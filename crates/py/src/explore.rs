@@ -38,6 +38,21 @@ pub struct Run {
     model: AnyModel,
 }
 
+impl Run {
+    fn from_result(r: &RunResult) -> PyResult<Self> {
+        Ok(Run {
+            env: r.env.clone(),
+            metrics_json: settings::to_json("metrics", &r.episodes)?,
+            config_json: settings::to_json("config", &r.config)?,
+            seconds: r.seconds,
+            log: r.log.clone(),
+            log_seconds: r.log_seconds,
+            before_any_data: r.before_any_data.clone(),
+            model: r.model.clone(),
+        })
+    }
+}
+
 #[pymethods]
 impl Run {
     /// The model as fitted after the last episode.
@@ -187,7 +202,7 @@ fn run(
     raised: Raised,
 ) -> PyResult<Run> {
     let interrupt = raised.clone();
-    let outcome: rfx_lab::Result<RunResult> = raised.detach(py, || {
+    let outcome: rfx_lab::Result<RunResult> = py.detach(|| {
         rfx_lab::run_testbed(
             testbed,
             config,
@@ -201,16 +216,20 @@ fn run(
                 interrupt.check_signals()
             },
         )
-    })?;
-    let r = outcome.map_err(errors::lab)?;
-    Ok(Run {
-        env: r.env.clone(),
-        metrics_json: settings::to_json("metrics", &r.episodes)?,
-        config_json: settings::to_json("config", &r.config)?,
-        seconds: r.seconds,
-        log: r.log.clone(),
-        log_seconds: r.log_seconds,
-        before_any_data: r.before_any_data,
-        model: r.model,
-    })
+    });
+    // A run that stopped after finishing episodes hands them to Python on the exception (as
+    // `run`), whether it raised the engine's error or an exception of the caller's own.
+    let partial = match &outcome {
+        Err(rfx_lab::Error::Stopped { result, .. }) => Some(Run::from_result(result)?),
+        _ => None,
+    };
+    let error = match (raised.take(), outcome) {
+        (Some(original), _) => original,
+        (None, Ok(r)) => return Run::from_result(&r),
+        (None, Err(e)) => errors::lab(e),
+    };
+    if let Some(run) = partial {
+        error.value(py).setattr("run", Py::new(py, run)?)?;
+    }
+    Err(error)
 }

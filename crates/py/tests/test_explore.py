@@ -281,3 +281,33 @@ def test_compare_runs_strategies_and_seeds_in_processes():
     alone = rfx.explore(env="pendulum", strategy="random", seed=1, **QUICK)
     np.testing.assert_array_equal(c.results[3].max_sigma(), alone.max_sigma())
     assert len(c.to_pandas()) == 4 * 3 * 2
+
+
+class ExplodingLater(Exploding):
+    """Raises on the 95th step: in the third episode of 40 steps, after two finished ones."""
+
+    def step(self, action):
+        self.t += 1
+        if self.t == 95:
+            raise ZeroDivisionError("boom at step 95")
+        self.s = np.clip(self.s + [0.1 * action[0], -0.05 * self.s[0]], -10, 10)
+        return self.s.copy(), 0.0, False, False, {}
+
+
+def test_a_run_that_stops_hands_over_the_episodes_it_finished(tmp_path):
+    with pytest.raises(ZeroDivisionError, match="boom at step 95") as stopped:
+        rfx.explore(env=ExplodingLater(), log=tmp_path / "late.mcap", **QUICK)
+    partial = stopped.value.result
+    assert isinstance(partial, rfx.ExploreResult)
+    assert [e["episode"] for e in partial.episodes] == [0, 1]
+    # The model fitted after the last finished episode is there and predicts.
+    mean, std = partial.model.predict(np.zeros((1, 3)))[:2]
+    assert mean.shape == (1, 2) and np.all(np.isfinite(mean))
+    assert not hasattr(stopped.value, "run")
+
+
+def test_a_run_that_stops_before_finishing_an_episode_has_no_result(tmp_path):
+    with pytest.raises(ZeroDivisionError) as stopped:
+        rfx.explore(env=Exploding(), log=tmp_path / "early.mcap", **QUICK)
+    partial = getattr(stopped.value, "result", None)
+    assert partial is None or partial.episodes == []

@@ -6,7 +6,8 @@ A size that needs more memory than the machine has (or whose allocation fails) r
 :class:`MemoryLimitError`, also a ``MemoryError``, before anything large is allocated.
 Bad arrays (wrong shape, NaN, non-numeric) raise plain ``ValueError`` / ``TypeError`` naming
 the expected shape and dtype. An exception raised inside a Python environment during a run
-comes back unchanged, not wrapped.
+comes back unchanged, not wrapped. Whatever stops ``rfx.explore`` after it finished episodes,
+the exception carries them as ``result`` (an ``ExploreResult``).
 """
 
 from __future__ import annotations

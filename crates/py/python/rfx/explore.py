@@ -19,6 +19,7 @@ and model, the look-ahead scaled to its time step, episodes as long as its step 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -263,7 +264,10 @@ def explore(
     the hallucinated η; the other strategies are reward-free and take no task. ``log`` (a ``str`` or ``os.PathLike``) writes the run's MCAP log
     there (``rfx inspect``, ``rfx.logs.load``); ``None`` or ``False`` writes none.
     ``progress=False`` silences the progress bar. Ctrl-C stops the run between steps (the
-    log keeps what was done) and raises ``KeyboardInterrupt``.
+    log keeps what was done) and raises ``KeyboardInterrupt``. A run that stops after
+    finishing episodes (Ctrl-C, an engine error, an exception of the environment's own)
+    raises with them on the exception: ``e.result`` is the :class:`ExploreResult` of the
+    episodes done, with the model fitted after the last of them.
 
     For a Gymnasium environment, ``eval_inputs`` (n × (d_obs + d_act)) is where uncertainty is
     measured, as the set ``"eval"``; ``eval_targets`` (n × d_obs), the true ``Δs = s' − s`` of
@@ -307,7 +311,8 @@ def explore(
                     "measures σ and the model's error on its own evaluation sets "
                     "(reference, wide)"
                 )
-        run = _rfx.explore_builtin(native_env, layers, log_path, progress)
+        with _partial_result():
+            run = _rfx.explore_builtin(native_env, layers, log_path, progress)
     else:
         gym_env = _gym(env)
         obs_low, obs_high, act_low, act_high = _box_bounds(gym_env)
@@ -319,19 +324,24 @@ def explore(
             eval_inputs, eval_targets = _default_eval_set(
                 gym_env, obs_low, obs_high, act_low, act_high, int(effective["seed"])
             )
-        run = _rfx.explore_python(
-            gym_env,
-            _gym_name(gym_env),
-            (obs_low.tolist(), obs_high.tolist()),
-            (act_low.tolist(), act_high.tolist()),
-            dt,
-            layers,
-            eval_inputs,
-            eval_targets,
-            log_path,
-            progress,
-            episode_steps,
-        )
+        with _partial_result():
+            run = _rfx.explore_python(
+                gym_env,
+                _gym_name(gym_env),
+                (obs_low.tolist(), obs_high.tolist()),
+                (act_low.tolist(), act_high.tolist()),
+                dt,
+                layers,
+                eval_inputs,
+                eval_targets,
+                log_path,
+                progress,
+                episode_steps,
+            )
+    return _result(run)
+
+
+def _result(run) -> "ExploreResult":
     return ExploreResult(
         env=run.env,
         config=json.loads(run.config_json),
@@ -341,6 +351,20 @@ def explore(
         model=Model._wrap(run.model()),
         before_any_data={s: (mx, mn) for s, mx, mn in run.before_any_data},
     )
+
+
+@contextlib.contextmanager
+def _partial_result():
+    """A run that stops after finishing episodes raises with them as ``result``, an
+    :class:`ExploreResult` of the episodes done (the engine hands them over as ``run``)."""
+    try:
+        yield
+    except BaseException as e:
+        run = getattr(e, "run", None)
+        if isinstance(run, _rfx.Run):
+            e.result = _result(run)
+            del e.run
+        raise
 
 
 def compare(
