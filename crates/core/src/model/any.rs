@@ -143,6 +143,10 @@ impl Model for AnyModel {
         self.as_model().output_dim()
     }
 
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        self.as_model().input_scaling()
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         self.as_model_mut().fit(data)
     }

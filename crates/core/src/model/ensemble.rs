@@ -288,6 +288,12 @@ impl Model for Ensemble {
         self.fitted.as_ref().map(|f| f.targets.dim())
     }
 
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        self.fitted
+            .as_ref()
+            .map(|f| (f.inputs.mean(), f.inputs.scale()))
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let (din, dout, n) = (data.input_dim(), data.output_dim(), data.len());

@@ -286,6 +286,13 @@ pub trait Model: std::any::Any + Send + Sync {
     /// Output dimension once fitted (`None` before the first fit).
     fn output_dim(&self) -> Option<usize>;
 
+    /// The per-input mean and scale the model standardises its inputs by (its training
+    /// data's centre and spread), once fitted; `None` for a model that keeps none. Planners
+    /// bound hallucinated states by it (`MpcConfig::trust_region`).
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        None
+    }
+
     /// Fits on all of `data`. Models may reuse their previous state: a GP keeps the
     /// hyperparameters it had as the start of the next optimisation and, when it is not due
     /// to re-optimise and `data` extends its previous training set, extends its factor.

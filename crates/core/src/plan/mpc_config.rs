@@ -27,6 +27,11 @@ pub struct MpcConfig {
     pub sample_aleatoric: bool,
     /// State constraints to respect while planning (safe exploration); none by default.
     pub safety: Option<Safety>,
+    /// Bound on hallucinated states, in the model's normalised input units: each state
+    /// dimension is kept within the training data's mean ± `trust_region` of its standard
+    /// deviations, so that a rollout cannot run away from where the model has seen data.
+    /// Off by default (`None`); models that keep no input scaling are not bounded.
+    pub trust_region: Option<f64>,
 }
 
 impl Default for MpcConfig {
@@ -39,6 +44,7 @@ impl Default for MpcConfig {
             particles: 1,
             sample_aleatoric: false,
             safety: None,
+            trust_region: None,
         }
     }
 }
@@ -62,6 +68,15 @@ impl MpcConfig {
         }
         if let Some(safety) = &self.safety {
             safety.validate(None).map_err(|e| e.within("safety"))?;
+        }
+        if let Some(k) = self.trust_region
+            && !(k.is_finite() && k > 0.0)
+        {
+            return Err(Error::invalid(
+                "trust_region",
+                k,
+                "a finite number of standard deviations > 0 (or no setting: unbounded)",
+            ));
         }
         Ok(())
     }

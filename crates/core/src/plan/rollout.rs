@@ -9,8 +9,16 @@ use rand_distr::{Distribution, StandardNormal};
 use super::icem::Scores;
 use super::mpc_config::MpcConfig;
 use super::objective::{Objective, Strategy};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::model::{MemberPredictions, Model, Prediction};
+
+/// A state magnitude no physical system reaches in its own units: beyond it a rollout has run
+/// away (and its f32 network inputs would soon overflow).
+const RUNAWAY: f64 = 1e9;
+
+/// The score of a candidate whose rollout diverged: below every real one, finite so that the
+/// planner's ordering stays total.
+pub(crate) const DIVERGED_SCORE: f64 = f64::MIN;
 
 /// Buffers for rolling out a population; reused across iterations.
 pub(crate) struct Rollout<'a> {
@@ -24,6 +32,10 @@ pub(crate) struct Rollout<'a> {
     actions: Vec<f64>,
     rewards: Vec<f64>,
     row_scores: Vec<f64>,
+    /// Each row's state before the step, to fall back on when the step diverges.
+    previous: Vec<f64>,
+    /// Rows whose rollout diverged: scored as the worst candidate.
+    diverged: Vec<bool>,
     /// Summed epistemic stds per row and dimension (the safety box).
     widths: Vec<f64>,
     prediction: Prediction,
@@ -49,6 +61,8 @@ impl<'a> Rollout<'a> {
             actions: Vec::new(),
             rewards: Vec::new(),
             row_scores: Vec::new(),
+            previous: Vec::new(),
+            diverged: Vec::new(),
             widths: Vec::new(),
             prediction: Prediction::default(),
             members: MemberPredictions::default(),
@@ -102,6 +116,9 @@ impl<'a> Rollout<'a> {
         }
         self.row_scores.clear();
         self.row_scores.resize(rows, 0.0);
+        self.diverged.clear();
+        self.diverged.resize(rows, false);
+        let trust = self.trust_box(model);
         if self.config.safety.is_some() {
             self.widths.clear();
             self.widths.resize(rows * ds, 0.0);
@@ -117,6 +134,7 @@ impl<'a> Rollout<'a> {
             && matches!(objective, Objective::Task(_))
             && !self.config.sample_aleatoric;
         for t in 0..horizon {
+            self.previous.clone_from(&self.states);
             for r in 0..rows {
                 let i = r / particles;
                 let c = &candidates[(i * horizon + t) * step..(i * horizon + t) * step + da];
@@ -202,22 +220,43 @@ impl<'a> Rollout<'a> {
                     }
                 }
             }
-            if let Some(k) = self.states.iter().position(|v| !v.is_finite()) {
-                return Err(Error::Numerical {
-                    what: "model rollout",
-                    reason: format!(
-                        "candidate {} reached a non-finite state at step {t}",
-                        k / ds / particles
-                    ),
-                });
+            if let Some((lo, hi)) = &trust {
+                for row in self.states.chunks_exact_mut(ds) {
+                    for ((v, l), h) in row.iter_mut().zip(lo).zip(hi) {
+                        *v = v.clamp(*l, *h);
+                    }
+                }
+            }
+            // A hallucinated state that ran away (non-finite, or beyond any physical scale)
+            // ends its candidate's chances, not the run: the row keeps its last state, so that
+            // the model's next inputs stay finite, and its candidate scores worst.
+            for (r, row) in self.states.chunks_exact_mut(ds).enumerate() {
+                if row.iter().any(|v| !(v.abs() <= RUNAWAY)) {
+                    self.diverged[r] = true;
+                    row.copy_from_slice(&self.previous[r * ds..(r + 1) * ds]);
+                }
             }
         }
         for (i, score) in scores[..n].iter_mut().enumerate() {
-            *score = self.row_scores[i * particles..(i + 1) * particles]
-                .iter()
-                .sum::<f64>()
-                / particles as f64;
+            let rows = i * particles..(i + 1) * particles;
+            *score = if self.diverged[rows.clone()].iter().any(|&d| d) {
+                DIVERGED_SCORE
+            } else {
+                self.row_scores[rows].iter().sum::<f64>() / particles as f64
+            };
         }
         Ok(())
+    }
+
+    /// The box `mean ± k · scale` of the model's state inputs, with `k` the trust region.
+    fn trust_box(&self, model: &dyn Model) -> Option<(Vec<f64>, Vec<f64>)> {
+        let k = self.config.trust_region?;
+        let (mean, scale) = model.input_scaling()?;
+        if mean.len() < self.ds || scale.len() < self.ds {
+            return None;
+        }
+        let lo = (0..self.ds).map(|j| mean[j] - k * scale[j]).collect();
+        let hi = (0..self.ds).map(|j| mean[j] + k * scale[j]).collect();
+        Some((lo, hi))
     }
 }

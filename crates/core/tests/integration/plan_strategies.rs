@@ -485,3 +485,142 @@ fn evaluate_scores_plans_as_the_planner_does() {
         Err(Error::InvalidOption { .. })
     ));
 }
+
+/// `Δs = gain · a` per step (1 state, 1 action), σ_ep 1: a large gain makes large actions run
+/// away. Keeps its inputs' scaling as mean 0 and scale 1 and records every batch.
+struct Drift {
+    gain: f64,
+    seen: Mutex<Vec<Vec<f64>>>,
+}
+
+impl Model for Drift {
+    fn name(&self) -> &'static str {
+        "drift"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        Some((&[0.0, 0.0], &[1.0, 1.0]))
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        self.seen.lock().unwrap().push(inputs.to_vec());
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        for (m, x) in out.mean.iter_mut().zip(inputs.chunks_exact(2)) {
+            *m = self.gain * x[1];
+        }
+        out.epistemic_std.fill(1.0);
+        out.aleatoric_std.fill(0.1);
+        Ok(())
+    }
+}
+
+fn drift_mpc(trust_region: Option<f64>, population: usize) -> Mpc {
+    let config = MpcConfig {
+        icem: IcemConfig {
+            horizon: 3,
+            population,
+            elites: 4,
+            iterations: 2,
+            ..Default::default()
+        },
+        trust_region,
+        ..Default::default()
+    };
+    Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 4).unwrap()
+}
+
+#[test]
+fn a_rollout_that_runs_away_scores_worst_and_does_not_fail_the_plan() {
+    // One step of 3·10⁹ · 0.5 leaves every physical scale; 3·10⁹ · 0.01 does not.
+    let model = Drift {
+        gain: 3e9,
+        seen: Mutex::new(Vec::new()),
+    };
+    let mut mpc = drift_mpc(None, 200);
+    let ig = Objective::InformationGain;
+    let scores = mpc
+        .evaluate(
+            &model,
+            &[1.0],
+            &[0.0],
+            &[0.01, 0.01, 0.01, 0.5, 0.5, 0.5],
+            ig,
+        )
+        .unwrap();
+    assert!(scores[0] > 0.0 && scores[0].is_finite(), "{scores:?}");
+    assert_eq!(scores[1], f64::MIN, "the runaway candidate scores worst");
+    // The model never saw the runaway state: the row kept its last one.
+    let seen = model.seen.lock().unwrap();
+    assert!(seen.iter().flatten().all(|v| v.abs() <= 1e9), "{seen:?}");
+    drop(seen);
+    // A whole plan on this model succeeds and avoids the actions that run away.
+    let d = mpc.act(&model, &[1.0], &[0.0], ig).unwrap();
+    assert!(d.value > f64::MIN, "{}", d.value);
+    let path: Vec<f64> = d
+        .plan
+        .iter()
+        .scan(0.0, |s, a| {
+            *s += 3e9 * a;
+            Some(*s)
+        })
+        .collect();
+    assert!(path.iter().all(|s| s.abs() <= 1e9), "{path:?}");
+    // NaN from the model is a runaway too.
+    let nan = Drift {
+        gain: f64::NAN,
+        seen: Mutex::new(Vec::new()),
+    };
+    let scores = mpc
+        .evaluate(&nan, &[1.0], &[0.0], &[0.01, 0.01, 0.01], ig)
+        .unwrap();
+    assert_eq!(scores, vec![f64::MIN]);
+}
+
+#[test]
+fn the_trust_region_keeps_hallucinated_states_near_the_data() {
+    // Δs = a: full actions would take the state to 3 in 3 steps; a trust region of 1.5
+    // standard deviations (the model's scale is 1) stops it at 1.5.
+    let model = Drift {
+        gain: 1.0,
+        seen: Mutex::new(Vec::new()),
+    };
+    let ig = Objective::InformationGain;
+    drift_mpc(Some(1.5), 40)
+        .evaluate(&model, &[1.0], &[0.0], &[1.0, 1.0, 1.0], ig)
+        .unwrap();
+    let states: Vec<f64> = model.seen.lock().unwrap().iter().map(|b| b[0]).collect();
+    assert_eq!(states, vec![0.0, 1.0, 1.5]);
+    let unbounded = Drift {
+        gain: 1.0,
+        seen: Mutex::new(Vec::new()),
+    };
+    drift_mpc(None, 40)
+        .evaluate(&unbounded, &[1.0], &[0.0], &[1.0, 1.0, 1.0], ig)
+        .unwrap();
+    let states: Vec<f64> = unbounded
+        .seen
+        .lock()
+        .unwrap()
+        .iter()
+        .map(|b| b[0])
+        .collect();
+    assert_eq!(states, vec![0.0, 1.0, 2.0]);
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let config = MpcConfig {
+            trust_region: Some(bad),
+            ..Default::default()
+        };
+        assert!(matches!(
+            Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 0),
+            Err(Error::InvalidOption { .. })
+        ));
+    }
+}

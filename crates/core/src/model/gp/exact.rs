@@ -426,6 +426,12 @@ impl Model for GaussianProcess {
         self.fitted.as_ref().map(|f| f.output_dim)
     }
 
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        self.fitted
+            .as_ref()
+            .map(|f| (f.input_norm.mean(), f.input_norm.scale()))
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         self.config

@@ -366,6 +366,12 @@ impl Model for SparseGaussianProcess {
         self.fitted.as_ref().map(|f| f.output_dim)
     }
 
+    fn input_scaling(&self) -> Option<(&[f64], &[f64])> {
+        self.fitted
+            .as_ref()
+            .map(|f| (f.input_norm.mean(), f.input_norm.scale()))
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let gp = &self.config.gp;
