@@ -231,7 +231,7 @@ impl<'a> Rollout<'a> {
             // ends its candidate's chances, not the run: the row keeps its last state, so that
             // the model's next inputs stay finite, and its candidate scores worst.
             for (r, row) in self.states.chunks_exact_mut(ds).enumerate() {
-                if row.iter().any(|v| !(v.abs() <= RUNAWAY)) {
+                if row.iter().any(|v| !v.is_finite() || v.abs() > RUNAWAY) {
                     self.diverged[r] = true;
                     row.copy_from_slice(&self.previous[r * ds..(r + 1) * ds]);
                 }
