@@ -15,10 +15,12 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "cargo test"
 cargo test --locked
 
-# The README's main job on its smallest settings (the test build, 3 episodes): it prints `ok`
-# only when OpAX beats random on σ, true error and the zero-shot swing-up, else exits 1.
-step "the main job: cargo run --example pendulum_opax -- 5"
-cargo run --locked --quiet --example pendulum_opax -- 5
+# The README's main job at its own 10 episodes (in the test build): it prints `ok` only when
+# OpAX beats random on σ, true error and the zero-shot swing-up, else exits 1. Not fewer: after
+# 5 episodes OpAX's error is still above random's in some seeds (the main job's seed 0 among
+# them, docs/results/sample-efficiency.md), after 10 it is below in every seed measured.
+step "the main job: cargo run --example pendulum_opax"
+cargo run --locked --quiet --example pendulum_opax
 
 step "Python module into .venv"
 PYTHON=${PYTHON:-python3.11}
