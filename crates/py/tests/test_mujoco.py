@@ -1,0 +1,29 @@
+"""One of Gymnasium's MuJoCo systems explored end to end, at CI size: a broken integration
+(the environment, its spaces, the default evaluation set from a separate instance, the
+planner on a 10-observation system) fails here."""
+
+import gymnasium as gym
+import numpy as np
+
+import rfx
+from quick import quick
+
+# Not skipped when missing: requirements-test.txt installs it, and a missing MuJoCo is a
+# broken integration.
+import mujoco  # noqa: F401
+
+
+def test_reacher_explores_two_short_episodes_and_measures_its_model():
+    env = gym.make("Reacher-v5")
+    r = rfx.explore(env=env, strategy="opax", seed=3, **quick(episodes=2, steps=50))
+    assert [e["episode"] for e in r.episodes] == [0, 1]
+    assert r.episodes[-1]["train_size"] > 0
+    # σ and the true error on the default set (visited states of a separate instance).
+    sigma = r.max_sigma("eval")
+    error = r.model_error("eval")
+    assert sigma.shape == (2,) and np.all(np.isfinite(sigma)) and np.all(sigma > 0)
+    assert error.shape == (2,) and np.all(np.isfinite(error))
+    # The model maps (10 observations, 2 actions) to 10 state changes.
+    mean, epistemic, aleatoric = r.model.predict(np.zeros((3, 12)))
+    assert mean.shape == epistemic.shape == (3, 10)
+    assert np.all(np.isfinite(mean)) and np.all(epistemic > 0)
