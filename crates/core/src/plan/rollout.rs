@@ -16,9 +16,11 @@ use crate::model::{MemberPredictions, Model, Prediction};
 /// away (and its f32 network inputs would soon overflow).
 const RUNAWAY: f64 = 1e9;
 
-/// The score of a candidate whose rollout diverged: below every real one, finite so that the
-/// planner's ordering stays total.
-pub(crate) const DIVERGED_SCORE: f64 = f64::MIN;
+/// The score of a candidate whose rollout diverged: below every real one, and far enough from
+/// `f64::MIN` that the robust planners' sums and means of several such scores stay finite
+/// (iCEM refuses a non-finite score). A pessimistic adversary counts a runaway as the worst
+/// case for the agent; the trust region keeps rollouts from running away at all.
+pub(crate) const DIVERGED_SCORE: f64 = -1e300;
 
 /// Buffers for rolling out a population; reused across iterations.
 pub(crate) struct Rollout<'a> {

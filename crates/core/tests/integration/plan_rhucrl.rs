@@ -220,3 +220,21 @@ fn bad_settings_are_typed_errors() {
     let err = mpc.act(&NoD, &[1.0], &[0.0], &Edge).unwrap_err();
     assert!(matches!(err, Error::Dimension { .. }), "{err}");
 }
+
+#[test]
+fn aggregates_of_runaway_scores_stay_finite() {
+    // A rollout that runs away scores -1e300 (see the rollout): the robust aggregates of many
+    // such scores must stay finite, or iCEM would refuse them.
+    for strategy in [
+        RobustStrategy::DomainRandomization,
+        RobustStrategy::Epopt,
+        RobustStrategy::RhUcrl,
+    ] {
+        let mut returns = vec![-1e300; 1000];
+        let value = strategy.aggregate(&mut returns, 0.1);
+        assert!(
+            value.is_finite() && value <= -1e299,
+            "{strategy:?}: {value}"
+        );
+    }
+}

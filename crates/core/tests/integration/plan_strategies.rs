@@ -556,14 +556,14 @@ fn a_rollout_that_runs_away_scores_worst_and_does_not_fail_the_plan() {
         )
         .unwrap();
     assert!(scores[0] > 0.0 && scores[0].is_finite(), "{scores:?}");
-    assert_eq!(scores[1], f64::MIN, "the runaway candidate scores worst");
+    assert_eq!(scores[1], -1e300, "the runaway candidate scores worst");
     // The model never saw the runaway state: the row kept its last one.
     let seen = model.seen.lock().unwrap();
     assert!(seen.iter().flatten().all(|v| v.abs() <= 1e9), "{seen:?}");
     drop(seen);
     // A whole plan on this model succeeds and avoids the actions that run away.
     let d = mpc.act(&model, &[1.0], &[0.0], ig).unwrap();
-    assert!(d.value > f64::MIN, "{}", d.value);
+    assert!(d.value > -1e300, "{}", d.value);
     let path: Vec<f64> = d
         .plan
         .iter()
@@ -581,7 +581,7 @@ fn a_rollout_that_runs_away_scores_worst_and_does_not_fail_the_plan() {
     let scores = mpc
         .evaluate(&nan, &[1.0], &[0.0], &[0.01, 0.01, 0.01], ig)
         .unwrap();
-    assert_eq!(scores, vec![f64::MIN]);
+    assert_eq!(scores, vec![-1e300]);
 }
 
 #[test]
