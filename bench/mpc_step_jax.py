@@ -22,9 +22,9 @@ the next iteration and (shifted) into the next step, momentum 0.1 on the mean an
 mean injected in the last iteration, the same population in every iteration (rfx's decay set
 to 1), 1 particle, or 10 with aleatoric sampling for the reference's settings. JAX evaluates
 every candidate of every iteration; rfx skips the carried elites' second evaluation (their
-scores are repeatable), 3 % of the candidates at these settings (its `candidates_evaluated`
+scores are repeatable), 2.4 % of the candidates at 500 x 5 (its `candidates_evaluated`
 is printed). Rounds alternate between the tools; each is the median of `--repeats` steps
-after a compiled warm-up step. Settings as in `mpc_step_vs_torch.py`:
+after a compiled warm-up step. The settings are `mpc_step_vs_torch.py`'s:
 
 * `torch-goal`: 500 candidates, 50 elites, 5 iterations, horizon 20, 5 x 4->200->200->200->6;
 * `reference`: 500 candidates, 50 elites, 10 iterations, horizon 20, 10 particles with
@@ -40,14 +40,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from mpc_step_vs_torch import ACT, OBS, SETTINGS, print_rounds
+
 ROOT = Path(__file__).resolve().parents[1]
-OBS, ACT = 3, 1
-SETTINGS = {
-    "torch-goal": dict(population=500, elites=50, iterations=5, horizon=20, particles=1,
-                       members=5, hidden=[200, 200, 200]),
-    "reference": dict(population=500, elites=50, iterations=10, horizon=20, particles=10,
-                      members=7, hidden=[256, 256]),
-}
 KEEP, MOMENTUM, NOISE_EXPONENT, INIT_STD = 0.3, 0.1, 2.0, 0.5
 
 
@@ -282,13 +277,7 @@ def main():
         print(f"{name}: {json.dumps(s)}")
         print(f"  jax: first call (compile + run) {compile_s:.1f} s; evaluates "
               f"{s['population'] * s['iterations']} candidates per step, rfx {evaluated}")
-        print(f"  median [min, max] over {a.rounds} alternating rounds; speed-ups per round")
-        for k in ("rfx", "jax"):
-            v = rounds[k]
-            up = [t / r for t, r in zip(v, rounds["rfx"])]
-            print(f"  {k:4s} {statistics.median(v) * 1e3:9.1f} ms [{min(v) * 1e3:.1f}, "
-                  f"{max(v) * 1e3:.1f}] per MPC step  (rfx speed-up "
-                  f"{statistics.median(up):.2f}x [{min(up):.2f}, {max(up):.2f}])")
+        print_rounds(rounds)
 
 
 if __name__ == "__main__":

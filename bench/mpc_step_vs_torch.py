@@ -196,13 +196,19 @@ def main():
             rounds["numpy"].append(median_time(lambda: numpy_step(s, rng, nw, nb), a.repeats))
             rounds["torch"].append(median_time(lambda: torch_step(s, gen, tw, tb), a.repeats))
         print(f"{name}: {json.dumps(s)}")
-        print(f"  median [min, max] over {a.rounds} alternating rounds; speed-ups per round")
-        for k in ("rfx", "numpy", "torch"):
-            v = rounds[k]
-            up = [t / r for t, r in zip(v, rounds["rfx"])]
-            print(f"  {k:6s} {statistics.median(v) * 1e3:9.1f} ms [{min(v) * 1e3:.1f}, "
-                  f"{max(v) * 1e3:.1f}] per MPC step  (rfx speed-up "
-                  f"{statistics.median(up):.2f}x [{min(up):.2f}, {max(up):.2f}])")
+        print_rounds(rounds)
+
+
+def print_rounds(rounds):
+    """Per tool (`rounds[tool]`: one time per round, rfx's first), the median [min, max] time
+    and rfx's speed-up, taken per round."""
+    print(f"  median [min, max] over {len(rounds['rfx'])} alternating rounds; "
+          f"speed-ups per round")
+    for k, v in rounds.items():
+        up = [t / r for t, r in zip(v, rounds["rfx"])]
+        print(f"  {k:6s} {statistics.median(v) * 1e3:9.1f} ms [{min(v) * 1e3:.1f}, "
+              f"{max(v) * 1e3:.1f}] per MPC step  (rfx speed-up "
+              f"{statistics.median(up):.2f}x [{min(up):.2f}, {max(up):.2f}])")
 
 
 if __name__ == "__main__":
