@@ -90,6 +90,15 @@ pub enum Error {
         /// What went wrong.
         reason: String,
     },
+    /// A task's reward function (one a user wrote, in Python say) failed or returned
+    /// something other than one finite reward per row.
+    #[error("task '{task}': {reason}")]
+    Task {
+        /// The task's name.
+        task: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// A system implementation failed for a reason of its own (a physics engine, a Python
     /// environment); the original error is kept as the source.
     #[error("system '{system}' failed: {source}")]

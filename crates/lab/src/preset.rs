@@ -106,7 +106,9 @@ pub fn preset(
 /// Settings for a system rfx knows nothing about (a Gymnasium environment, say): the
 /// pendulum's [fast](Preset::Fast) planner and model, with the exploration horizon covering the same 0.75 s
 /// at the system's `dt` (5 to 50 steps), episodes of `episode_steps` when the environment
-/// has a step limit (200 otherwise), and no zero-shot tasks (a foreign system has none).
+/// has a step limit (200 otherwise). Its zero-shot tasks (the caller's: a foreign system
+/// ships none of its own) run whole episodes, and after every 5th exploration episode and the
+/// last, since on a 1 000-step system each costs as much planning as an exploration episode.
 pub fn foreign(dt: f64, episode_steps: Option<usize>, seed: u64) -> ExplorerConfig {
     let mut config = common(Strategy::Opax, ModelKind::Ensemble, 10, seed);
     if dt.is_finite() && dt > 0.0 {
@@ -115,9 +117,13 @@ pub fn foreign(dt: f64, episode_steps: Option<usize>, seed: u64) -> ExplorerConf
     if let Some(steps) = episode_steps.filter(|&s| s > 0) {
         config.steps = steps;
     }
-    config.zero_shot_every = 0;
+    config.zero_shot_steps = config.steps;
+    config.zero_shot_every = FOREIGN_ZERO_SHOT_EVERY;
     config
 }
+
+/// How often a foreign system's zero-shot tasks are solved, in exploration episodes.
+pub const FOREIGN_ZERO_SHOT_EVERY: usize = 5;
 
 fn common(strategy: Strategy, model: ModelKind, episodes: usize, seed: u64) -> ExplorerConfig {
     let mut config = ExplorerConfig {
@@ -172,7 +178,9 @@ mod tests {
         let like_pendulum = foreign(0.05, Some(200), 0);
         assert_eq!(like_pendulum.mpc, pendulum.mpc);
         assert_eq!(like_pendulum.model, pendulum.model);
-        assert_eq!(like_pendulum.zero_shot_every, 0);
+        assert_eq!(like_pendulum.zero_shot_every, FOREIGN_ZERO_SHOT_EVERY);
+        assert_eq!(like_pendulum.zero_shot_steps, 200);
+        assert_eq!(foreign(0.05, Some(1000), 0).zero_shot_steps, 1000);
         assert_eq!(foreign(0.02, None, 0).mpc.icem.horizon, 38);
         assert_eq!(foreign(1.0, None, 0).mpc.icem.horizon, 5);
         assert_eq!(foreign(1e-4, Some(500), 0).mpc.icem.horizon, 50);

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use rfx_core::Dataset;
 use rfx_core::explore::{EpisodeMetrics, ExplorerConfig};
 use rfx_core::model::AnyModel;
 
@@ -24,6 +25,10 @@ pub struct RunResult {
     pub log_seconds: f64,
     /// The model as fitted after the last episode.
     pub model: AnyModel,
+    /// The transitions the model was trained on: every one the run collected but the
+    /// calibration's held-out ones (for a run that stopped, with those of the episode it
+    /// stopped in).
+    pub data: Dataset,
 }
 
 impl std::fmt::Debug for RunResult {

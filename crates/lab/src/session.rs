@@ -154,6 +154,7 @@ pub fn run_testbed(
         log,
         log_seconds,
         before_any_data: open.before_any_data,
+        data: open.explorer.dataset().clone(),
         model: open.explorer.into_any_model(),
     };
     // The run's own error comes first; the log's joins it, or stands alone.

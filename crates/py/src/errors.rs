@@ -15,6 +15,7 @@ fn class_of(e: &rfx_core::Error) -> &'static str {
         E::Dimension { .. } | E::NonFinite { .. } | E::EmptyData { .. } => "DataError",
         E::NotFitted { .. } | E::NotPositiveDefinite { .. } => "ModelError",
         E::Plan { .. } => "PlanError",
+        E::Task { .. } => "TaskError",
         E::Numerical { .. } => "ModelError",
         E::EpisodeTerminated { .. } | E::System { .. } => "SimError",
         E::Log { .. } => "LogError",
@@ -33,6 +34,11 @@ fn raise(py: Python<'_>, class: &str, message: String) -> PyErr {
         Ok(ty) => PyErr::from_type(ty, message),
         Err(e) => PyRuntimeError::new_err(format!("{message} (and rfx.errors.{class}: {e})")),
     }
+}
+
+/// The `TaskError` of a task's reward function that failed in the way `what` says.
+pub fn task_error(py: Python<'_>, task: &str, what: &str) -> PyErr {
+    raise(py, "TaskError", format!("task '{task}': {what}"))
 }
 
 /// A core error as its Python exception.

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use rfx_core::explore::{CheckedExplorerConfig, EvaluationSet, Event, ExplorerConfig};
+use rfx_core::explore::{CheckedExplorerConfig, EvaluationSet, Event, ExplorerConfig, ZeroShot};
 use rfx_core::{Bounds, System};
 use rfx_lab::preset;
 use rfx_lab::{RunResult, Testbed};
@@ -15,6 +15,7 @@ use rfx_core::model::AnyModel;
 
 use crate::model::Model;
 use crate::system::{PySystem, Raised};
+use crate::task::{self, PyTask};
 use crate::{conv, errors, settings};
 
 /// A finished run: the metrics and settings as JSON, the log's path and the fitted model.
@@ -36,6 +37,7 @@ pub struct Run {
     #[pyo3(get)]
     before_any_data: Vec<(String, f64, f64)>,
     model: AnyModel,
+    data: rfx_core::Dataset,
 }
 
 impl Run {
@@ -49,6 +51,7 @@ impl Run {
             log_seconds: r.log_seconds,
             before_any_data: r.before_any_data.clone(),
             model: r.model.clone(),
+            data: r.data.clone(),
         })
     }
 }
@@ -60,6 +63,15 @@ impl Run {
         Model {
             inner: self.model.clone(),
         }
+    }
+
+    /// The transitions collected: `(inputs (n × (d_s + d_a)), targets Δs (n × d_s))`.
+    fn data<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let d = &self.data;
+        Ok((
+            conv::to_array(py, d.inputs().to_vec(), d.len(), d.input_dim())?,
+            conv::to_array(py, d.targets().to_vec(), d.len(), d.observation_dim())?,
+        ))
     }
 }
 
@@ -114,9 +126,12 @@ pub fn explore_builtin(
 /// and `eval_targets` (`n × d_s`), when given, its true `Δs`, which the model's error and the
 /// coverage of its calibrated interval are measured against.
 /// Its settings start from the foreign-system preset at `dt` with episodes of
-/// `episode_steps` (the environment's step limit, when it has one).
+/// `episode_steps` (the environment's step limit, when it has one). `tasks` are the zero-shot
+/// tasks, `(name, reward, system_reward, env)`: `reward(observations, actions)` is planned on
+/// the model and `env`, a separate instance, is the true system it runs on; the return is the
+/// environment's own reward when `system_reward`, else the function's.
 #[pyfunction]
-#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, layers = Vec::new(), eval_inputs = None, eval_targets = None, log = None, progress = true, episode_steps = None))]
+#[pyo3(signature = (env, name, observation_bounds, action_bounds, dt, layers = Vec::new(), eval_inputs = None, eval_targets = None, log = None, progress = true, episode_steps = None, tasks = Vec::new()))]
 #[allow(clippy::too_many_arguments)] // mirrors the Python keyword arguments
 pub fn explore_python(
     py: Python<'_>,
@@ -131,6 +146,7 @@ pub fn explore_python(
     log: Option<PathBuf>,
     progress: bool,
     episode_steps: Option<usize>,
+    tasks: Vec<PyTaskSpec>,
 ) -> PyResult<Run> {
     let config = config_for(preset::foreign(dt, episode_steps, 0), layers)?;
     let observation =
@@ -182,15 +198,85 @@ pub fn explore_python(
         (None, None) => Vec::new(),
     };
     let raised = Raised::default();
+    let zero_shot = zero_shot_tasks(tasks, &name, (&observation, &action), dt, &sets, &raised)?;
     let system = PySystem::new(env, name.clone(), observation, action, dt, raised.clone());
     let testbed = Testbed {
         name,
         system: Box::new(system) as Box<dyn System>,
         sets,
-        zero_shot: Vec::new(),
+        zero_shot,
         sigma_map: None,
     };
     run(py, testbed, config, log, progress, raised)
+}
+
+/// A task as Python hands it over: `(name, reward, system_reward, env)`.
+type PyTaskSpec = (String, Py<PyAny>, bool, Py<PyAny>);
+
+/// The zero-shot tasks of a Python environment, each on its own instance, every function
+/// called once on the first rows of the evaluation set (or the boxes' midpoint) so that a
+/// wrong one fails before the run starts.
+fn zero_shot_tasks(
+    tasks: Vec<PyTaskSpec>,
+    name: &str,
+    (observation, action): (&Bounds, &Bounds),
+    dt: f64,
+    sets: &[EvaluationSet],
+    raised: &Raised,
+) -> PyResult<Vec<ZeroShot>> {
+    let dims = (observation.dim(), action.dim());
+    let width = dims.0 + dims.1;
+    let probe_rows = match sets.first() {
+        Some(set) if set.inputs.len() >= width => {
+            set.inputs[..width * (set.inputs.len() / width).min(2)].to_vec()
+        }
+        _ => observation
+            .low()
+            .iter()
+            .zip(observation.high())
+            .chain(action.low().iter().zip(action.high()))
+            .map(|(lo, hi)| match (lo.is_finite(), hi.is_finite()) {
+                (true, true) => 0.5 * (lo + hi),
+                (true, false) => *lo,
+                (false, true) => *hi,
+                (false, false) => 0.0,
+            })
+            .collect(),
+    };
+    let mut seen = std::collections::HashSet::new();
+    let mut out = Vec::with_capacity(tasks.len());
+    for (task_name, reward, system_reward, task_env) in tasks {
+        if !seen.insert(task_name.clone()) {
+            return Err(errors::core(rfx_core::Error::invalid(
+                "tasks",
+                format!("two tasks named '{task_name}'"),
+                "one name per task (results and logs are keyed by it)",
+            )));
+        }
+        let task = PyTask::new(
+            task_name.clone(),
+            reward,
+            dims,
+            system_reward,
+            raised.clone(),
+        );
+        if let Err(e) = task::probe(&task, &probe_rows) {
+            return Err(raised.take().unwrap_or_else(|| errors::core(e)));
+        }
+        let system = PySystem::new(
+            task_env,
+            format!("{name} ({task_name})"),
+            observation.clone(),
+            action.clone(),
+            dt,
+            raised.clone(),
+        );
+        out.push(ZeroShot {
+            task: Box::new(task),
+            system: Box::new(system),
+        });
+    }
+    Ok(out)
 }
 
 fn run(

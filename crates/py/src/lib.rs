@@ -9,7 +9,8 @@
 //! - `explore_builtin`, `explore_python` and `Run` ([`explore`]): an
 //!   [`rfx_core::explore::Explorer`] run through `rfx-lab`'s session on a built-in
 //!   [`rfx_lab::Testbed`] or on a Gymnasium environment (as a [`system::PySystem`]), and the
-//!   [`rfx_lab::RunResult`] it hands back;
+//!   [`rfx_lab::RunResult`] it hands back, with zero-shot tasks whose rewards are Python
+//!   functions ([`task::PyTask`]);
 //! - `robust_run` ([`robust`]), `rl_train`, `rl_compare` and `RlAgent` ([`rl`]), and
 //!   `ExternalWorlds` ([`worlds`]): `rfx-lab`'s robustness experiments and model-free RL;
 //! - `Sweep` and `SweepTable` ([`sweep`]): one point of an `rfx-lab` sweep and the merged
@@ -33,6 +34,7 @@ mod settings;
 mod simulator;
 mod sweep;
 mod system;
+mod task;
 mod worlds;
 
 /// Names of the built-in environments, as `rfx` CLI and Python functions accept them.

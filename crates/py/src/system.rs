@@ -22,14 +22,20 @@ impl Raised {
     /// Keeps `err` unless an earlier one is kept; returns the engine error to stop with.
     pub fn keep(&self, system: &str, err: PyErr) -> rfx_core::Error {
         let message = err.to_string();
+        self.keep_error(err);
+        rfx_core::Error::System {
+            system: system.to_string(),
+            source: message.into(),
+        }
+    }
+
+    /// Keeps `err` (an exception rfx made for the caller, with its cause) unless an earlier
+    /// one is kept.
+    pub fn keep_error(&self, err: PyErr) {
         if let Ok(mut slot) = self.0.lock()
             && slot.is_none()
         {
             *slot = Some(err);
-        }
-        rfx_core::Error::System {
-            system: system.to_string(),
-            source: message.into(),
         }
     }
 

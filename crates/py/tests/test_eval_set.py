@@ -125,3 +125,51 @@ def test_given_points_are_used_as_given(monkeypatch):
     x = np.zeros((10, 4))
     seen = _prepared(monkeypatch, _pendulum(), eval_inputs=x)
     assert seen["inputs"] is x and seen["targets"] is None
+
+
+def test_the_default_set_mixes_behaviours():
+    x, _ = explore_module._visited_transitions(gym.make("Pendulum-v1"), 3, np.array([-2.0]),
+                                               np.array([2.0]), 200)
+    actions = x[:, 3]
+    assert len(x) == explore_module.EVAL_POINTS
+    # A third at the bounds (bang-bang) and the rest spread over the box.
+    at_bounds = np.mean(np.abs(actions) == 2.0)
+    assert 0.3 <= at_bounds <= 0.4
+    inside = actions[np.abs(actions) < 2.0]
+    assert np.unique(inside).size > 1000
+    # Random walks move by small steps: somewhere in the set consecutive actions are close.
+    steps = np.abs(np.diff(actions))
+    assert np.mean(steps < 0.5) > 0.25
+
+
+def test_cross_evaluation_measures_each_model_on_the_other_strategies_data():
+    c = rfx.compare(env="Pendulum-v1", strategies=["opax", "random"], seeds=[0, 1],
+                    processes=1, **QUICK)
+    for r in c.results:
+        x, y = r.data
+        # The training transitions: every 5th step of 2 × 30 is held out for calibration.
+        assert x.shape == (48, 4) and y.shape == (48, 3)
+        # Each target is the next step's observation minus this one's (steps 0 to 3 are
+        # rows 0 to 3).
+        np.testing.assert_allclose(x[1:4, :3] - x[:3, :3], y[:3], atol=1e-6)
+    df = c.cross_evaluation()
+    assert sorted(set(df["on"])) == ["opax", "pooled", "random"]
+    # Each run has 48, fewer than the 1000 drawn: every one is in the pools.
+    opax = c.by_strategy()["opax"][0]
+    randoms = c.by_strategy()["random"]
+    x = np.concatenate([r.data[0] for r in randoms])
+    y = np.concatenate([r.data[1] for r in randoms])
+    expected = np.abs(opax.model.predict(x).mean - y).sum(axis=1).mean()
+    row = df[(df.strategy == "opax") & (df.seed == opax.seed) & (df.on == "random")]
+    assert int(row.points.iloc[0]) == 96
+    np.testing.assert_allclose(row.mean_error.iloc[0], expected, rtol=1e-12)
+    # With two strategies the pool of the others is the one other strategy.
+    pooled = df[(df.strategy == "opax") & (df.seed == opax.seed) & (df.on == "pooled")]
+    np.testing.assert_allclose(pooled.mean_error.iloc[0], expected, rtol=1e-12)
+    # Drawn subsets: 20 per run.
+    small = c.cross_evaluation(points_per_run=20)
+    assert set(small.points) == {40}
+    with pytest.raises(rfx.ConfigError, match="points_per_run = 0"):
+        c.cross_evaluation(points_per_run=0)
+    with pytest.raises(rfx.ConfigError, match="at least two"):
+        rfx.Comparison(c.by_strategy()["opax"]).cross_evaluation()

@@ -168,7 +168,9 @@ def test_a_gymnasium_environment_gets_the_foreign_preset():
     # Pendulum-v1 steps at 0.05 s for at most 200 steps: the fast pendulum's look-ahead.
     gym_pendulum = rfx.explorer_config("Pendulum-v1")
     assert gym_pendulum["mpc"] == pendulum["mpc"] and gym_pendulum["model"] == pendulum["model"]
-    assert gym_pendulum["zero_shot_every"] == 0 and pendulum["zero_shot_every"] == 1
+    # Its tasks run whole episodes, after every 5th exploration episode and the last.
+    assert gym_pendulum["zero_shot_every"] == 5 and pendulum["zero_shot_every"] == 1
+    assert gym_pendulum["zero_shot_steps"] == 200
     # MountainCarContinuous-v0 has no dt: its render rate (30 fps) gives dt = 1/30 s, so
     # 0.75 s is 22.5 steps, rounded to 23; its step limit is 999.
     car = rfx.explorer_config(gym.make("MountainCarContinuous-v0"), steps=50)

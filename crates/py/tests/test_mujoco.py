@@ -15,7 +15,9 @@ import mujoco  # noqa: F401
 
 def test_reacher_explores_two_short_episodes_and_measures_its_model():
     env = gym.make("Reacher-v5")
-    r = rfx.explore(env=env, strategy="opax", seed=3, **quick(episodes=2, steps=50))
+    # The shipped task, solved after episode 0 and the last, for 20 steps.
+    settings = dict(quick(episodes=2, steps=50), zero_shot_every=2, zero_shot_steps=20)
+    r = rfx.explore(env=env, strategy="opax", seed=3, **settings)
     assert [e["episode"] for e in r.episodes] == [0, 1]
     assert r.episodes[-1]["train_size"] > 0
     # σ and the true error on the default set (visited states of a separate instance).
@@ -27,3 +29,8 @@ def test_reacher_explores_two_short_episodes_and_measures_its_model():
     mean, epistemic, aleatoric = r.model.predict(np.zeros((3, 12)))
     assert mean.shape == epistemic.shape == (3, 10)
     assert np.all(np.isfinite(mean)) and np.all(epistemic > 0)
+    # The shipped task was solved on the model and scored by the environment's reward,
+    # which is below 0 (a distance and a control cost).
+    assert r.task_names() == ["reach"]
+    reach = r.returns("reach")
+    assert np.all(np.isfinite(reach)) and np.all(reach < 0)

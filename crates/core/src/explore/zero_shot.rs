@@ -2,7 +2,7 @@
 //! true system.
 
 use super::config::ZeroShotPlanner;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::model::Model;
 use crate::plan::{Mpc, MpcConfig, Objective, PessimisticMpc, Strategy};
 use crate::seed;
@@ -60,7 +60,8 @@ impl ZeroShotRun {
 /// Plans a task's reward with the learned model alone (`planner`; `scale` is the calibration
 /// α used by the pessimistic planner) and runs it on the true system for `steps` steps (or
 /// until the episode terminates); returns the return, the transitions visited and what the
-/// planner predicted at each step.
+/// planner predicted at each step. The return is the task's reward, or the system's own
+/// ([`crate::Step::reward`]) for a task whose [`Task::is_system_reward`] says so.
 pub fn solve_zero_shot(
     model: &dyn Model,
     z: &mut ZeroShot,
@@ -109,12 +110,27 @@ pub fn solve_zero_shot(
             Planner::Mean(m) => m.act(model, &ones, &obs, Objective::Task(z.task.as_ref()))?,
             Planner::Pessimistic(p) => p.act(model, scale, &obs, z.task.as_ref())?,
         };
-        let reward = z.task.reward(&obs, &d.action)?;
+        let own = if z.task.is_system_reward() {
+            None
+        } else {
+            Some(z.task.reward(&obs, &d.action)?)
+        };
+        let next = z.system.step(&d.action)?;
+        // A task that names the system's own reward is scored by it on the true system.
+        let reward = match own {
+            Some(r) => r,
+            None => next.reward.ok_or_else(|| Error::Task {
+                task: z.task.name().to_string(),
+                reason: format!(
+                    "its return is the system's own reward, but '{}' gives none",
+                    z.system.name()
+                ),
+            })?,
+        };
         run.value += reward;
         run.rewards.push(reward);
         run.predicted.push(d.value);
         run.plans.extend(&d.plan);
-        let next = z.system.step(&d.action)?;
         run.inputs.extend(&obs);
         run.inputs.extend(&d.action);
         run.targets

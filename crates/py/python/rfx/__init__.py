@@ -7,6 +7,8 @@ The engine is written in Rust (``rfx._rfx``); this package is its Python face:
 - :mod:`rfx.envs` has the built-in simulators as Gymnasium environments
   (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``);
 - :mod:`rfx.models` the models on numpy arrays;
+- :mod:`rfx.tasks` zero-shot tasks written in Python (:class:`Task`), and those shipped for
+  Gymnasium's MuJoCo systems;
 - :mod:`rfx.rl` trains model-free agents (PPO, A-PPO, DQN, Double DQN) and attacks their
   observations (``rfx rl``);
 - :func:`sweep` runs a grid of runs (axes over the settings), one process per run,
@@ -26,8 +28,10 @@ from rfx.errors import (
     PlanError,
     RfxError,
     SimError,
+    TaskError,
 )
-from rfx import envs, logs, models, rl
+from rfx import envs, logs, models, rl, tasks
+from rfx.tasks import Task
 from rfx.explore import Comparison, ExploreResult, compare, explore, explorer_config
 from rfx.robust import RobustReport, robust, robust_config
 from rfx._sweep import SweepResult, sweep
@@ -40,6 +44,8 @@ __all__ = [
     "explorer_config",
     "ExploreResult",
     "Comparison",
+    "Task",
+    "tasks",
     "robust",
     "robust_config",
     "RobustReport",
@@ -55,6 +61,7 @@ __all__ = [
     "ModelError",
     "PlanError",
     "SimError",
+    "TaskError",
     "LogError",
     "Interrupted",
 ]

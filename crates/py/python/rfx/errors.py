@@ -18,6 +18,7 @@ __all__ = [
     "DataError",
     "ModelError",
     "PlanError",
+    "TaskError",
     "SimError",
     "LogError",
     "Interrupted",
@@ -43,6 +44,12 @@ class ModelError(RfxError):
 
 class PlanError(RfxError):
     """The planner could not produce an action (every candidate's value was NaN)."""
+
+
+class TaskError(RfxError, ValueError):
+    """A task's reward function (``rfx.Task``) raised, or returned something other than one
+    finite reward per row; the message names the task, and the function's own exception is
+    the ``__cause__``."""
 
 
 class SimError(RfxError):

@@ -35,10 +35,15 @@ from rfx._settings import log_path as _log_path
 from rfx._settings import settings_json
 from rfx.logs import _coverage, _episode_error, _error_set_names, _model_error
 from rfx.models import Model
+from rfx.tasks import Task, shipped
 
 __all__ = ["explore", "compare", "ExploreResult", "Comparison", "explorer_config"]
 
 EVAL_POINTS = 2000
+#: Transitions drawn from each run for :meth:`Comparison.cross_evaluation`.
+CROSS_POINTS = 1000
+# Stream of the cross-evaluation's draws.
+_CROSS_STREAM = 0x63726F73  # "cros"
 
 
 @dataclass
@@ -54,6 +59,10 @@ class ExploreResult:
     #: ``{set: (max, mean)}`` of Σ_j σ_ep,j before any data (the untrained model, in raw
     #: units): the point the reference's curves start from.
     before_any_data: dict = field(default_factory=dict)
+    #: The transitions the model was trained on, ``(inputs (n, d_obs + d_act), targets Δs
+    #: (n, d_obs))``: those the run collected but the calibration's held-out ones (for a run
+    #: that stopped, with those of the episode it stopped in).
+    data: tuple | None = field(repr=False, default=None)
 
     @property
     def strategy(self) -> str:
@@ -224,6 +233,59 @@ class Comparison:
             out.setdefault(r.strategy, []).append(r)
         return out
 
+    def cross_evaluation(self, points_per_run: int = CROSS_POINTS, seed: int = 0):
+        """Every run's final model against the true transitions the *other* strategies' runs
+        collected, so that no strategy is judged only on its own kind of data.
+
+        From each run, ``points_per_run`` of its transitions are drawn (all of them when it
+        has fewer; seeded by ``seed`` and the run's position). A run's model is measured on
+        the pool of every run of each other strategy (all seeds), one row per (run, other
+        strategy), and on all of them together (``on = "pooled"``). Returns a DataFrame with
+        ``strategy, seed, on, points, mean_error`` (the mean over the pool's points of
+        ``Σ_j |μ_j − Δs_j|``, the metric of :meth:`ExploreResult.model_error`) and
+        ``max_error``."""
+        import pandas as pd
+
+        if isinstance(points_per_run, bool) or not isinstance(points_per_run, int) \
+                or points_per_run < 1:
+            from rfx.errors import ConfigError
+
+            raise ConfigError(
+                f"cross_evaluation: points_per_run = {points_per_run!r}: expected an integer ≥ 1")
+        strategies = list(self.by_strategy())
+        if len(strategies) < 2:
+            from rfx.errors import ConfigError
+
+            raise ConfigError(
+                f"cross_evaluation: the comparison has one strategy ({strategies}); it needs "
+                "at least two, each measured on the others' data")
+        pools: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in strategies}
+        for i, r in enumerate(self.results):
+            if r.data is None or len(r.data[0]) == 0:
+                continue
+            x, y = r.data
+            rng = np.random.default_rng([_CROSS_STREAM, seed, i])
+            if len(x) > points_per_run:
+                keep = np.sort(rng.choice(len(x), size=points_per_run, replace=False))
+                x, y = x[keep], y[keep]
+            pools[r.strategy].append((x, y))
+        rows = []
+        for r in self.results:
+            others = [s for s in strategies if s != r.strategy and pools[s]]
+            if r.model is None or not others:
+                continue
+            parts = {s: (np.concatenate([p[0] for p in pools[s]]),
+                         np.concatenate([p[1] for p in pools[s]])) for s in others}
+            parts["pooled"] = (np.concatenate([parts[s][0] for s in others]),
+                               np.concatenate([parts[s][1] for s in others]))
+            for on, (x, y) in parts.items():
+                error = np.abs(r.model.predict(x).mean - y).sum(axis=1)
+                rows.append({"strategy": r.strategy, "seed": r.seed, "on": on,
+                             "points": len(x), "mean_error": float(error.mean()),
+                             "max_error": float(error.max())})
+        return pd.DataFrame(rows, columns=["strategy", "seed", "on", "points", "mean_error",
+                                           "max_error"])
+
 
 def explorer_config(env: Any = "pendulum", **options: Any) -> dict:
     """The settings a run on ``env`` would use: its preset with ``options`` merged over it
@@ -252,6 +314,7 @@ def explore(
     config: dict | str | os.PathLike | None = None,
     eval_inputs: Any = None,
     eval_targets: Any = None,
+    tasks: Sequence[Task] | None = None,
     **options: Any,
 ) -> ExploreResult:
     """Runs reward-free exploration and returns its per-episode metrics and final model.
@@ -273,13 +336,17 @@ def explore(
     measured, as the set ``"eval"``; ``eval_targets`` (n × d_obs), the true ``Δs = s' − s`` of
     each row of ``eval_inputs``, makes every episode measure the model against them too
     (:meth:`ExploreResult.model_error`, :meth:`ExploreResult.coverage`); with ``eval_inputs``
-    alone only σ is measured. Given neither, the set is visited states with their truth:
-    a separate instance of the environment, ``gymnasium.make(env.spec)`` (the caller's ``env``,
-    its state and random generators are not touched), runs random-action episodes seeded from
-    the run's ``seed`` until it has 2000 transitions (or has taken 40 000 steps, for an
-    environment whose episodes end at once); their ``(obs, action)`` are the inputs
-    and their ``obs' − obs`` the targets (transitions that end an episode are left out, so that
-    no reset counts as a step). Changes made to ``env`` outside its spec (attributes set on the
+    alone only σ is measured. Given neither, the set is held-out visited states with their
+    truth, from a mix of behaviours so that no explorer is judged on its own kind of data: a
+    separate instance of the environment, ``gymnasium.make(env.spec)`` (the caller's ``env``,
+    its state and random generators are not touched), runs whole episodes seeded from the
+    run's ``seed``, in turn of uniform random actions, bang-bang actions switching each
+    dimension with probability 0.1 per step, and random walks (steps of 0.2 × the box's
+    half-width), until it has a third of 2000 transitions of each (or has taken 40 000
+    steps, for an environment whose episodes end at once), and draws a third from each
+    (``EVAL_BEHAVIOURS``); their ``(obs, action)`` are the inputs and their ``obs' − obs``
+    the targets (transitions that end an episode are left out, so that no reset counts as a
+    step). Changes made to ``env`` outside its spec (attributes set on the
     instance, wrappers that do not record their arguments) are not in that instance. When no
     instance can be made (no ``spec``, or ``make`` fails), it falls back to 2000 uniform points
     of the observation and action boxes, with no truth, and warns: uniform points of the box
@@ -287,6 +354,13 @@ def explore(
     ``(cos θ, sin θ, θ̇)``, almost none are, since cos² + sin² ≠ 1 off the circle), so pass
     ``eval_inputs``/``eval_targets`` of states it visits. A built-in system measures both on
     its own sets (``reference``, ``wide``) and takes neither.
+
+    ``tasks`` (for a Gymnasium environment) are the zero-shot tasks, :class:`rfx.Task`
+    rewards written in Python (:mod:`rfx.tasks`), solved on the model after every
+    ``zero_shot_every``-th episode and the last, each on a separate instance of the
+    environment; not given, those rfx ships for the environment (:func:`rfx.tasks.shipped`:
+    Reacher, Swimmer, HalfCheetah, InvertedPendulum), ``[]`` for none. A built-in system has
+    its own tasks and takes none.
     """
     # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
     # 10 episodes of 200 steps, seed 0).
@@ -311,6 +385,11 @@ def explore(
                     "measures σ and the model's error on its own evaluation sets "
                     "(reference, wide)"
                 )
+        if tasks is not None:
+            raise TypeError(
+                f"tasks: only for a Gymnasium environment; the built-in {native_env.kind} has "
+                "its own zero-shot tasks"
+            )
         with _partial_result():
             run = _rfx.explore_builtin(native_env, layers, log_path, progress)
     else:
@@ -324,7 +403,8 @@ def explore(
             eval_inputs, eval_targets = _default_eval_set(
                 gym_env, obs_low, obs_high, act_low, act_high, int(effective["seed"])
             )
-        with _partial_result():
+        task_list, task_envs = _task_specs(gym_env, tasks)
+        with _partial_result(), _closing(task_envs):
             run = _rfx.explore_python(
                 gym_env,
                 _gym_name(gym_env),
@@ -337,8 +417,57 @@ def explore(
                 log_path,
                 progress,
                 episode_steps,
+                task_list,
             )
     return _result(run)
+
+
+def _task_specs(env, tasks):
+    """The engine's ``(name, reward, system_reward, env)`` of each task, and the environments
+    made for them (closed after the run)."""
+    import gymnasium as gym
+    from rfx.errors import ConfigError
+
+    chosen = shipped(_gym_name(env)) if tasks is None else tasks
+    if isinstance(chosen, Task):
+        chosen = [chosen]
+    specs, made = [], []
+    for task in chosen:
+        if not isinstance(task, Task):
+            raise TypeError(f"tasks: expected rfx.Task objects, got {type(task).__name__}")
+        if task.env is None:
+            twin, why = _separate_instance(env)
+            if twin is None:
+                raise ConfigError(
+                    f"task '{task.name}': needs an environment to run on and {why}; pass "
+                    "rfx.Task(..., env=) an instance in the task's start configuration"
+                )
+            made.append(twin)
+        elif isinstance(task.env, str):
+            twin = _gym(task.env)
+            made.append(twin)
+        else:
+            twin = task.env
+        if (twin.observation_space.shape != env.observation_space.shape
+                or twin.action_space.shape != env.action_space.shape):
+            raise ConfigError(
+                f"task '{task.name}': its environment's spaces {twin.observation_space.shape}, "
+                f"{twin.action_space.shape} are not the explored one's "
+                f"{env.observation_space.shape}, {env.action_space.shape}"
+            )
+        if not isinstance(twin.action_space, gym.spaces.Box):
+            raise ConfigError(f"task '{task.name}': its environment's actions must be a Box")
+        specs.append((task.name, task.reward, task.returns == "env", twin))
+    return specs, made
+
+
+@contextlib.contextmanager
+def _closing(envs):
+    try:
+        yield
+    finally:
+        for e in envs:
+            e.close()
 
 
 def _result(run) -> "ExploreResult":
@@ -350,6 +479,7 @@ def _result(run) -> "ExploreResult":
         log=None if run.log is None else Path(run.log),
         model=Model._wrap(run.model()),
         before_any_data={s: (mx, mn) for s, mx, mn in run.before_any_data},
+        data=run.data(),
     )
 
 
@@ -596,23 +726,59 @@ def _separate_instance(env):
     return twin, ""
 
 
+#: The behaviours of the default evaluation set, one per episode in turn.
+EVAL_BEHAVIOURS = ("uniform", "bang-bang", "random-walk")
+#: Bang-bang: the chance per step that an action dimension switches to its other bound.
+_SWITCH = 0.1
+#: Random walk: the std of a step, as a fraction of the action box's half-width.
+_WALK = 0.2
+
+
+def _behaviour_actions(kind: str, rng, low, high):
+    """An endless stream of actions of one behaviour, from ``rng``."""
+    mid, half = 0.5 * (low + high), 0.5 * (high - low)
+    if kind == "uniform":
+        while True:
+            yield rng.uniform(low, high)
+    elif kind == "bang-bang":
+        side = rng.choice([-1.0, 1.0], size=low.size)
+        while True:
+            yield mid + half * side
+            side = np.where(rng.random(low.size) < _SWITCH, -side, side)
+    else:
+        a = rng.uniform(low, high)
+        while True:
+            yield a
+            a = np.clip(a + rng.normal(0.0, _WALK * half), low, high)
+
+
 def _visited_transitions(env, seed: int, act_low, act_high, episode_steps: int):
-    """Up to ``EVAL_POINTS`` transitions of uniform random actions on ``env``, each episode
-    reset with a seed drawn from ``seed``: inputs ``(obs, action)`` and targets ``obs' − obs``.
-    Transitions that terminate or truncate an episode are skipped, as are non-finite ones."""
+    """``EVAL_POINTS`` transitions of a mix of behaviours on ``env`` (a separate instance), so
+    that no explorer's kind of data is the yardstick: whole episodes, each reset with a seed
+    drawn from ``seed``, of uniform random actions, bang-bang actions that switch each
+    dimension with probability 0.1 per step, and random walks (Brownian, 1/f² noise: steps of
+    0.2 × the half-width), in turn, until each behaviour has a third of the points; then a
+    third drawn from each. Inputs are ``(obs, action)``, targets ``obs' − obs``. Transitions
+    that terminate or truncate an episode are skipped (no reset counts as a step), as are
+    non-finite ones; at most 40 000 steps are taken."""
     rng = np.random.default_rng([_EVAL_STREAM, seed])
     dtype = env.action_space.dtype
-    inputs, targets = [], []
+    share = -(-EVAL_POINTS // len(EVAL_BEHAVIOURS))
+    pools: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in EVAL_BEHAVIOURS]
     # A bound on the steps: an environment that ends every episode at once yields nothing.
     budget = 20 * EVAL_POINTS
-    while len(inputs) < EVAL_POINTS and budget > 0:
+    episode = 0
+    while budget > 0 and any(len(p) < share for p in pools):
+        k = episode % len(EVAL_BEHAVIOURS)
+        episode += 1
+        actions = _behaviour_actions(EVAL_BEHAVIOURS[k], rng, act_low, act_high)
         obs, _ = env.reset(seed=int(rng.integers(2**31)))
         obs = np.asarray(obs, dtype=np.float64)
         for _ in range(episode_steps):
-            if len(inputs) == EVAL_POINTS or budget == 0:
+            if budget == 0:
                 break
             budget -= 1
-            action = rng.uniform(act_low, act_high).astype(dtype)
+            action = next(actions).astype(dtype)
             next_obs, _, terminated, truncated, _ = env.step(action)
             next_obs = np.asarray(next_obs, dtype=np.float64)
             if terminated or truncated:
@@ -620,12 +786,18 @@ def _visited_transitions(env, seed: int, act_low, act_high, episode_steps: int):
             point = np.concatenate([obs, np.asarray(action, dtype=np.float64)])
             delta = next_obs - obs
             if np.all(np.isfinite(point)) and np.all(np.isfinite(delta)):
-                inputs.append(point)
-                targets.append(delta)
+                pools[k].append((point, delta))
             obs = next_obs
+    chosen = []
+    for pool in pools:
+        if len(pool) > share:
+            keep = np.sort(rng.choice(len(pool), size=share, replace=False))
+            pool = [pool[i] for i in keep]
+        chosen.extend(pool)
+    chosen = chosen[:EVAL_POINTS]
     d_obs = env.observation_space.shape[0]
-    return (np.array(inputs, dtype=np.float64).reshape(-1, d_obs + act_low.size),
-            np.array(targets, dtype=np.float64).reshape(-1, d_obs))
+    return (np.array([c[0] for c in chosen], dtype=np.float64).reshape(-1, d_obs + act_low.size),
+            np.array([c[1] for c in chosen], dtype=np.float64).reshape(-1, d_obs))
 
 
 def _uniform_inputs(obs_low, obs_high, act_low, act_high, seed: int):

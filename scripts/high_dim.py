@@ -1,0 +1,148 @@
+"""Exploration of Gymnasium's MuJoCo systems: each strategy's model on held-out transitions of
+a mix of behaviours, on the other strategies' data (cross-evaluation), and its zero-shot
+returns on the shipped tasks.
+
+    .venv/bin/python scripts/high_dim.py run Reacher-v5 --strategies opax,random --seeds 0-4 \\
+        --episodes 15 [--cell NAME] [--set KEY=VALUE ...]
+    .venv/bin/python scripts/high_dim.py table            # every cell run so far
+
+``run`` explores with ``rfx.compare`` (two worker processes, one engine thread each) on the
+foreign-system preset with the ``--set`` overrides (dotted keys, TOML values:
+``--set mpc.trust_region=3``), and writes ``results/high_dim/<cell>.json``: per run the
+per-episode metrics on the default evaluation set (``eval``: held-out transitions of a
+separate instance under uniform, bang-bang and random-walk actions, drawn from the run's
+seed), the final zero-shot returns, the episode timings, and the cross-evaluation of every
+final model on the other strategies' transitions (1000 per run, pooled over seeds). ``table``
+prints, per cell and strategy, the medians over seeds. It needs the release build of the
+module (``maturin develop --release``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results" / "high_dim"
+
+
+def seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out.extend(range(int(a), int(b or a) + 1))
+    return out
+
+
+def nested(pairs: list[str]) -> dict:
+    config: dict = {}
+    for pair in pairs:
+        key, _, value = pair.partition("=")
+        node = config
+        *path, leaf = key.split(".")
+        for k in path:
+            node = node.setdefault(k, {})
+        node[leaf] = tomllib.loads(f"v = {value}")["v"]
+    return config
+
+
+def run(args) -> None:
+    import rfx
+
+    config = nested(args.set)
+    cell = args.cell or f"{args.env}"
+    started = time.time()
+    comparison = rfx.compare(env=args.env, strategies=args.strategies.split(","),
+                             seeds=seeds(args.seeds), processes=args.processes,
+                             episodes=args.episodes, config=config or None)
+    cross = comparison.cross_evaluation()
+    runs = []
+    for r in comparison.results:
+        last = r.episodes[-1]
+        runs.append({
+            "strategy": r.strategy,
+            "seed": r.seed,
+            "max_sigma": r.max_sigma("eval").tolist(),
+            "mean_error": r.model_error("eval").tolist(),
+            "coverage": r.coverage("eval").tolist(),
+            "returns": {t: r.returns(t).tolist() for t in r.task_names()},
+            "final_returns": dict(last["zero_shot"]),
+            "timings": {k: v.tolist() for k, v in r.timings().items()},
+            "seconds": r.seconds,
+        })
+    out = {
+        "env": args.env,
+        "cell": cell,
+        "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
+        "overrides": config,
+        "episodes": args.episodes,
+        "wall_seconds": time.time() - started,
+        "threads": os.environ.get("RAYON_NUM_THREADS"),
+        "runs": runs,
+        "cross": cross.to_dict(orient="records"),
+    }
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"{cell}.json").write_text(json.dumps(out, indent=1))
+    table_of(out)
+
+
+def median(values):
+    values = [v for v in values if v == v]
+    return statistics.median(values) if values else float("nan")
+
+
+def table_of(out: dict) -> None:
+    print(f"## {out['cell']} ({out['env']}, {out['episodes']} episodes, "
+          f"overrides {json.dumps(out['overrides'])})")
+    strategies = list(dict.fromkeys(r["strategy"] for r in out["runs"]))
+    tasks = list(dict.fromkeys(t for r in out["runs"] for t in r["final_returns"]))
+    head = ["strategy", "seeds", "eval error", "eval max σ", "coverage", "cross (pooled)"]
+    head += [f"{t}" for t in tasks] + ["s/episode"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for s in strategies:
+        rs = [r for r in out["runs"] if r["strategy"] == s]
+        cross = [c["mean_error"] for c in out["cross"] if c["strategy"] == s and c["on"] == "pooled"]
+        cells = [s, str(len(rs)),
+                 f"{median([r['mean_error'][-1] for r in rs]):.3f}",
+                 f"{median([r['max_sigma'][-1] for r in rs]):.3f}",
+                 f"{median([r['coverage'][-1] for r in rs]):.2f}",
+                 f"{median(cross):.3f}"]
+        cells += [f"{median([r['final_returns'].get(t, float('nan')) for r in rs]):.1f}"
+                  for t in tasks]
+        per_episode = [x for r in rs for x in r["timings"]["seconds"][1:]]
+        cells.append(f"{median(per_episode):.1f}")
+        print("| " + " | ".join(cells) + " |")
+    print()
+
+
+def table(args) -> None:
+    for path in sorted(RESULTS.glob("*.json")):
+        table_of(json.loads(path.read_text()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("env")
+    r.add_argument("--strategies", default="opax,random")
+    r.add_argument("--seeds", default="0-4")
+    r.add_argument("--episodes", type=int, default=15)
+    r.add_argument("--processes", type=int, default=2)
+    r.add_argument("--cell")
+    r.add_argument("--set", action="append", default=[])
+    sub.add_parser("table")
+    args = parser.parse_args()
+    os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    {"run": run, "table": table}[args.command](args)
+
+
+if __name__ == "__main__":
+    main()
