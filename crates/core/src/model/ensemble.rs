@@ -10,7 +10,9 @@
 //!
 //! all in the caller's units: inputs are standardised and targets are standardised before
 //! training, and predictions undo the target standardisation (`μ·scale + shift`,
-//! `σ·scale`).
+//! `σ·scale`). An output whose every training target is the same value is predicted as
+//! that value with no epistemic spread (its aleatoric std stays the members'), since the data
+//! give no sign that anything moves it.
 //!
 //! Members train in parallel (one rayon task per member, each with its own seeded stream and
 //! sequential matrix products), and prediction splits rows into fixed-size chunks, so results
@@ -89,6 +91,32 @@ struct Member {
 struct Fitted {
     inputs: Standardizer,
     targets: Standardizer,
+    /// Outputs whose every training target was the same value (a Reacher's target position,
+    /// which no action moves): predicted as that value, with no epistemic spread, so that
+    /// exploration neither seeks information nor hallucinates drift where the data show none.
+    #[serde(default)]
+    constant: Vec<bool>,
+}
+
+impl Fitted {
+    fn is_constant(&self, j: usize) -> bool {
+        self.constant.get(j).copied().unwrap_or(false)
+    }
+}
+
+/// Per output column of `targets` (`dim` wide, row-major), whether every value is the same.
+fn constant_columns(targets: &[f64], dim: usize) -> Vec<bool> {
+    let mut first = targets.chunks_exact(dim);
+    let Some(head) = first.next() else {
+        return vec![false; dim];
+    };
+    let mut same = vec![true; dim];
+    for row in first {
+        for ((s, x), h) in same.iter_mut().zip(row).zip(head) {
+            *s &= x == h;
+        }
+    }
+    same
 }
 
 /// A probabilistic ensemble of MLPs; see the [module documentation](self).
@@ -149,6 +177,7 @@ impl Ensemble {
             fitted: Some(Fitted {
                 inputs: Standardizer::identity(input_dim),
                 targets: Standardizer::identity(output_dim),
+                constant: Vec::new(),
             }),
             fits: 0,
             scratch: ScratchPool::default(),
@@ -268,9 +297,14 @@ impl Ensemble {
             let spread = member_means.map(|v| (v - mu) * (v - mu)).sum::<f64>() * inv_k;
             let var_sum = (0..k).fold(0.0, |acc, m| acc + variances[m * stride + i]);
             let j = i % d;
-            mean[i] = mu * scale[j] + shift[j];
-            epistemic[i] = spread.sqrt() * scale[j];
             aleatoric[i] = (var_sum * inv_k).sqrt() * scale[j];
+            if fitted.is_constant(j) {
+                mean[i] = shift[j];
+                epistemic[i] = 0.0;
+            } else {
+                mean[i] = mu * scale[j] + shift[j];
+                epistemic[i] = spread.sqrt() * scale[j];
+            }
         }
     }
 }
@@ -357,7 +391,12 @@ impl Model for Ensemble {
         let iterations = outcomes.iter().map(|o| o.steps).max().unwrap_or(0);
 
         self.members = members;
-        self.fitted = Some(Fitted { inputs, targets });
+        let constant = constant_columns(data.targets(), dout);
+        self.fitted = Some(Fitted {
+            inputs,
+            targets,
+            constant,
+        });
         self.scratch.clear();
         self.fits += 1;
         Ok(FitReport {
@@ -453,7 +492,11 @@ impl Model for Ensemble {
                     // μ = (1/K) Σ μ̃ₖ(x̃) σ_y + m_y with x̃ = (x − m_x) / σ_x.
                     for (i, g) in jac.iter_mut().enumerate() {
                         let (j, kk) = ((i / din) % dout, i % din);
-                        *g = *g / k as f64 * y_scale[j] / x_scale[kk];
+                        *g = if fitted.is_constant(j) {
+                            0.0
+                        } else {
+                            *g / k as f64 * y_scale[j] / x_scale[kk]
+                        };
                     }
                 },
             );
@@ -497,6 +540,13 @@ impl Model for Ensemble {
                                 mean,
                                 std,
                             });
+                            for row in mean.chunks_exact_mut(dout) {
+                                for (j, m) in row.iter_mut().enumerate() {
+                                    if fitted.is_constant(j) {
+                                        *m = shift[j];
+                                    }
+                                }
+                            }
                         },
                     );
             });
@@ -568,6 +618,52 @@ impl pulp::WithSimd for Denormalise<'_> {
 mod tests {
     use super::train::bootstrap;
     use super::*;
+    use crate::model::MemberPredictions;
+
+    #[test]
+    fn an_output_the_data_never_move_is_predicted_exactly_with_no_spread() {
+        // Output 0 follows sin(x); output 1 is 0.25 in every training row.
+        let x: Vec<f64> = (0..64).map(|i| -2.0 + 4.0 * i as f64 / 63.0).collect();
+        let y: Vec<f64> = x.iter().flat_map(|v| [v.sin(), 0.25]).collect();
+        let mut model = Ensemble::new(EnsembleConfig {
+            members: 3,
+            hidden: vec![16, 16],
+            epochs: 20,
+            ..EnsembleConfig::default()
+        })
+        .unwrap();
+        model.fit(Samples::new(&x, &y, 1, 2).unwrap()).unwrap();
+        // Far from the data too: nothing there says output 1 moves.
+        let q = [-1.0, 0.3, 40.0];
+        let p = model.predict(&q).unwrap();
+        for r in 0..3 {
+            assert_eq!(p.mean[r * 2 + 1], 0.25);
+            assert_eq!(p.epistemic_std[r * 2 + 1], 0.0);
+            assert!(p.aleatoric_std[r * 2 + 1] > 0.0);
+            assert!(p.epistemic_std[r * 2] > 0.0);
+        }
+        assert!(
+            p.epistemic_std[4] > p.epistemic_std[0],
+            "{:?}",
+            p.epistemic_std
+        );
+        let mut members = MemberPredictions::default();
+        model.predict_members_into(&q, &mut members).unwrap();
+        for m in 0..3 {
+            for r in 0..3 {
+                assert_eq!(members.member_mean(m, r)[1], 0.25);
+            }
+        }
+        let mut jac = Vec::new();
+        model.mean_jacobian_into(&q, &mut jac).unwrap();
+        // Rows × outputs × inputs: output 1's derivatives are 0, output 0's not all.
+        assert!((0..3).all(|r| jac[r * 2 + 1] == 0.0));
+        assert!((0..3).any(|r| jac[r * 2] != 0.0));
+        // A refit on data where it moves makes it an ordinary output again.
+        let y2: Vec<f64> = x.iter().flat_map(|v| [v.sin(), 0.25 + 0.1 * v]).collect();
+        model.fit(Samples::new(&x, &y2, 1, 2).unwrap()).unwrap();
+        assert!(model.predict(&q).unwrap().epistemic_std[1] > 0.0);
+    }
 
     #[test]
     fn defaults_are_valid_and_round_trip_through_serde() {
