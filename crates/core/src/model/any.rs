@@ -147,6 +147,10 @@ impl Model for AnyModel {
         self.as_model().input_scaling()
     }
 
+    fn output_scale(&self) -> Option<&[f64]> {
+        self.as_model().output_scale()
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         self.as_model_mut().fit(data)
     }

@@ -328,6 +328,10 @@ impl Model for Ensemble {
             .map(|f| (f.inputs.mean(), f.inputs.scale()))
     }
 
+    fn output_scale(&self) -> Option<&[f64]> {
+        self.fitted.as_ref().map(|f| f.targets.scale())
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let (din, dout, n) = (data.input_dim(), data.output_dim(), data.len());

@@ -293,6 +293,13 @@ pub trait Model: std::any::Any + Send + Sync {
         None
     }
 
+    /// The per-output scale the model standardises its targets by (the training targets'
+    /// spread), once fitted; `None` for a model that keeps none. The exploration reward caps
+    /// σ_ep by it (`MpcConfig::sigma_cap`).
+    fn output_scale(&self) -> Option<&[f64]> {
+        None
+    }
+
     /// Fits on all of `data`. Models may reuse their previous state: a GP keeps the
     /// hyperparameters it had as the start of the next optimisation and, when it is not due
     /// to re-optimise and `data` extends its previous training set, extends its factor.

@@ -32,6 +32,14 @@ pub struct MpcConfig {
     /// deviations, so that a rollout cannot run away from where the model has seen data.
     /// Off by default (`None`); models that keep no input scaling are not bounded.
     pub trust_region: Option<f64>,
+    /// Cap on each output's σ_ep in the exploration reward, in units of that output's spread
+    /// in the training targets: the reward reads `min(σ_ep,j, sigma_cap · std_j)`. An
+    /// ensemble's σ_ep grows without bound away from its data (a GP's is bounded by its prior
+    /// variance), so without a cap the planner can gain ever more by driving an unbounded
+    /// coordinate (a joint's speed) ever further; with one, every unexplored state is worth
+    /// the same. Off by default (`None`); models that keep no target scaling are not capped.
+    /// The hallucinated dynamics μ + β σ_ep η are not capped.
+    pub sigma_cap: Option<f64>,
 }
 
 impl Default for MpcConfig {
@@ -45,6 +53,7 @@ impl Default for MpcConfig {
             sample_aleatoric: false,
             safety: None,
             trust_region: None,
+            sigma_cap: None,
         }
     }
 }
@@ -68,6 +77,15 @@ impl MpcConfig {
         }
         if let Some(safety) = &self.safety {
             safety.validate(None).map_err(|e| e.within("safety"))?;
+        }
+        if let Some(c) = self.sigma_cap
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(Error::invalid(
+                "sigma_cap",
+                c,
+                "a finite number of target standard deviations > 0 (or no setting: no cap)",
+            ));
         }
         if let Some(k) = self.trust_region
             && !(k.is_finite() && k > 0.0)

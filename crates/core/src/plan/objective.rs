@@ -55,17 +55,28 @@ crate::name_enum! {
 
 impl ExplorationReward {
     /// The reward of row `row` of a prediction (`floor` bounds σ_al below in the
-    /// information gain).
-    pub fn of(self, p: &Prediction, row: usize, floor: f64) -> f64 {
+    /// information gain; `cap`, when given, bounds each output's σ_ep above).
+    pub fn of(self, p: &Prediction, row: usize, floor: f64, cap: Option<&[f64]>) -> f64 {
+        let d = p.dim();
+        let ep = &p.epistemic_std[row * d..(row + 1) * d];
+        let capped = |j: usize, e: f64| cap.map_or(e, |c| e.min(c[j]));
         match self {
-            ExplorationReward::InformationGain => information_gain(p, row, floor),
-            ExplorationReward::Variance => {
-                let d = p.dim();
-                p.epistemic_std[row * d..(row + 1) * d]
-                    .iter()
-                    .map(|e| e * e)
+            ExplorationReward::InformationGain => {
+                let al = &p.aleatoric_std[row * d..(row + 1) * d];
+                ep.iter()
+                    .zip(al)
+                    .enumerate()
+                    .map(|(j, (e, a))| gain_term(capped(j, *e), *a, floor))
                     .sum()
             }
+            ExplorationReward::Variance => ep
+                .iter()
+                .enumerate()
+                .map(|(j, e)| {
+                    let e = capped(j, *e);
+                    e * e
+                })
+                .sum(),
         }
     }
 }
@@ -78,11 +89,14 @@ pub fn information_gain(p: &Prediction, row: usize, floor: f64) -> f64 {
     let al = &p.aleatoric_std[row * d..(row + 1) * d];
     ep.iter()
         .zip(al)
-        .map(|(e, a)| {
-            let a = a.max(floor);
-            0.5 * (1.0 + (e * e) / (a * a)).ln()
-        })
+        .map(|(e, a)| gain_term(*e, *a, floor))
         .sum()
+}
+
+/// One output's `½ log(1 + σ_ep² / max(σ_al, floor)²)`.
+fn gain_term(e: f64, a: f64, floor: f64) -> f64 {
+    let a = a.max(floor);
+    0.5 * (1.0 + (e * e) / (a * a)).ln()
 }
 
 /// What a rollout accumulates.

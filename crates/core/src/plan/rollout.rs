@@ -121,6 +121,7 @@ impl<'a> Rollout<'a> {
         self.diverged.clear();
         self.diverged.resize(rows, false);
         let trust = self.trust_box(model);
+        let cap = self.sigma_caps(model);
         if self.config.safety.is_some() {
             self.widths.clear();
             self.widths.resize(rows * ds, 0.0);
@@ -154,7 +155,7 @@ impl<'a> Rollout<'a> {
             match objective {
                 Objective::InformationGain => {
                     for (r, score) in self.row_scores.iter_mut().enumerate() {
-                        *score += reward.of(p, r, floor);
+                        *score += reward.of(p, r, floor, cap.as_deref());
                     }
                 }
                 Objective::Task(task) => {
@@ -248,6 +249,13 @@ impl<'a> Rollout<'a> {
             };
         }
         Ok(())
+    }
+
+    /// Each output's cap on σ_ep in the exploration reward, `sigma_cap · scale`.
+    fn sigma_caps(&self, model: &dyn Model) -> Option<Vec<f64>> {
+        let c = self.config.sigma_cap?;
+        let scale = model.output_scale()?;
+        (scale.len() == self.ds).then(|| scale.iter().map(|s| c * s).collect())
     }
 
     /// The box `mean ± k · scale` of the model's state inputs, with `k` the trust region.

@@ -624,3 +624,83 @@ fn the_trust_region_keeps_hallucinated_states_near_the_data() {
         ));
     }
 }
+
+/// Δs = a, with an epistemic std equal to the distance from the data at 0 (as an ensemble's
+/// grows away from its data), noise 1 and a target scale of 1.
+struct Spreading;
+
+impl Model for Spreading {
+    fn name(&self) -> &'static str {
+        "spreading"
+    }
+    fn input_dim(&self) -> Option<usize> {
+        Some(2)
+    }
+    fn output_dim(&self) -> Option<usize> {
+        Some(1)
+    }
+    fn output_scale(&self) -> Option<&[f64]> {
+        Some(&[1.0])
+    }
+    fn fit(&mut self, _: Samples<'_>) -> Result<FitReport> {
+        Ok(FitReport::default())
+    }
+    fn predict_into(&self, inputs: &[f64], out: &mut Prediction) -> Result<()> {
+        let n = inputs.len() / 2;
+        out.resize(n, 1);
+        for (i, x) in inputs.chunks_exact(2).enumerate() {
+            out.mean[i] = x[1];
+            out.epistemic_std[i] = x[0].abs();
+            out.aleatoric_std[i] = 1.0;
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn the_sigma_cap_makes_going_further_worth_no_more() {
+    let score = |cap: Option<f64>| {
+        let config = MpcConfig {
+            icem: IcemConfig {
+                horizon: 3,
+                population: 40,
+                elites: 4,
+                iterations: 2,
+                ..Default::default()
+            },
+            sigma_cap: cap,
+            ..Default::default()
+        };
+        let mut mpc = Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 4).unwrap();
+        // Full actions reach states 0, 1, 2; half actions 0, 0.5, 1.
+        mpc.evaluate(
+            &Spreading,
+            &[1.0],
+            &[0.0],
+            &[1.0, 1.0, 1.0, 0.5, 0.5, 0.5],
+            Objective::InformationGain,
+        )
+        .unwrap()
+    };
+    let free = score(None);
+    let gain = |s: f64| 0.5 * (1.0 + s * s).ln();
+    assert!(
+        (free[0] - (gain(1.0) + gain(2.0))).abs() < 1e-12,
+        "{free:?}"
+    );
+    assert!(free[0] > free[1], "{free:?}");
+    // Capped at half a target std, both candidates leave the data as far as counts.
+    let capped = score(Some(0.5));
+    assert_eq!(capped[0], capped[1]);
+    assert!((capped[0] - 2.0 * gain(0.5)).abs() < 1e-12, "{capped:?}");
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let config = MpcConfig {
+            sigma_cap: Some(bad),
+            ..Default::default()
+        };
+        assert!(matches!(
+            Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 0),
+            Err(Error::InvalidOption { .. })
+        ));
+    }
+}

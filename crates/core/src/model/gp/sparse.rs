@@ -372,6 +372,10 @@ impl Model for SparseGaussianProcess {
             .map(|f| (f.input_norm.mean(), f.input_norm.scale()))
     }
 
+    fn output_scale(&self) -> Option<&[f64]> {
+        self.fitted.as_ref().map(|f| f.target_norm.scale())
+    }
+
     fn fit(&mut self, data: Samples<'_>) -> Result<FitReport> {
         let start = Instant::now();
         let gp = &self.config.gp;
