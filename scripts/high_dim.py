@@ -5,6 +5,8 @@ returns on the shipped tasks.
     .venv/bin/python scripts/high_dim.py run Reacher-v5 --strategies opax,random --seeds 0-4 \\
         --episodes 15 [--cell NAME] [--set KEY=VALUE ...]
     .venv/bin/python scripts/high_dim.py table            # every cell run so far
+    .venv/bin/python scripts/high_dim.py diagnose Reacher-v5 --seed 0   # where each explored
+    .venv/bin/python scripts/high_dim.py cost             # seconds per episode, both cores
 
 ``run`` explores with ``rfx.compare`` (two worker processes, one engine thread each) on the
 foreign-system preset with the ``--set`` overrides (dotted keys, TOML values:
@@ -61,7 +63,8 @@ def run(args) -> None:
     comparison = rfx.compare(env=args.env, strategies=args.strategies.split(","),
                              seeds=seeds(args.seeds), processes=args.processes,
                              episodes=args.episodes, config=config or None)
-    cross = comparison.cross_evaluation()
+    # One strategy has no other strategies' data to be measured on.
+    cross = comparison.cross_evaluation() if len(comparison.by_strategy()) > 1 else None
     runs = []
     for r in comparison.results:
         last = r.episodes[-1]
@@ -81,15 +84,26 @@ def run(args) -> None:
         "cell": cell,
         "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
         "overrides": config,
+        "commit": _commit(),
         "episodes": args.episodes,
         "wall_seconds": time.time() - started,
         "threads": os.environ.get("RAYON_NUM_THREADS"),
         "runs": runs,
-        "cross": cross.to_dict(orient="records"),
+        "cross": [] if cross is None else cross.to_dict(orient="records"),
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{cell}.json").write_text(json.dumps(out, indent=1))
     table_of(out)
+
+
+def _commit() -> str:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def median(values):
@@ -122,6 +136,47 @@ def table_of(out: dict) -> None:
     print()
 
 
+def diagnose(args) -> None:
+    """Per strategy, one run's final per-output held-out error, its model's σ_ep and σ_al on
+    its own data, and percentiles of |observation| over the data: where it went."""
+    import numpy as np
+
+    import rfx
+
+    np.set_printoptions(precision=3, suppress=True, linewidth=120)
+    for strategy in args.strategies.split(","):
+        r = rfx.explore(env=args.env, strategy=strategy, seed=args.seed, episodes=args.episodes,
+                        progress=False, tasks=[])
+        x, y = r.data
+        p = r.model.predict(x)
+        d = y.shape[1]
+        print(f"{args.env} {strategy} seed {args.seed}, {args.episodes} episodes")
+        print("  held-out error per output", r.model_error("eval", per_dim=True)[-1])
+        print("  own data: σ_ep", p.epistemic_std.mean(0), "σ_al", p.aleatoric_std.mean(0))
+        print("  |obs| median", np.median(np.abs(x[:, :d]), axis=0))
+        print("  |obs| p95   ", np.percentile(np.abs(x[:, :d]), 95, axis=0))
+
+
+def cost(args) -> None:
+    """Seconds of each part of an exploration episode (the second one: planned), and of
+    solving the shipped tasks, per system, on all the machine's cores: results/high_dim/cost.json."""
+    import rfx
+
+    out = {}
+    for env in args.envs.split(","):
+        started = time.time()
+        r = rfx.explore(env=env, strategy="opax", seed=0, episodes=2, progress=False)
+        timings = {k: v.tolist() for k, v in r.timings().items()}
+        out[env] = {"timings": timings, "wall": time.time() - started,
+                    "steps": r.config["steps"], "zero_shot_steps": r.config["zero_shot_steps"],
+                    "tasks": r.task_names()}
+        print(env, {k: round(v[1], 2) for k, v in timings.items()}, flush=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "cost.json").write_text(json.dumps(
+        {"threads": os.environ.get("RAYON_NUM_THREADS", "all"), "commit": _commit(),
+         "runs": out}, indent=1))
+
+
 def table(args) -> None:
     for path in sorted(RESULTS.glob("*.json")):
         table_of(json.loads(path.read_text()))
@@ -139,9 +194,17 @@ def main() -> None:
     r.add_argument("--cell")
     r.add_argument("--set", action="append", default=[])
     sub.add_parser("table")
+    c = sub.add_parser("cost")
+    c.add_argument("--envs", default="Reacher-v5,Swimmer-v5,HalfCheetah-v5")
+    g = sub.add_parser("diagnose")
+    g.add_argument("env")
+    g.add_argument("--strategies", default="opax,random")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--episodes", type=int, default=10)
     args = parser.parse_args()
-    os.environ.setdefault("RAYON_NUM_THREADS", "1")
-    {"run": run, "table": table}[args.command](args)
+    if args.command != "cost":
+        os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    {"run": run, "table": table, "diagnose": diagnose, "cost": cost}[args.command](args)
 
 
 if __name__ == "__main__":
