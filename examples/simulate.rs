@@ -1,4 +1,4 @@
-//! Rolls both built-in systems out under a random policy and prints a summary of each.
+//! Rolls every built-in system out under a random policy and prints a summary of each.
 //!
 //! `cargo run --release --example simulate`
 

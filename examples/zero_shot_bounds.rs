@@ -55,6 +55,9 @@ struct Args {
     /// Exploration episodes on the cart-pole.
     #[arg(long, default_value_t = 10)]
     cartpole_episodes: usize,
+    /// Exploration episodes on the arm (`--systems arm`).
+    #[arg(long, default_value_t = 10)]
+    arm_episodes: usize,
 }
 
 /// One zero-shot run's measurements.
@@ -78,6 +81,7 @@ fn main() -> rfx::Result<()> {
         let episodes = match env {
             EnvKind::Pendulum => args.pendulum_episodes,
             EnvKind::CartPole => args.cartpole_episodes,
+            EnvKind::Arm => args.arm_episodes,
         };
         let mut config = preset(
             env,

@@ -41,7 +41,7 @@ pub enum Command {
     /// Roll a built-in system out under a fixed policy and print a summary.
     #[command(allow_negative_numbers = true)]
     Simulate {
-        /// The system: pendulum or cartpole.
+        /// The system: pendulum, cartpole or arm.
         #[arg(long, default_value = "pendulum")]
         env: EnvKind,
         /// The policy: random (uniform actions) or zero.
@@ -329,7 +329,7 @@ impl RlSettings {
 /// The settings `explore` and `compare` share.
 #[derive(clap::Args)]
 pub struct Settings {
-    /// The system: pendulum or cartpole.
+    /// The system: pendulum, cartpole or arm.
     #[arg(long, default_value = "pendulum")]
     pub env: EnvKind,
     /// The settings to start from: default (spends planning compute to save episodes) or
@@ -346,7 +346,8 @@ pub struct Settings {
     #[arg(long, value_parser = unsigned::<usize>)]
     pub steps: Option<usize>,
     /// The zero-shot task whose reward hucrl explores on (the pendulum's swing-up or
-    /// keep-down, the cart-pole's balance or swing-up); compare gives it to hucrl only.
+    /// keep-down, the cart-pole's balance or swing-up, the arm's reach or hold); compare gives
+    /// it to hucrl only.
     #[arg(long, value_name = "TASK")]
     pub exploration_task: Option<String>,
     /// Solve the zero-shot tasks every N episodes (and after the last; 0: never)

@@ -64,7 +64,7 @@ fn unknown_names_are_rejected_with_the_choices() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("unknown environment 'acrobot'; valid choices: pendulum, cartpole"),
+        err.contains("unknown environment 'acrobot'; valid choices: pendulum, cartpole, arm"),
         "{err}"
     );
     let out = rfx(&["simulate", "--policy", "smart"]);

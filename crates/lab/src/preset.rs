@@ -30,7 +30,8 @@ rfx_core::name_enum! {
         /// looks and for reproducing the results made with it. iCEM with 100 candidates
         /// decaying over 3 iterations and horizon 15 while exploring, 200 candidates and 4
         /// iterations with horizon 20 for the zero-shot tasks (a swing-up needs the longer
-        /// search), a 5 × 2×64 ensemble; the cart-pole's horizons are 30 and 50 steps.
+        /// search), a 5 × 2×64 ensemble; the cart-pole's horizons are 30 and 50 steps, the
+        /// arm's 30 and 40.
         Fast => "fast",
     }
 }
@@ -46,13 +47,23 @@ impl Preset {
         seed: u64,
     ) -> ExplorerConfig {
         let mut config = common(strategy, model, episodes, seed);
-        // The cart-pole steps at dt = 0.02 s against the pendulum's 0.05 s: its horizons look
-        // as far ahead in seconds (0.6 s exploring, 1 s for the tasks, whose swing-up reward
-        // is sparse in time and whose balance reward is 0/1, so a short look-ahead sees only
-        // ties).
-        if env == EnvKind::CartPole {
-            config.mpc.icem.horizon = 30;
-            config.zero_shot_mpc.icem.horizon = 50;
+        match env {
+            EnvKind::Pendulum => {}
+            // The cart-pole steps at dt = 0.02 s against the pendulum's 0.05 s: its horizons
+            // look as far ahead in seconds (0.6 s exploring, 1 s for the tasks, whose swing-up
+            // reward is sparse in time and whose balance reward is 0/1, so a short look-ahead
+            // sees only ties).
+            EnvKind::CartPole => {
+                config.mpc.icem.horizon = 30;
+                config.zero_shot_mpc.icem.horizon = 50;
+            }
+            // The arm steps at 0.02 s too: 0.6 s exploring, 0.8 s for the tasks, whose
+            // rewards are dense (a distance, an angle error), so that the plan sees most of a
+            // move across the workspace (about 1 s at full torque).
+            EnvKind::Arm => {
+                config.mpc.icem.horizon = 30;
+                config.zero_shot_mpc.icem.horizon = 40;
+            }
         }
         if self == Preset::Default {
             config.mpc.reward = ExplorationReward::Variance;
@@ -185,6 +196,22 @@ mod tests {
         assert_eq!(foreign(1.0, None, 0).mpc.icem.horizon, 5);
         assert_eq!(foreign(1e-4, Some(500), 0).mpc.icem.horizon, 50);
         assert_eq!(foreign(f64::NAN, Some(500), 0).steps, 500);
+    }
+
+    #[test]
+    fn every_builtin_system_looks_0_5_to_0_75_s_ahead_while_exploring() {
+        for env in EnvKind::ALL {
+            let dt = env.make().map(|s| s.dt()).unwrap_or(f64::NAN);
+            for preset in Preset::ALL {
+                let c = preset.config(env, Strategy::Opax, ModelKind::Ensemble, 10, 0);
+                let seconds = c.mpc.icem.horizon as f64 * dt;
+                assert!(
+                    (0.5..=0.75 + 1e-9).contains(&seconds),
+                    "{env} {preset}: {seconds}"
+                );
+                assert!(c.zero_shot_mpc.icem.horizon >= c.mpc.icem.horizon, "{env}");
+            }
+        }
     }
 
     fn layer(key: &str, value: serde_json::Value) -> Layer {

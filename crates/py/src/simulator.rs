@@ -5,7 +5,7 @@ use std::sync::Mutex;
 
 use pyo3::prelude::*;
 use rfx_core::{System, Task};
-use rfx_sim::{CartPoleConfig, EnvKind, PendulumConfig};
+use rfx_sim::{ArmConfig, CartPoleConfig, EnvKind, PendulumConfig};
 
 use crate::{conv, errors, settings};
 
@@ -62,6 +62,7 @@ impl Env {
                 &CartPoleConfig::default(),
                 config,
             )?),
+            EnvKind::Arm => Config::Arm(settings::merged("arm", &ArmConfig::default(), config)?),
         };
         let system = Mutex::new(config.build().map_err(errors::sim)?);
         Ok(Env {
@@ -84,6 +85,7 @@ impl Env {
         match &self.config {
             Config::Pendulum(c) => settings::to_json("pendulum", c),
             Config::CartPole(c) => settings::to_json("cartpole", c),
+            Config::Arm(c) => settings::to_json("arm", c),
         }
     }
 

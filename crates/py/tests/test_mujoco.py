@@ -28,7 +28,11 @@ def test_reacher_explores_two_short_episodes_and_measures_its_model():
     # The model maps (10 observations, 2 actions) to 10 state changes.
     mean, epistemic, aleatoric = r.model.predict(np.zeros((3, 12)))
     assert mean.shape == epistemic.shape == (3, 10)
-    assert np.all(np.isfinite(mean)) and np.all(epistemic > 0)
+    assert np.all(np.isfinite(mean))
+    # The target's position (outputs 4 and 5) never moves: predicted exactly, with no spread.
+    np.testing.assert_array_equal(mean[:, 4:6], 0.0)
+    np.testing.assert_array_equal(epistemic[:, 4:6], 0.0)
+    assert np.all(np.delete(epistemic, [4, 5], axis=1) > 0)
     # The shipped task was solved on the model and scored by the environment's reward,
     # which is below 0 (a distance and a control cost).
     assert r.task_names() == ["reach"]

@@ -14,4 +14,4 @@ def test_version_matches_the_workspace():
 
 
 def test_environments_are_the_built_in_ones():
-    assert rfx.environments() == ["pendulum", "cartpole"]
+    assert rfx.environments() == ["pendulum", "cartpole", "arm"]

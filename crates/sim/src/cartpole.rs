@@ -320,6 +320,7 @@ pub fn track_impact(state: [f64; 4], limit: f64, half_length: f64) -> [f64; 4] {
 fn build(p: &CartPoleParams, substeps: usize) -> Result<Chain> {
     let cart = LinkSpec {
         dof: Dof::Slider,
+        anchor: [0.0, 0.0],
         mass: p.cart_mass,
         com: [0.0, 0.0],
         // The slider locks the cart's rotation; any positive inertia will do.
@@ -329,6 +330,7 @@ fn build(p: &CartPoleParams, substeps: usize) -> Result<Chain> {
     let l = p.half_length;
     let pole = LinkSpec {
         dof: Dof::Hinge,
+        anchor: [0.0, 0.0],
         mass: p.pole_mass,
         com: [0.0, l],
         inertia: p.pole_mass * (2.0 * l) * (2.0 * l) / 12.0,

@@ -4,12 +4,14 @@
 //!   [`PendulumKeepDown`]);
 //! - [`CartPole`]: Gymnasium's cart-pole with a continuous force (tasks [`CartPoleBalance`],
 //!   [`CartPoleSwingUp`]);
+//! - [`Arm`]: a planar two-link arm, MuJoCo's reacher without its armature (tasks [`ArmReach`],
+//!   [`ArmHold`]);
 //! - [`ode`]: the same dynamics as analytic ODEs, the oracles the rapier worlds are tested
 //!   against;
 //! - options every system shares: [`ObservationNoise`], [`Randomization`] of physical
 //!   parameters at reset, and a bounded disturbance input ([`rfx_core::Disturbable`]).
 //!
-//! Both systems use rapier's reduced-coordinate (multibody) joints: they keep energy and never
+//! All three use rapier's reduced-coordinate (multibody) joints: they keep energy and never
 //! drift apart at these time steps, unlike impulse joints.
 //!
 //! # Example
@@ -25,6 +27,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod arm;
 pub mod cartpole;
 pub mod error;
 pub mod noise;
@@ -36,10 +39,13 @@ pub mod tasks;
 pub mod truth;
 mod world;
 
+pub use arm::{Arm, ArmConfig, ArmParams, ArmStart};
 pub use cartpole::{CartPole, CartPoleConfig, CartPoleParams, CartPoleStart, TrackMode};
 pub use error::{Error, Result};
 pub use noise::ObservationNoise;
 pub use pendulum::{Pendulum, PendulumConfig, PendulumParams, PendulumStart};
 pub use randomize::{Multiplier, Randomization};
 pub use systems::{EnvKind, SystemConfig};
-pub use tasks::{CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp};
+pub use tasks::{
+    ArmHold, ArmReach, CartPoleBalance, CartPoleSwingUp, PendulumKeepDown, PendulumSwingUp,
+};

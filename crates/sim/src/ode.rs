@@ -4,6 +4,7 @@
 //! written independently of the physics engine, in `f64`, with small RK4 sub-steps so their
 //! own integration error is negligible (≈1e-10 per step at the default 20 sub-steps).
 
+use crate::arm::ArmParams;
 use crate::cartpole::CartPoleParams;
 use crate::pendulum::PendulumParams;
 
@@ -135,6 +136,96 @@ impl CartPoleOde {
     }
 }
 
+/// The two-link arm as an ODE in `(q1, q2, q̇1, q̇2)` (q2 relative to link 1), the standard
+/// two-link manipulator equations for rods with their centres of mass at `c_i = l_i / 2`:
+/// ```text
+/// M(q) q̈ + C(q, q̇) q̇ + B q̇ + G(q) = τ
+/// M11 = I1 + I2 + m1 c1² + m2 (l1² + c2² + 2 l1 c2 cos q2)
+/// M12 = I2 + m2 (c2² + l1 c2 cos q2),  M22 = I2 + m2 c2²
+/// C(q, q̇) q̇ = h (−2 q̇1 q̇2 − q̇2², q̇1²),  h = m2 l1 c2 sin q2
+/// G = g (m1 c1 cos q1 + m2 (l1 cos q1 + c2 cos(q1 + q2)), m2 c2 cos(q1 + q2))
+/// ```
+/// with `B = diag(damping)` and gravity along −y. `inertias` are the `I_i` about the centres
+/// of mass, `m_i l_i² / 12` for uniform rods ([`ArmOde::new`]); they are fields so that a test
+/// can show that a wrong inertia is caught.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmOde {
+    /// Physical parameters (`dt` is the step length).
+    pub params: ArmParams,
+    /// Rotational inertia of each link about its centre of mass (kg·m²).
+    pub inertias: [f64; 2],
+    /// RK4 sub-steps per `dt`.
+    pub substeps: usize,
+}
+
+impl ArmOde {
+    /// The oracle for `params` (uniform rods) with 20 RK4 sub-steps per step.
+    pub fn new(params: ArmParams) -> Self {
+        let [l1, l2] = params.lengths;
+        let [m1, m2] = params.masses;
+        ArmOde {
+            params,
+            inertias: [m1 * l1 * l1 / 12.0, m2 * l2 * l2 / 12.0],
+            substeps: 20,
+        }
+    }
+
+    /// The mass matrix `(M11, M12, M22)` at elbow angle `q2`.
+    pub fn mass_matrix(&self, q2: f64) -> [f64; 3] {
+        let p = &self.params;
+        let [l1, l2] = p.lengths;
+        let [m1, m2] = p.masses;
+        let [i1, i2] = self.inertias;
+        let (c1, c2) = (l1 / 2.0, l2 / 2.0);
+        let k = m2 * l1 * c2 * q2.cos();
+        let m22 = i2 + m2 * c2 * c2;
+        [
+            i1 + m1 * c1 * c1 + m22 + m2 * l1 * l1 + 2.0 * k,
+            m22 + k,
+            m22,
+        ]
+    }
+
+    /// `(q̇1, q̇2, q̈1, q̈2)` at `state` under joint torques `torque` (N·m).
+    pub fn derivative(&self, state: &[f64; 4], torque: [f64; 2]) -> [f64; 4] {
+        let p = &self.params;
+        let [l1, l2] = p.lengths;
+        let [m1, m2] = p.masses;
+        let [q1, q2, v1, v2] = *state;
+        let (c1, c2) = (l1 / 2.0, l2 / 2.0);
+        let [a, b, d] = self.mass_matrix(q2);
+        let h = m2 * l1 * c2 * q2.sin();
+        let g2 = p.gravity * m2 * c2 * (q1 + q2).cos();
+        let g1 = p.gravity * (m1 * c1 + m2 * l1) * q1.cos() + g2;
+        let r1 = torque[0] + h * (2.0 * v1 * v2 + v2 * v2) - p.damping[0] * v1 - g1;
+        let r2 = torque[1] - h * v1 * v1 - p.damping[1] * v2 - g2;
+        let det = a * d - b * b;
+        [v1, v2, (d * r1 - b * r2) / det, (a * r2 - b * r1) / det]
+    }
+
+    /// Integrates one step of `dt` under constant `torque`, then clips the speeds to
+    /// `±max_speed` as the simulator does.
+    pub fn step(&self, state: [f64; 4], torque: [f64; 2]) -> [f64; 4] {
+        let n = self.substeps.max(1);
+        let h = self.params.dt / n as f64;
+        let [q1, q2, v1, v2] = (0..n).fold(state, |y, _| rk4(y, h, |s| self.derivative(s, torque)));
+        let s = self.params.max_speed;
+        [q1, q2, v1.clamp(-s, s), v2.clamp(-s, s)]
+    }
+
+    /// Mechanical energy `½ q̇ᵀ M(q) q̇` plus the potential (zero at the shoulder's height).
+    pub fn energy(&self, state: &[f64; 4]) -> f64 {
+        let p = &self.params;
+        let [l1, l2] = p.lengths;
+        let [m1, m2] = p.masses;
+        let [q1, q2, v1, v2] = *state;
+        let [a, b, d] = self.mass_matrix(q2);
+        let kinetic = 0.5 * (a * v1 * v1 + 2.0 * b * v1 * v2 + d * v2 * v2);
+        let height2 = l1 * q1.sin() + l2 / 2.0 * (q1 + q2).sin();
+        kinetic + p.gravity * (m1 * l1 / 2.0 * q1.sin() + m2 * height2)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,6 +255,36 @@ mod tests {
         let d = ode.derivative(&[0.4, 0.0], 1.5);
         let gym = 3.0 * 10.0 / 2.0 * 0.4f64.sin() + 3.0 * 1.5;
         assert!((d[1] - gym).abs() < 1e-12);
+    }
+
+    #[test]
+    fn arm_matches_the_textbook_stretched_inertia_and_decouples_without_coupling() {
+        // Stretched (q2 = 0) the arm is one rod of two parts: M11 is its inertia about the
+        // shoulder, m1 l1²/3 + m2 l2²/12 + m2 (l1 + l2/2)².
+        let ode = ArmOde::new(ArmParams::default());
+        let p = ode.params;
+        let [l1, l2] = p.lengths;
+        let [m1, m2] = p.masses;
+        let [m11, m12, m22] = ode.mass_matrix(0.0);
+        let about_shoulder =
+            m1 * l1 * l1 / 3.0 + m2 * l2 * l2 / 12.0 + m2 * (l1 + l2 / 2.0).powi(2);
+        assert!(
+            (m11 - about_shoulder).abs() < 1e-15,
+            "{m11} vs {about_shoulder}"
+        );
+        assert!((m22 - m2 * l2 * l2 / 3.0).abs() < 1e-15);
+        assert!((m12 - (m22 + m2 * l1 * l2 / 2.0)).abs() < 1e-15);
+        // At rest with no gravity, an elbow torque alone turns the elbow forwards and the
+        // shoulder backwards (the reaction through the coupling).
+        let d = ode.derivative(&[0.3, 0.0, 0.0, 0.0], [0.0, 0.1]);
+        assert!(d[3] > 0.0 && d[2] < 0.0, "{d:?}");
+        // The damped, unforced arm loses energy.
+        let mut s = [0.0, 1.0, 3.0, -2.0];
+        let e0 = ode.energy(&s);
+        for _ in 0..200 {
+            s = ode.step(s, [0.0, 0.0]);
+        }
+        assert!(ode.energy(&s) < 0.5 * e0);
     }
 
     #[test]

@@ -227,6 +227,7 @@ impl Pendulum {
 fn build(p: &PendulumParams, substeps: usize) -> Result<Chain> {
     let rod = LinkSpec {
         dof: Dof::Hinge,
+        anchor: [0.0, 0.0],
         mass: p.mass,
         com: [0.0, p.length / 2.0],
         inertia: p.mass * p.length * p.length / 12.0,

@@ -176,6 +176,107 @@ impl Task for CartPoleSwingUp {
     }
 }
 
+/// Arm reach: bring the fingertip to a fixed point,
+/// `−‖(x, y) − target‖ − control_cost ‖a‖²` with `a` the action in `[−1, 1]²` (MuJoCo's
+/// reacher reward, with a fixed target and a smaller control weight). Zero-shot episodes
+/// start stretched along +x, 0.26 m from the default target.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmReach {
+    /// The point to reach (m), relative to the shoulder.
+    pub target: [f64; 2],
+    /// Weight of `‖a‖²`.
+    pub control_cost: f64,
+}
+
+impl Default for ArmReach {
+    fn default() -> Self {
+        ArmReach {
+            target: [0.0, 0.15],
+            control_cost: 0.01,
+        }
+    }
+}
+
+impl Task for ArmReach {
+    fn name(&self) -> &str {
+        "reach"
+    }
+    fn observation_dim(&self) -> usize {
+        8
+    }
+    fn action_dim(&self) -> usize {
+        2
+    }
+    fn reward_batch(&self, observations: &[f64], actions: &[f64], out: &mut [f64]) -> Result<()> {
+        check_batch(self, observations, actions, out)?;
+        for ((r, o), a) in out
+            .iter_mut()
+            .zip(observations.chunks_exact(8))
+            .zip(actions.chunks_exact(2))
+        {
+            let distance = (o[6] - self.target[0]).hypot(o[7] - self.target[1]);
+            *r = -distance - self.control_cost * unit_squared(a);
+        }
+        Ok(())
+    }
+}
+
+/// Arm hold: reach a joint pose and keep it,
+/// `−(wrap(q1 − q1*)² + wrap(q2 − q2*)²) − speed_cost (q̇1² + q̇2²) − control_cost ‖a‖²`
+/// (the pendulum's form, with `a` the action in `[−1, 1]²`). Zero-shot episodes start
+/// stretched along +x.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmHold {
+    /// The pose `(q1*, q2*)` (rad).
+    pub pose: [f64; 2],
+    /// Weight of the squared joint speeds.
+    pub speed_cost: f64,
+    /// Weight of `‖a‖²`.
+    pub control_cost: f64,
+}
+
+impl Default for ArmHold {
+    fn default() -> Self {
+        ArmHold {
+            pose: [PI / 2.0, -PI / 2.0],
+            speed_cost: 0.01,
+            control_cost: 0.01,
+        }
+    }
+}
+
+impl Task for ArmHold {
+    fn name(&self) -> &str {
+        "hold"
+    }
+    fn observation_dim(&self) -> usize {
+        8
+    }
+    fn action_dim(&self) -> usize {
+        2
+    }
+    fn reward_batch(&self, observations: &[f64], actions: &[f64], out: &mut [f64]) -> Result<()> {
+        check_batch(self, observations, actions, out)?;
+        for ((r, o), a) in out
+            .iter_mut()
+            .zip(observations.chunks_exact(8))
+            .zip(actions.chunks_exact(2))
+        {
+            let e1 = wrap(o[1].atan2(o[0]) - self.pose[0]);
+            let e2 = wrap(o[3].atan2(o[2]) - self.pose[1]);
+            *r = -(e1 * e1 + e2 * e2)
+                - self.speed_cost * (o[4] * o[4] + o[5] * o[5])
+                - self.control_cost * unit_squared(a);
+        }
+        Ok(())
+    }
+}
+
+/// `‖a‖²` of an action clipped to `[−1, 1]` per entry.
+fn unit_squared(a: &[f64]) -> f64 {
+    a.iter().map(|x| x.clamp(-1.0, 1.0).powi(2)).sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -208,6 +309,28 @@ mod tests {
         assert!((swing.reward(&[0.0, 0.0, 1.0, 0.0, 0.0], &[0.0]).unwrap() - 1.0).abs() < 1e-12);
         let hanging = swing.reward(&[0.0, 0.0, -1.0, 0.0, 0.0], &[0.0]).unwrap();
         assert!((hanging - (-4.0f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn arm_rewards_peak_at_targets() {
+        let reach = ArmReach::default();
+        // Fingertip on the target, no action: 0; full action on both joints: −0.02.
+        let on = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.15];
+        assert_eq!(reach.reward(&on, &[0.0, 0.0]).unwrap(), 0.0);
+        assert!((reach.reward(&on, &[1.0, -3.0]).unwrap() + 0.02).abs() < 1e-12);
+        let stretched = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.21, 0.0];
+        let r = reach.reward(&stretched, &[0.0, 0.0]).unwrap();
+        assert!((r + 0.21f64.hypot(0.15)).abs() < 1e-12, "{r}");
+        let hold = ArmHold::default();
+        let pose = [0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.11, 0.1];
+        assert!(hold.reward(&pose, &[0.0, 0.0]).unwrap().abs() < 1e-12);
+        // Stretched: both joints π/2 off; moving at 1 rad/s each costs 0.02 more.
+        let r = hold.reward(&stretched, &[0.0, 0.0]).unwrap();
+        assert!((r + PI * PI / 2.0).abs() < 1e-12, "{r}");
+        let moving = [0.0, 1.0, 0.0, -1.0, 1.0, -1.0, 0.11, 0.1];
+        assert!((hold.reward(&moving, &[0.0, 0.0]).unwrap() + 0.02).abs() < 1e-12);
+        let mut out = [0.0; 2];
+        assert!(reach.reward_batch(&on, &[0.0, 0.0], &mut out).is_err());
     }
 
     #[test]

@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use rfx_core::explore::{EvaluationSet, SigmaMap};
 use rfx_core::{Step, System, Task};
 
+use crate::arm::{Arm, ArmConfig, set_fingertips};
 use crate::cartpole::{CartPole, CartPoleConfig};
 use crate::error::{Error, Result};
 use crate::pendulum::{Pendulum, PendulumConfig};
@@ -27,6 +28,7 @@ impl SystemConfig {
     pub fn evaluation_sets(&self, n: usize, seed: u64) -> Result<Vec<EvaluationSet>> {
         let mut sets = self.kind().evaluation_sets(n, seed);
         for set in &mut sets {
+            self.own_fingertips(&mut set.inputs);
             set.targets = Some(self.true_transitions(&set.inputs)?);
         }
         Ok(sets)
@@ -36,6 +38,7 @@ impl SystemConfig {
     /// transitions on this system, so that the run log shows the model's error beside σ.
     pub fn sigma_map(&self) -> Result<SigmaMap> {
         let mut map = self.kind().sigma_map();
+        self.own_fingertips(&mut map.inputs);
         map.targets = Some(self.true_transitions(&map.inputs)?);
         Ok(map)
     }
@@ -124,6 +127,13 @@ impl SystemConfig {
             .collect()
     }
 
+    /// The kind's points carry the default arm's fingertip: this arm's lengths may differ.
+    fn own_fingertips(&self, inputs: &mut [f64]) {
+        if let SystemConfig::Arm(c) = self {
+            set_fingertips(&c.params, inputs);
+        }
+    }
+
     fn step_each(&self, rows: &[f64], ds: usize, da: usize) -> Result<Vec<f64>> {
         let mut out = Vec::with_capacity(rows.len() / (ds + da) * ds);
         let mut truth = Truth::new(self)?;
@@ -141,6 +151,7 @@ impl SystemConfig {
 enum Truth {
     Pendulum(Pendulum),
     CartPole(CartPole),
+    Arm(Arm),
 }
 
 impl Truth {
@@ -156,14 +167,23 @@ impl Truth {
                 randomization: Randomization::default(),
                 ..c.clone()
             })?),
+            SystemConfig::Arm(c) => Truth::Arm(Arm::new(ArmConfig {
+                noise: None,
+                randomization: Randomization::default(),
+                ..c.clone()
+            })?),
         })
     }
 
-    /// Puts the system at an observation (θ from its cosine and sine).
+    /// Puts the system at an observation (angles from their cosines and sines; the arm's
+    /// fingertip follows from them).
     fn set(&mut self, obs: &[f64]) -> Result<()> {
         match self {
             Truth::Pendulum(p) => p.set_state(obs[1].atan2(obs[0]), obs[2]),
             Truth::CartPole(c) => c.set_state([obs[0], obs[1], obs[3].atan2(obs[2]), obs[4]]),
+            Truth::Arm(a) => {
+                a.set_state([obs[1].atan2(obs[0]), obs[3].atan2(obs[2]), obs[4], obs[5]])
+            }
         }
     }
 
@@ -171,6 +191,7 @@ impl Truth {
         Ok(match self {
             Truth::Pendulum(p) => p.step(action)?,
             Truth::CartPole(c) => c.step(action)?,
+            Truth::Arm(a) => a.step(action)?,
         })
     }
 }

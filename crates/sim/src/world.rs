@@ -27,11 +27,14 @@ impl Dof {
     }
 }
 
-/// One moving body of the chain: its mass, the centre of mass relative to the joint, and the
-/// rotational inertia about the centre of mass.
+/// One moving body of the chain: where its joint sits on the parent, its mass, the centre of
+/// mass relative to the joint, and the rotational inertia about the centre of mass.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct LinkSpec {
     pub dof: Dof,
+    /// The joint's position in the parent's frame (the base's, or the previous link's with its
+    /// origin at that link's joint).
+    pub anchor: [f64; 2],
     pub mass: f64,
     pub com: [f64; 2],
     pub inertia: f64,
@@ -49,7 +52,8 @@ pub(crate) struct Chain {
 }
 
 impl Chain {
-    /// Builds the chain; each link's joint sits at the origin of its parent's frame.
+    /// Builds the chain; each link's joint sits at its `anchor` in the parent's frame and at
+    /// the origin of its own.
     pub fn new(gravity: f64, dt: f64, substeps: usize, links: &[LinkSpec]) -> Result<Self> {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, -gravity as Real);
@@ -70,9 +74,16 @@ impl Chain {
                     .additional_mass_properties(props)
                     .can_sleep(false),
             );
+            let anchor = Vector::new(link.anchor[0] as Real, link.anchor[1] as Real);
             let joint: GenericJoint = match link.dof {
-                Dof::Slider => PrismaticJointBuilder::new(Vector::X).build().into(),
-                Dof::Hinge => RevoluteJointBuilder::new().build().into(),
+                Dof::Slider => PrismaticJointBuilder::new(Vector::X)
+                    .local_anchor1(anchor)
+                    .build()
+                    .into(),
+                Dof::Hinge => RevoluteJointBuilder::new()
+                    .local_anchor1(anchor)
+                    .build()
+                    .into(),
             };
             let handle = world
                 .multibody_joints

@@ -232,12 +232,13 @@ fn unknown_names_list_the_choices() {
         CoreError::UnknownName { kind, name, valid } => {
             assert_eq!(*kind, "environment");
             assert_eq!(name, "pendulm");
-            assert_eq!(valid, &["pendulum", "cartpole"]);
+            assert_eq!(valid, &["pendulum", "cartpole", "arm"]);
         }
         other => panic!("{other:?}"),
     }
-    assert!(err.to_string().contains("pendulum, cartpole"));
+    assert!(err.to_string().contains("pendulum, cartpole, arm"));
     assert_eq!("CartPole".parse::<EnvKind>().unwrap(), EnvKind::CartPole);
+    assert_eq!("reacher".parse::<EnvKind>().unwrap(), EnvKind::Arm);
     assert!(matches!(
         "spin".parse::<rfx_lab::simulate::Policy>().unwrap_err(),
         CoreError::UnknownName { kind: "policy", .. }

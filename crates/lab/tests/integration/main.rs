@@ -11,6 +11,7 @@
 mod common;
 
 mod errors;
+mod explore_arm;
 mod explore_default;
 mod explore_pendulum;
 mod model_error;

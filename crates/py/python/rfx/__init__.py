@@ -5,7 +5,7 @@ The engine is written in Rust (``rfx._rfx``); this package is its Python face:
 - :func:`explore` and :func:`compare` run exploration on a built-in system or any Gymnasium
   environment with a continuous action space;
 - :mod:`rfx.envs` has the built-in simulators as Gymnasium environments
-  (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``);
+  (``rfx/Pendulum-v0``, ``rfx/CartPole-v0``, ``rfx/Arm-v0``);
 - :mod:`rfx.models` the models on numpy arrays;
 - :mod:`rfx.tasks` zero-shot tasks written in Python (:class:`Task`), and those shipped for
   Gymnasium's MuJoCo systems;

@@ -2,13 +2,16 @@
 
     env = gymnasium.make("rfx/Pendulum-v0")             # 200-step episodes
     env = rfx.envs.CartPole(task="balance", start="Upright", pole_mass=0.2)
+    env = rfx.envs.Arm(task="hold", start="Random", damping=[0.05, 0.02])
 
 Keyword arguments are the simulator's settings: any field of its ``params`` (``mass``,
 ``length``, ``gravity``, …) directly, and the others (``start``, ``noise``,
 ``randomization``, ``disturbance_bound``, ``substeps``, …) by their names; ``config`` takes a
-whole settings dict. The reward is the chosen task's (``task=``; the pendulum's
-``swing-up``/``keep-down``, the cart-pole's ``swing-up``/``balance``). Observations and
-actions are float64; actions live in ``[-1, 1]`` and are clipped.
+whole settings dict (the arm's per-joint parameters, ``lengths``, ``masses``, ``damping``,
+``max_torque``, are pairs). The reward is the chosen task's (``task=``; the pendulum's
+``swing-up``/``keep-down``, the cart-pole's ``swing-up``/``balance``, the arm's
+``reach``/``hold``). Observations and actions are float64; actions live in ``[-1, 1]`` and
+are clipped.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from rfx import _rfx
 from rfx._settings import settings_json
 from rfx.errors import ConfigError
 
-__all__ = ["Pendulum", "CartPole"]
+__all__ = ["Pendulum", "CartPole", "Arm"]
 
 
 class _RfxEnv(gym.Env):
@@ -116,6 +119,16 @@ class CartPole(_RfxEnv):
     view_half_width = 3.0
 
 
+class Arm(_RfxEnv):
+    """A planar two-link arm (a reacher) on two rapier hinges, horizontal; starts stretched
+    along +x by default. Observation ``(cos q1, sin q1, cos q2, sin q2, q̇1, q̇2, x, y)``, two
+    joint torques."""
+
+    kind = "arm"
+    default_task = "reach"
+    view_half_width = 0.25
+
+
 def _draw(bodies, half_width: float, size: int = 400) -> np.ndarray:
     """The bodies as filled boxes on a white square, x to the right and z up."""
     frame = np.full((size, size, 3), 255, dtype=np.uint8)
@@ -137,3 +150,4 @@ def _draw(bodies, half_width: float, size: int = 400) -> np.ndarray:
 
 gym.register(id="rfx/Pendulum-v0", entry_point="rfx.envs:Pendulum", max_episode_steps=200)
 gym.register(id="rfx/CartPole-v0", entry_point="rfx.envs:CartPole", max_episode_steps=200)
+gym.register(id="rfx/Arm-v0", entry_point="rfx.envs:Arm", max_episode_steps=200)

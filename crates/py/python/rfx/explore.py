@@ -8,7 +8,7 @@
     result.model.predict(X)            # the fitted model
     result.to_pandas()                 # one row per episode and evaluation set
 
-``env`` is a built-in name (``"pendulum"``, ``"cartpole"``), an ``rfx.envs`` environment
+``env`` is a built-in name (``"pendulum"``, ``"cartpole"``, ``"arm"``), an ``rfx.envs`` environment
 (with its settings), a Gymnasium id (``"Pendulum-v1"``) or any Gymnasium environment with a
 bounded continuous ``Box`` action space. Settings not given as arguments come from the preset
 of ``rfx explore`` (for a Gymnasium environment, the foreign-system preset: the same planner
@@ -626,8 +626,15 @@ def _layers(config: Any, *dicts: dict) -> list[tuple[str, str, str]]:
 def _builtin(env: Any):
     from rfx.envs import _RfxEnv
 
-    if isinstance(env, str) and env.lower() in _rfx.environments() + ["cart-pole"]:
-        return _rfx.Env(env)
+    if isinstance(env, str):
+        from rfx.errors import ConfigError
+
+        # Any name the engine parses (its aliases too: "cart-pole", "reacher"); anything
+        # else is a Gymnasium id.
+        try:
+            return _rfx.Env(env)
+        except ConfigError:
+            return None
     base = getattr(env, "unwrapped", env)
     if isinstance(base, _RfxEnv):
         return _rfx.Env(base.kind, base.native.config_json())

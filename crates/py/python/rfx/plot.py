@@ -165,15 +165,18 @@ def returns(runs, *, out=None):
 
 
 def _visited(run: Run, up_to: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """(theta, theta_dot) of the states visited up to an episode, for the built-in systems."""
-    layout = {"pendulum": (0, 1, 2), "cartpole": (2, 3, 4)}.get(run.system)
+    """The σ map's coordinates of the states visited up to an episode, for the built-in
+    systems: (theta, theta_dot) for the pendulum and the cart-pole, (q1, q2) for the arm."""
+    layout = {"pendulum": (0, 1, 2), "cartpole": (2, 3, 4), "arm": (0, 1, None)}.get(run.system)
     if layout is None:
         return None
     c, s, w = layout
     obs = np.array([m["observation"] for m in run.messages("/trajectory") if m["episode"] <= up_to])
     if obs.size == 0:
         return None
-    return np.arctan2(obs[:, s], obs[:, c]), obs[:, w]
+    angle = np.arctan2(obs[:, s], obs[:, c])
+    # The arm's map is over its two joint angles, the second from columns 2 and 3.
+    return (angle, obs[:, w]) if w is not None else (angle, np.arctan2(obs[:, 3], obs[:, 2]))
 
 
 def _log_range(grids: list[np.ndarray]) -> tuple[float, float]:

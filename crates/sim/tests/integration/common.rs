@@ -1,7 +1,7 @@
 //! Helpers shared by the rfx-sim integration tests: the simulators at a given number of
 //! physics sub-steps per control step.
 
-use rfx_sim::{CartPole, CartPoleConfig, Pendulum, PendulumConfig};
+use rfx_sim::{Arm, ArmConfig, ArmParams, CartPole, CartPoleConfig, Pendulum, PendulumConfig};
 
 /// The default pendulum with `substeps` physics sub-steps per control step.
 pub fn pendulum(substeps: usize) -> Pendulum {
@@ -17,6 +17,16 @@ pub fn cartpole(substeps: usize) -> CartPole {
     CartPole::new(CartPoleConfig {
         substeps,
         ..CartPoleConfig::swing_up()
+    })
+    .unwrap()
+}
+
+/// The arm with `params` and `substeps` physics sub-steps per control step.
+pub fn arm(substeps: usize, params: ArmParams) -> Arm {
+    Arm::new(ArmConfig {
+        params,
+        substeps,
+        ..Default::default()
     })
     .unwrap()
 }

@@ -3,10 +3,10 @@
 //! rapier's symplectic integrator does not drift: its energy error oscillates with an
 //! amplitude of order `dt·k⁻¹` and stays bounded over thousands of steps.
 
-use crate::common::{cartpole, pendulum};
+use crate::common::{arm, cartpole, pendulum};
 use rfx_core::System;
-use rfx_sim::ode::{CartPoleOde, PendulumOde};
-use rfx_sim::{CartPoleParams, Pendulum, PendulumConfig, PendulumParams};
+use rfx_sim::ode::{ArmOde, CartPoleOde, PendulumOde};
+use rfx_sim::{ArmParams, CartPoleParams, Pendulum, PendulumConfig, PendulumParams};
 
 /// Largest energy error of the unforced pendulum in steps `0..200` and `200..2000`.
 fn pendulum_energy_error(substeps: usize, theta: f64, speed: f64) -> (f64, f64) {
@@ -137,4 +137,70 @@ fn cartpole_energy_drift_is_first_order() {
         "drift {coarse} vs {fine} is not first order"
     );
     assert!(fine < 0.05, "{fine}");
+}
+
+/// Largest relative energy error of the undamped, unforced arm over `steps` steps.
+fn arm_energy_error(substeps: usize, state: [f64; 4], steps: usize) -> f64 {
+    let p = ArmParams {
+        damping: [0.0, 0.0],
+        ..Default::default()
+    };
+    let mut sim = arm(substeps, p);
+    let ode = ArmOde::new(p);
+    sim.set_state(state).unwrap();
+    let e0 = ode.energy(&sim.state().unwrap());
+    let mut worst: f64 = 0.0;
+    for _ in 0..steps {
+        sim.step(&[0.0, 0.0]).unwrap();
+        worst = worst.max((ode.energy(&sim.state().unwrap()) - e0).abs());
+    }
+    worst / e0
+}
+
+#[test]
+fn arm_keeps_its_energy_without_damping_or_torque() {
+    // The free arm's energy is all kinetic, ½ q̇ᵀ M(q) q̇: it is conserved only if rapier's mass
+    // matrix is the oracle's. rapier's semi-implicit Coriolis term makes the error first order
+    // in the sub-step, as for the cart-pole: over 500 steps (10 s) it is below 3 % of the
+    // start's at 32 sub-steps (measured 0.07–2.0 %) and shrinks ≈4× from 8 to 32 sub-steps.
+    for state in [
+        [0.5, 1.0, 2.0, -3.0],
+        [0.0, 0.3, 1.0, 0.0],
+        [-2.0, 2.5, -1.0, 4.0],
+    ] {
+        let coarse = arm_energy_error(8, state, 500);
+        let fine = arm_energy_error(32, state, 500);
+        println!(
+            "arm from {state:?}: energy error over 10 s {:.2} % (8 sub-steps), {:.2} % (32)",
+            100.0 * coarse,
+            100.0 * fine
+        );
+        assert!(fine < 0.03, "energy error {fine} of the start's");
+        assert!(coarse / fine > 3.0, "{coarse} vs {fine} is not first order");
+    }
+}
+
+#[test]
+fn arm_damping_removes_energy_as_the_oracle_does() {
+    // With the default damping the unforced arm's energy decays; after 1 s the simulator's
+    // and the oracle's energies agree to 2 % of the start's at 16 sub-steps (the damping's
+    // share of the decay is what a wrong damping coefficient or sign would break).
+    let p = ArmParams::default();
+    let mut sim = arm(16, p);
+    let ode = ArmOde::new(p);
+    let mut s = [0.5, 1.0, 2.0, -3.0];
+    sim.set_state(s).unwrap();
+    let e0 = ode.energy(&s);
+    let mut last = e0;
+    for step in 1..=50 {
+        sim.step(&[0.0, 0.0]).unwrap();
+        s = ode.step(s, [0.0, 0.0]);
+        let e = ode.energy(&sim.state().unwrap());
+        assert!(e < last, "energy rose at step {step}: {last} -> {e}");
+        last = e;
+    }
+    let expected = ode.energy(&s);
+    println!("damped arm: energy {e0:.4e} -> {last:.4e} J (oracle {expected:.4e})");
+    assert!(last < 0.7 * e0, "{e0} -> {last}");
+    assert!((last - expected).abs() < 0.02 * e0, "{last} vs {expected}");
 }

@@ -14,13 +14,15 @@ fn rollout(env: EnvKind, steps: usize) -> (Vec<f64>, Vec<f64>) {
     let mut obs = system.reset(1).unwrap();
     let (mut inputs, mut deltas) = (Vec::new(), Vec::new());
     for _ in 0..steps {
-        let a = [rng.random_range(-1.0..=1.0)];
+        let a: Vec<f64> = (0..system.action_dim())
+            .map(|_| rng.random_range(-1.0..=1.0))
+            .collect();
         let step = system.step(&a).unwrap();
         if step.terminated {
             break;
         }
         inputs.extend(&obs);
-        inputs.extend(a);
+        inputs.extend(&a);
         deltas.extend(step.observation.iter().zip(&obs).map(|(n, o)| n - o));
         obs = step.observation;
     }
@@ -59,7 +61,8 @@ fn the_truth_has_the_same_bits_with_any_thread_count() {
         };
         let one = on(1);
         // One Δs per point: the observation's width (the input's minus the action).
-        assert_eq!(one.len(), sets[1].inputs.len() - 1500);
+        let da = env.make().unwrap().action_dim();
+        assert_eq!(one.len(), sets[1].inputs.len() - 1500 * da);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&one), bits(&on(2)), "{env}");
         assert_eq!(bits(&one), bits(&on(3)), "{env}");
@@ -110,11 +113,12 @@ fn the_executed_actions_run_open_loop_return_the_episodes_windows() {
             let mut obs = system.reset(2).unwrap();
             let (mut starts, mut actions, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
             let mut terminated = false;
+            let da = system.action_dim();
             for _ in 0..60 {
-                let a = [rng.random_range(-1.0..=1.0)];
+                let a: Vec<f64> = (0..da).map(|_| rng.random_range(-1.0..=1.0)).collect();
                 rewards.push(task.reward(&obs, &a).unwrap());
                 starts.extend(&obs);
-                actions.push(a[0]);
+                actions.extend(&a);
                 let step = system.step(&a).unwrap();
                 obs = step.observation;
                 if step.terminated {
@@ -129,7 +133,9 @@ fn the_executed_actions_run_open_loop_return_the_episodes_windows() {
             // The plan at step t is what was executed from t on (zeros past the episode's end,
             // never reached: the truth terminates where the episode did).
             let plans: Vec<f64> = (0..n)
-                .flat_map(|t| (t..t + H).map(|k| actions.get(k).copied().unwrap_or(0.0)))
+                .flat_map(|t| {
+                    (t * da..(t + H) * da).map(|k| actions.get(k).copied().unwrap_or(0.0))
+                })
                 .collect();
             let ds = system.observation_dim();
             let open = config
@@ -173,6 +179,12 @@ fn the_sigma_map_carries_the_truth_of_its_grid() {
         let d = truth.len() / rows;
         assert_eq!(truth.len(), rows * d, "{env}: one Δs per grid point");
         assert_eq!(d, env.make().unwrap().observation_dim(), "{env}");
+        if env == EnvKind::Arm {
+            // At rest with no torque and no gravity, the arm stays put everywhere.
+            let worst = truth.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            assert!(worst < 1e-5, "{env}: {worst}");
+            continue;
+        }
         // Hanging at rest (θ = π, θ̇ = 0, no action) stays put; horizontal at rest falls.
         let at = |i: usize, j: usize| &truth[(j * map.x.len() + i) * d..][..d];
         let (hanging, horizontal, still) = (map.x.len() - 1, 3 * (map.x.len() - 1) / 4, 20);
@@ -184,5 +196,35 @@ fn the_sigma_map_carries_the_truth_of_its_grid() {
         assert!(worst < 1e-4, "{env}: {:?}", at(hanging, still));
         let speed = at(horizontal, still)[d - 1];
         assert!(speed.abs() > 0.1, "{env}: {:?}", at(horizontal, still));
+    }
+}
+
+#[test]
+fn an_arm_with_other_lengths_gets_its_own_fingertips() {
+    use rfx_sim::{ArmConfig, ArmParams};
+    let config = SystemConfig::Arm(ArmConfig {
+        params: ArmParams {
+            lengths: [0.2, 0.05],
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let p = ArmParams {
+        lengths: [0.2, 0.05],
+        ..Default::default()
+    };
+    for set in config.evaluation_sets(500, 2).unwrap() {
+        for row in set.inputs.chunks_exact(10) {
+            let tip = p.fingertip(row[1].atan2(row[0]), row[3].atan2(row[2]));
+            assert!((row[6] - tip[0]).abs() < 1e-12 && (row[7] - tip[1]).abs() < 1e-12);
+        }
+        // The true fingertip change is the change of the fingertip of these lengths: small
+        // for a step of at most a few rad/s × 0.02 s on a 0.25 m arm.
+        let truth = set.targets.as_deref().unwrap();
+        let worst = truth
+            .chunks_exact(8)
+            .map(|d| d[6].abs().max(d[7].abs()))
+            .fold(0.0, f64::max);
+        assert!(worst < 0.05, "{}: {worst}", set.name);
     }
 }
