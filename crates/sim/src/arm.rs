@@ -7,7 +7,7 @@ use rand::{RngExt, SeedableRng};
 use rfx_core::system::clip_unit_into;
 use rfx_core::{Bounds, Disturbable, Step, System};
 
-use crate::error::{Error, Result, into_core, non_negative, positive};
+use crate::error::{Result, check_shared_options, into_core, non_negative, positive};
 use crate::noise::{NoiseSource, ObservationNoise};
 use crate::pendulum::wrap;
 use crate::randomize::Randomization;
@@ -145,14 +145,14 @@ impl Arm {
     /// Builds the arm, rejecting invalid parameters and options.
     pub fn new(config: ArmConfig) -> Result<Self> {
         config.params.validate()?;
-        config.randomization.validate(false)?;
-        if let Some(noise) = &config.noise {
-            noise.validate(8)?;
-        }
-        non_negative("disturbance_bound", config.disturbance_bound)?;
-        if config.substeps == 0 || config.substeps > 1000 {
-            return Err(Error::invalid("substeps", config.substeps, "1 to 1000"));
-        }
+        check_shared_options(
+            &config.randomization,
+            false,
+            config.noise.as_ref(),
+            8,
+            config.disturbance_bound,
+            config.substeps,
+        )?;
         let params = config.params;
         let chain = build(&params, config.substeps)?;
         Ok(Arm {

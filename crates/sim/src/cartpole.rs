@@ -8,7 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rfx_core::system::clip_unit_into;
 use rfx_core::{Bounds, Disturbable, Error as CoreError, Step, System};
 
-use crate::error::{Error, Result, into_core, non_negative, positive};
+use crate::error::{Result, check_shared_options, into_core, non_negative, positive};
 use crate::noise::{NoiseSource, ObservationNoise};
 use crate::pendulum::wrap;
 use crate::randomize::Randomization;
@@ -162,16 +162,16 @@ impl CartPole {
     /// Builds the cart-pole, rejecting invalid parameters and options.
     pub fn new(config: CartPoleConfig) -> Result<Self> {
         config.params.validate()?;
-        config.randomization.validate(true)?;
-        if let Some(noise) = &config.noise {
-            noise.validate(5)?;
-        }
+        check_shared_options(
+            &config.randomization,
+            true,
+            config.noise.as_ref(),
+            5,
+            config.disturbance_bound,
+            config.substeps,
+        )?;
         if let Some(limit) = config.angle_limit {
             positive("angle_limit", limit)?;
-        }
-        non_negative("disturbance_bound", config.disturbance_bound)?;
-        if config.substeps == 0 || config.substeps > 1000 {
-            return Err(Error::invalid("substeps", config.substeps, "1 to 1000"));
         }
         let params = config.params;
         let chain = build(&params, config.substeps)?;

@@ -57,6 +57,28 @@ pub(crate) fn non_negative(name: &str, value: f64) -> Result<()> {
     }
 }
 
+/// Checks the options every built-in system shares: its parameter randomisation (`slider`:
+/// whether the system has a cart, whose parameters it may randomise), observation noise on
+/// `observation_dim` values, the disturbance bound and the rapier sub-steps (1 to 1000).
+pub(crate) fn check_shared_options(
+    randomization: &crate::randomize::Randomization,
+    slider: bool,
+    noise: Option<&crate::noise::ObservationNoise>,
+    observation_dim: usize,
+    disturbance_bound: f64,
+    substeps: usize,
+) -> Result<()> {
+    randomization.validate(slider)?;
+    if let Some(noise) = noise {
+        noise.validate(observation_dim)?;
+    }
+    non_negative("disturbance_bound", disturbance_bound)?;
+    if substeps == 0 || substeps > 1000 {
+        return Err(Error::invalid("substeps", substeps, "1 to 1000"));
+    }
+    Ok(())
+}
+
 /// Wraps a simulator error raised while stepping into the core error every `System` returns.
 pub(crate) fn into_core(system: &str, e: Error) -> rfx_core::Error {
     match e {

@@ -99,8 +99,20 @@ struct Fitted {
 }
 
 impl Fitted {
-    fn is_constant(&self, j: usize) -> bool {
-        self.constant.get(j).copied().unwrap_or(false)
+    /// Sets the constant outputs of row-major `rows` (`constant.len()` wide) to `value(j)`;
+    /// off the per-element loops, and nothing to do for the usual fit without one.
+    fn fix_constant(&self, rows: &mut [f64], value: impl Fn(usize) -> f64) {
+        let d = self.constant.len();
+        if d == 0 || !self.constant.contains(&true) {
+            return;
+        }
+        for row in rows.chunks_exact_mut(d) {
+            for (j, v) in row.iter_mut().enumerate() {
+                if self.constant[j] {
+                    *v = value(j);
+                }
+            }
+        }
     }
 }
 
@@ -297,15 +309,12 @@ impl Ensemble {
             let spread = member_means.map(|v| (v - mu) * (v - mu)).sum::<f64>() * inv_k;
             let var_sum = (0..k).fold(0.0, |acc, m| acc + variances[m * stride + i]);
             let j = i % d;
+            mean[i] = mu * scale[j] + shift[j];
+            epistemic[i] = spread.sqrt() * scale[j];
             aleatoric[i] = (var_sum * inv_k).sqrt() * scale[j];
-            if fitted.is_constant(j) {
-                mean[i] = shift[j];
-                epistemic[i] = 0.0;
-            } else {
-                mean[i] = mu * scale[j] + shift[j];
-                epistemic[i] = spread.sqrt() * scale[j];
-            }
         }
+        fitted.fix_constant(mean, |j| shift[j]);
+        fitted.fix_constant(epistemic, |_| 0.0);
     }
 }
 
@@ -496,11 +505,15 @@ impl Model for Ensemble {
                     // μ = (1/K) Σ μ̃ₖ(x̃) σ_y + m_y with x̃ = (x − m_x) / σ_x.
                     for (i, g) in jac.iter_mut().enumerate() {
                         let (j, kk) = ((i / din) % dout, i % din);
-                        *g = if fitted.is_constant(j) {
-                            0.0
-                        } else {
-                            *g / k as f64 * y_scale[j] / x_scale[kk]
-                        };
+                        *g = *g / k as f64 * y_scale[j] / x_scale[kk];
+                    }
+                    // Rows of `dout × din`: a constant output's derivatives are zero.
+                    if fitted.constant.contains(&true) {
+                        for (i, g) in jac.iter_mut().enumerate() {
+                            if fitted.constant[(i / din) % dout] {
+                                *g = 0.0;
+                            }
+                        }
                     }
                 },
             );
@@ -544,13 +557,7 @@ impl Model for Ensemble {
                                 mean,
                                 std,
                             });
-                            for row in mean.chunks_exact_mut(dout) {
-                                for (j, m) in row.iter_mut().enumerate() {
-                                    if fitted.is_constant(j) {
-                                        *m = shift[j];
-                                    }
-                                }
-                            }
+                            fitted.fix_constant(mean, |j| shift[j]);
                         },
                     );
             });
