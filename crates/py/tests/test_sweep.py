@@ -121,6 +121,26 @@ def test_a_worker_that_keeps_dying_is_reported_and_the_rest_completes(tmp_path, 
     assert "died 2 times" in result.failed["pendulum-opax-ensemble-s1"]
 
 
+def test_a_run_whose_process_dies_after_writing_its_metrics_is_finished(tmp_path, monkeypatch):
+    # A Ctrl-C (or a kill) landing between the metrics' write and the process's exit: the
+    # run is done and must be in the table, not retried or reported as failed.
+    import rfx._sweep as s
+
+    real = s._run_worker
+
+    def dies_at_exit(out, point, threads, running, lock, stopping):
+        code, err, pid = real(out, point, threads, running, lock, stopping)
+        return (130 if code == 0 else code), err, pid
+
+    monkeypatch.setattr(s, "_run_worker", dies_at_exit)
+    out = tmp_path / "late"
+    result = rfx.sweep(spec(seeds=1), out=out, workers=1, retries=0, progress=False)
+    name = "pendulum-opax-ensemble-s0"
+    assert result.finished == [name] and result.ran == [name] and not result.failed
+    rows = (out / "results.csv").read_text().splitlines()[1:]
+    assert {row.split(",")[0] for row in rows} == {name}
+
+
 def test_ctrl_c_stops_the_sweep_and_keeps_every_finished_run(tmp_path, ctrl_c):
     grid = spec(seeds=4)
     grid["settings"] = dict(SETTINGS, episodes=3, steps=40)

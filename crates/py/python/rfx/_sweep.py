@@ -198,6 +198,18 @@ class _Collector:
             node = f" on node {where['node'][:8]}" if "node" in where else ""
             self.progress.finished(point["name"], record["seconds"], node)
 
+    def finished_on_disk(self, out: Path, point: dict, where: dict) -> bool:
+        """Records ``point`` if its ``metrics.json`` exists. A run is finished once that is
+        written (whole), whatever happens to its process after: a Ctrl-C or a cancel landing
+        between the write and the process's exit must not drop it from the table."""
+        metrics = out / "runs" / point["name"] / "metrics.json"
+        try:
+            record_json = metrics.read_text()
+        except FileNotFoundError:
+            return False
+        self.finish(point, record_json, where)
+        return True
+
     def fail(self, point: dict, reason: str) -> None:
         with self.lock:
             self.failed[point["name"]] = reason
@@ -314,11 +326,9 @@ def _run_local(source: str, spec_json: str, out: Path, todo: list[dict], got: _C
             attempts += 1
             began = time.monotonic()
             code, err, pid = _run_worker(out, point, cpus, running, lock, stopping)
-            if code == 0:
-                metrics = out / "runs" / point["name"] / "metrics.json"
-                got.finish(point, metrics.read_text(), {
-                    "host": socket.gethostname(), "pid": pid,
-                    "wall": time.monotonic() - began})
+            where = {"host": socket.gethostname(), "pid": pid,
+                     "wall": time.monotonic() - began}
+            if got.finished_on_disk(out, point, where):
                 return
             if stopping.is_set():
                 return
@@ -479,8 +489,13 @@ def _run_ray(source: str, spec_json: str, out: Path, todo: list[dict], got: _Col
                 try:
                     record_json, error, where = ray.get(ref)
                 except ray.exceptions.TaskCancelledError:
+                    got.finished_on_disk(out, point, {"wall": time.monotonic()
+                                                      - submitted[point["name"]]})
                     continue
                 except ray.exceptions.RayError as e:
+                    if got.finished_on_disk(out, point, {"wall": time.monotonic()
+                                                         - submitted[point["name"]]}):
+                        continue
                     first = str(e).strip().splitlines()[0] if str(e).strip() else ""
                     got.fail(point, f"{type(e).__name__} after {retries + 1} attempt(s): "
                                     f"{first}")
