@@ -356,22 +356,35 @@ impl Mlp {
     }
 
     /// The training loss `nll + bounds_penalty` on `rows` rows and its gradient with respect
-    /// to every parameter, left in `ws.grads`.
+    /// to every parameter, left in `ws.grads`. With `beta > 0` the gradient is β-NLL's
+    /// (Seitzer et al., 2022): each element's NLL gradient weighted by its predicted variance
+    /// to the power β, the weight held constant, so that points the network calls noisy
+    /// still pull the mean (β = 1: the mean's gradient is the squared error's). The returned
+    /// loss is the unweighted one.
     pub fn loss_and_grad(
         &self,
         x: &[f32],
         y: &[f32],
         rows: usize,
         penalty: f32,
+        beta: f32,
         ws: &mut Workspace,
     ) -> f32 {
         self.forward(x, rows, ws, true);
         let loss = self.nll(y, rows, ws) + self.bounds_penalty(penalty);
-        self.backward(x, y, rows, penalty, ws);
+        self.backward(x, y, rows, penalty, beta, ws);
         loss
     }
 
-    fn backward(&self, x: &[f32], y: &[f32], rows: usize, penalty: f32, ws: &mut Workspace) {
+    fn backward(
+        &self,
+        x: &[f32],
+        y: &[f32],
+        rows: usize,
+        penalty: f32,
+        beta: f32,
+        ws: &mut Workspace,
+    ) {
         let d = self.output_dim;
         let inv_rows = 1.0 / rows.max(1) as f32;
         ws.grads.fill(0.0);
@@ -390,6 +403,7 @@ impl Mlp {
             dims: d,
             min_std: SOFTPLUS_MIN_STD,
             inv_rows,
+            beta,
         });
         if let Some(b) = self.bounds {
             for j in 0..d {

@@ -177,7 +177,8 @@ impl Mpc {
         }
         let n = candidates.len() / per_candidate;
         let mut scores = vec![0.0; n];
-        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
+        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale)
+            .with_action_cost(self.actions.low(), self.actions.high());
         rollout.evaluate(
             model,
             observation,
@@ -224,7 +225,8 @@ impl Mpc {
             });
         }
         self.check_objective(model, objective)?;
-        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale);
+        let mut rollout = Rollout::new(self.strategy, &self.config, ds, da, scale)
+            .with_action_cost(self.actions.low(), self.actions.high());
         let rng = &mut self.rng;
         let plan = self
             .icem

@@ -40,6 +40,12 @@ pub struct MpcConfig {
     /// the same. Off by default (`None`); models that keep no target scaling are not capped.
     /// The hallucinated dynamics μ + β σ_ep η are not capped.
     pub sigma_cap: Option<f64>,
+    /// Weight of an action cost in the exploration reward (the reference implementation's
+    /// `action_cost`): each step's reward loses `action_cost · Σ_j u_j²`, with `u` the action
+    /// rescaled to [-1, 1] by its bounds. It makes the planner pay for sustained full torque,
+    /// which on a system with an unbounded coordinate buys ever faster and ever less useful
+    /// states. Exploration only: a task's reward is its own. Off by default (0).
+    pub action_cost: f64,
 }
 
 impl Default for MpcConfig {
@@ -54,6 +60,7 @@ impl Default for MpcConfig {
             safety: None,
             trust_region: None,
             sigma_cap: None,
+            action_cost: 0.0,
         }
     }
 }
@@ -74,6 +81,13 @@ impl MpcConfig {
         }
         if self.particles == 0 {
             return Err(Error::invalid("particles", 0, "at least 1"));
+        }
+        if !(self.action_cost.is_finite() && self.action_cost >= 0.0) {
+            return Err(Error::invalid(
+                "action_cost",
+                self.action_cost,
+                "a finite number >= 0 (0: no action cost)",
+            ));
         }
         if let Some(safety) = &self.safety {
             safety.validate(None).map_err(|e| e.within("safety"))?;

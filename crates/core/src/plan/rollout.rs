@@ -42,6 +42,8 @@ pub(crate) struct Rollout<'a> {
     widths: Vec<f64>,
     prediction: Prediction,
     members: MemberPredictions,
+    /// Each action's (centre, half-width), for the action cost; empty: no cost.
+    action_box: Vec<(f64, f64)>,
 }
 
 impl<'a> Rollout<'a> {
@@ -68,7 +70,21 @@ impl<'a> Rollout<'a> {
             widths: Vec::new(),
             prediction: Prediction::default(),
             members: MemberPredictions::default(),
+            action_box: Vec::new(),
         }
+    }
+
+    /// Charges the exploration reward [`MpcConfig::action_cost`] for actions, rescaled by
+    /// these bounds (when the cost is set).
+    pub(crate) fn with_action_cost(mut self, low: &[f64], high: &[f64]) -> Self {
+        if self.config.action_cost > 0.0 {
+            self.action_box = low
+                .iter()
+                .zip(high)
+                .map(|(l, h)| (0.5 * (l + h), (0.5 * (h - l)).max(f64::MIN_POSITIVE)))
+                .collect();
+        }
+        self
     }
 
     /// Whether a rollout draws noise: aleatoric samples, ORX's η or PETS's member per row.
@@ -154,8 +170,18 @@ impl<'a> Rollout<'a> {
             let p = &self.prediction;
             match objective {
                 Objective::InformationGain => {
+                    let cost = self.config.action_cost;
                     for (r, score) in self.row_scores.iter_mut().enumerate() {
                         *score += reward.of(p, r, floor, cap.as_deref());
+                        if !self.action_box.is_empty() {
+                            let a = &self.actions[r * da..(r + 1) * da];
+                            let effort: f64 = a
+                                .iter()
+                                .zip(&self.action_box)
+                                .map(|(v, (mid, half))| ((v - mid) / half).powi(2))
+                                .sum();
+                            *score -= cost * effort;
+                        }
                     }
                 }
                 Objective::Task(task) => {

@@ -704,3 +704,54 @@ fn the_sigma_cap_makes_going_further_worth_no_more() {
         ));
     }
 }
+
+#[test]
+fn the_action_cost_charges_exploration_for_effort_in_the_bounds_units() {
+    // Actions in [0, 4]: 2 is no effort, 4 full effort, 3 half.
+    let bounds = || Bounds::new(vec![0.0], vec![4.0]).unwrap();
+    let score = |cost: f64, objective: Objective<'_>| {
+        let config = MpcConfig {
+            icem: IcemConfig {
+                horizon: 3,
+                population: 40,
+                elites: 4,
+                iterations: 2,
+                ..Default::default()
+            },
+            action_cost: cost,
+            ..Default::default()
+        };
+        let mut mpc = Mpc::new(Strategy::Mean, config, 1, bounds(), 4).unwrap();
+        mpc.evaluate(
+            &Spreading,
+            &[1.0],
+            &[0.0],
+            &[4.0, 4.0, 4.0, 3.0, 3.0, 3.0, 2.0, 2.0, 2.0],
+            objective,
+        )
+        .unwrap()
+    };
+    let free = score(0.0, Objective::InformationGain);
+    let charged = score(0.5, Objective::InformationGain);
+    for (i, effort) in [3.0, 0.75, 0.0].into_iter().enumerate() {
+        assert!(
+            (free[i] - charged[i] - 0.5 * effort).abs() < 1e-12,
+            "{free:?} {charged:?}"
+        );
+    }
+    // A task's reward is its own.
+    assert_eq!(
+        score(0.0, Objective::Task(&StayAtZero)),
+        score(0.5, Objective::Task(&StayAtZero))
+    );
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let config = MpcConfig {
+            action_cost: bad,
+            ..Default::default()
+        };
+        assert!(matches!(
+            Mpc::new(Strategy::Mean, config, 1, bounds(), 0),
+            Err(Error::InvalidOption { .. })
+        ));
+    }
+}

@@ -50,6 +50,12 @@ pub struct EnsembleConfig {
     pub init: WeightInit,
     /// Weight of `Σ max − Σ min` of the learned log-variance bounds (default 0.01, PETS).
     pub logvar_penalty: f64,
+    /// β of the β-NLL loss (Seitzer et al., 2022; default 0, the plain Gaussian NLL): each
+    /// point's gradient is weighted by its predicted variance to the power β. The plain NLL
+    /// lets a network call the points it fits worst noise (a joint-limit impact, a contact)
+    /// and stop fitting their mean; β = 1 fits the mean as squared error does, while σ_al is
+    /// still learned. In [0, 1].
+    pub nll_beta: f64,
     /// Continue from the current weights when refitting (default `true`).
     pub warm_start: bool,
     /// Seed of initialisation, bootstrap, batch order and validation split (an explorer
@@ -73,6 +79,7 @@ impl Default for EnsembleConfig {
             variance: VarianceHead::default(),
             init: WeightInit::default(),
             logvar_penalty: 0.01,
+            nll_beta: 0.0,
             warm_start: true,
             seed: 0,
         }
@@ -142,6 +149,13 @@ impl EnsembleConfig {
                 "logvar_penalty",
                 self.logvar_penalty,
                 "a finite number >= 0",
+            ));
+        }
+        if !(self.nll_beta.is_finite() && (0.0..=1.0).contains(&self.nll_beta)) {
+            return Err(Error::invalid(
+                "nll_beta",
+                self.nll_beta,
+                "a number in [0, 1] (0: the plain NLL, 1: the mean fitted as squared error)",
             ));
         }
         Ok(())

@@ -47,6 +47,7 @@ impl Member {
         let mut yb = vec![0.0f32; batch * dout];
         let (lr, wd) = (config.learning_rate as f32, config.weight_decay as f32);
         let penalty = config.logvar_penalty as f32;
+        let beta = config.nll_beta as f32;
         let decay_len = self.net.dense_len();
         let mut steps = 0;
         let mut last_loss = f64::NAN;
@@ -65,7 +66,7 @@ impl Member {
                 gather(data, rows, &mut xb, &mut yb);
                 let loss = self
                     .net
-                    .loss_and_grad(&xb, &yb, rows.len(), penalty, &mut ws);
+                    .loss_and_grad(&xb, &yb, rows.len(), penalty, beta, &mut ws);
                 let nll = loss - self.net.bounds_penalty(penalty);
                 self.opt
                     .step(self.net.params_mut(), &ws.grads, lr, wd, decay_len);

@@ -212,6 +212,8 @@ pub(super) struct HeadGrad<'a> {
     pub(super) dims: usize,
     pub(super) min_std: f32,
     pub(super) inv_rows: f32,
+    /// β-NLL's exponent: each element's gradient is weighted by `exp(β · lv)` (0: plain NLL).
+    pub(super) beta: f32,
 }
 
 impl pulp::WithSimd for HeadGrad<'_> {
@@ -229,6 +231,7 @@ impl pulp::WithSimd for HeadGrad<'_> {
             dims: d,
             min_std,
             inv_rows,
+            beta,
         } = self;
         if d == 0 {
             return;
@@ -243,8 +246,13 @@ impl pulp::WithSimd for HeadGrad<'_> {
                 let (m, lv) = (mean[i], logvar[i]);
                 let res = m - y[i];
                 let precision = fast_exp(-lv);
-                g[j] = res * precision * inv_rows;
-                let dlv = 0.5 * (1.0 - res * res * precision) * inv_rows;
+                let weight = if beta == 0.0 {
+                    inv_rows
+                } else {
+                    fast_exp(beta * lv) * inv_rows
+                };
+                g[j] = res * precision * weight;
+                let dlv = 0.5 * (1.0 - res * res * precision) * weight;
                 g[d + j] = match &mut bounds {
                     Some((b, grads)) => {
                         let (max, min) = (b[j], b[d + j]);

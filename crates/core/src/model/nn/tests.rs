@@ -6,6 +6,19 @@ use rand::SeedableRng;
 
 /// An independent f64 implementation of the loss by plain loops over the flat parameters.
 fn loss_f64(net: &Mlp, params: &[f64], x: &[f64], y: &[f64], rows: usize, pen: f64) -> f64 {
+    weighted_loss_f64(net, params, x, y, rows, pen, &[])
+}
+
+/// As [`loss_f64`], each element's NLL multiplied by a constant weight (none: 1).
+fn weighted_loss_f64(
+    net: &Mlp,
+    params: &[f64],
+    x: &[f64],
+    y: &[f64],
+    rows: usize,
+    pen: f64,
+    weights: &[f64],
+) -> f64 {
     let sp = |v: f64| v.max(0.0) + (-v.abs()).exp().ln_1p();
     let d = net.output_dim();
     let mut total = 0.0;
@@ -36,7 +49,8 @@ fn loss_f64(net: &Mlp, params: &[f64], x: &[f64], y: &[f64], rows: usize, pen: f
                 None => 2.0 * (sp(raw) + SOFTPLUS_MIN_STD as f64).ln(),
             };
             let res = a[j] - y[r * d + j];
-            total += 0.5 * (res * res * (-lv).exp() + lv) + HALF_LN_2PI as f64;
+            let w = weights.get(r * d + j).copied().unwrap_or(1.0);
+            total += w * (0.5 * (res * res * (-lv).exp() + lv) + HALF_LN_2PI as f64);
         }
     }
     let mut loss = total / rows as f64;
@@ -49,6 +63,12 @@ fn loss_f64(net: &Mlp, params: &[f64], x: &[f64], y: &[f64], rows: usize, pen: f
 }
 
 fn check_gradient(head: VarianceHead) {
+    check_weighted_gradient(head, 0.0);
+}
+
+/// The backward pass against central differences of the f64 loss, each element's NLL
+/// weighted by `exp(beta · lv)` at the current parameters, held constant (β-NLL).
+fn check_weighted_gradient(head: VarianceHead, beta: f32) {
     let mut rng = StdRng::seed_from_u64(3);
     let mut net = Mlp::new(3, &[6, 5], 2, head, &mut rng).unwrap();
     if let Some(b) = net.bounds_offset() {
@@ -67,12 +87,23 @@ fn check_gradient(head: VarianceHead) {
     let y: Vec<f32> = (0..rows * 2).map(|_| rng.random_range(-1.5..1.5)).collect();
     let pen = 0.01;
     let mut ws = Workspace::new(&net, rows);
-    let loss = net.loss_and_grad(&x, &y, rows, pen, &mut ws);
+    let loss = net.loss_and_grad(&x, &y, rows, pen, beta, &mut ws);
+    let weights: Vec<f64> = if beta == 0.0 {
+        Vec::new()
+    } else {
+        ws.logvar[..rows * 2]
+            .iter()
+            .map(|&lv| (beta as f64 * lv as f64).exp())
+            .collect()
+    };
 
     let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
     let y64: Vec<f64> = y.iter().map(|&v| v as f64).collect();
     let mut p64: Vec<f64> = net.params().iter().map(|&v| v as f64).collect();
     let reference = loss_f64(&net, &p64, &x64, &y64, rows, pen as f64);
+    let loss_f64 = |net: &Mlp, p: &[f64], x: &[f64], y: &[f64], rows: usize, pen: f64| {
+        weighted_loss_f64(net, p, x, y, rows, pen, &weights)
+    };
     // The f32 forward agrees with the f64 loops to f32 rounding.
     assert!(
         (loss as f64 - reference).abs() < 1e-5 * (1.0 + reference.abs()),
@@ -139,6 +170,15 @@ fn gradient_matches_finite_differences_with_soft_bounds() {
 #[test]
 fn gradient_matches_finite_differences_with_softplus_std() {
     check_gradient(VarianceHead::Softplus);
+}
+
+#[test]
+fn the_beta_nll_gradient_is_the_nll_weighted_by_the_variance_held_constant() {
+    for head in [VarianceHead::SoftBoundedLogVar, VarianceHead::Softplus] {
+        for beta in [0.5, 1.0] {
+            check_weighted_gradient(head, beta);
+        }
+    }
 }
 
 /// The mean head by plain f64 loops, for the Jacobian test.
@@ -289,10 +329,10 @@ fn training_steps_reduce_the_loss() {
     let y: Vec<f32> = x.iter().map(|v| v.sin()).collect();
     let mut ws = Workspace::new(&net, rows);
     let mut opt = AdamW::new(net.params().len());
-    let first = net.loss_and_grad(&x, &y, rows, 0.01, &mut ws);
+    let first = net.loss_and_grad(&x, &y, rows, 0.01, 0.0, &mut ws);
     let mut last = first;
     for _ in 0..300 {
-        last = net.loss_and_grad(&x, &y, rows, 0.01, &mut ws);
+        last = net.loss_and_grad(&x, &y, rows, 0.01, 0.0, &mut ws);
         let decay = net.dense_len();
         opt.step(net.params_mut(), &ws.grads, 1e-2, 1e-4, decay);
     }
