@@ -99,9 +99,15 @@ def run(args) -> None:
 def _commit() -> str:
     import subprocess
 
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                              check=True).stdout.strip()
+
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
-                              capture_output=True, text=True, check=True).stdout.strip()
+        head = git("rev-parse", "--short", "HEAD")
+        # Code that ran but is not the commit's: the record must not claim the commit.
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", "crates", "scripts")
+        return head + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -155,6 +161,39 @@ def diagnose(args) -> None:
         print("  own data: σ_ep", p.epistemic_std.mean(0), "σ_al", p.aleatoric_std.mean(0))
         print("  |obs| median", np.median(np.abs(x[:, :d]), axis=0))
         print("  |obs| p95   ", np.percentile(np.abs(x[:, :d]), 95, axis=0))
+        if args.env.startswith("Reacher"):
+            reacher_limit(r, args.seed)
+
+
+def reacher_limit(r, seed: int) -> None:
+    """Reacher's error near the second joint's limit (|q₂| ≤ 3 rad in its model) and away
+    from it, on the run's own evaluation set (rebuilt from its seed), and how much of the
+    training data was near it."""
+    import gymnasium as gym
+    import numpy as np
+
+    from rfx.explore import _episode_steps, _visited_transitions
+
+    env = gym.make("Reacher-v5")
+    low, high = (env.action_space.low.astype(float), env.action_space.high.astype(float))
+    x, y = _visited_transitions(env, seed, low, high, _episode_steps(env) or 200)
+    env.close()
+    error = np.abs(r.model.predict(x).mean - y)
+    # Observation: cos q₁, cos q₂, sin q₁, sin q₂, target, q̇₁, q̇₂, fingertip − target.
+    near = lambda obs: np.abs(np.arctan2(obs[:, 3], obs[:, 1])) > LIMIT_BAND  # noqa: E731
+    at = near(x)
+    qd2 = error[:, 7]
+    top = np.sort(qd2)[-len(qd2) // 20:].sum() / qd2.sum()
+    print(f"  eval error {error.sum(1).mean():.3f} (the run's: {r.model_error('eval')[-1]:.3f})")
+    print(f"  q̇₂ error: percentiles 50/90/99 {np.percentile(qd2, [50, 90, 99]).round(2)}, "
+          f"the worst 5 % of points carry {top:.0%} of it")
+    print(f"  |q₂| > {LIMIT_BAND} rad: {at.mean():.0%} of the evaluation set, q̇₂ error there "
+          f"{qd2[at].mean():.2f}, elsewhere {qd2[~at].mean():.2f}; "
+          f"{near(r.data[0]).mean():.0%} of the training data")
+
+
+#: Reacher's second joint stops at ±3 rad; within 0.2 rad of it a step can hit the stop.
+LIMIT_BAND = 2.8
 
 
 def cost(args) -> None:
