@@ -68,23 +68,30 @@ LONG_POINT = "pendulum-opax-ensemble-s5"
 
 
 def long_spec():
+    # About 2 s of run on a quiet 2-core machine (4 episodes of 60 steps took 0.4 s, less than
+    # the killer waited, so the kill could land after the run had finished).
     long = spec(seeds=[5])
-    long["settings"] = dict(SETTINGS, episodes=4, steps=60)
+    long["settings"] = dict(SETTINGS, episodes=6, steps=150)
     return long
 
 
 def killing_once(out, name):
-    """A started thread that SIGKILLs the worker running ``name`` under ``out`` once, half a
-    second into its run; join it, then read its list of the pid killed."""
+    """A started thread that SIGKILLs the worker running ``name`` under ``out`` once, a fifth
+    of a second into its run; join it, then read its list of the pid killed. It kills only a
+    run that has not finished (no ``metrics.json`` yet), so an empty list means the run was
+    too quick for the test, not that it survived a kill."""
     killed = []
 
     def kill_once():
-        pid_file = out / "runs" / name / "worker.pid"
+        point = out / "runs" / name
+        pid_file = point / "worker.pid"
         deadline = time.monotonic() + 120
         while not pid_file.exists() and time.monotonic() < deadline:
             time.sleep(0.05)
-        time.sleep(0.5)
+        time.sleep(0.2)
         pid = int(pid_file.read_text())
+        if (point / "metrics.json").exists():
+            return
         os.kill(pid, signal.SIGKILL)
         killed.append(pid)
 
