@@ -179,8 +179,10 @@ def reacher_limit(r, seed: int) -> None:
     x, y = _visited_transitions(env, seed, low, high, _episode_steps(env) or 200)
     env.close()
     error = np.abs(r.model.predict(x).mean - y)
-    # Observation: cos q₁, cos q₂, sin q₁, sin q₂, target, q̇₁, q̇₂, fingertip − target.
-    near = lambda obs: np.abs(np.arctan2(obs[:, 3], obs[:, 1])) > LIMIT_BAND  # noqa: E731
+    def near(obs):
+        # Observation: cos q₁, cos q₂, sin q₁, sin q₂, target, q̇₁, q̇₂, fingertip − target.
+        return np.abs(np.arctan2(obs[:, 3], obs[:, 1])) > LIMIT_BAND
+
     at = near(x)
     qd2 = error[:, 7]
     top = np.sort(qd2)[-len(qd2) // 20:].sum() / qd2.sum()

@@ -657,19 +657,26 @@ impl Model for Spreading {
     }
 }
 
+/// A small planner over three steps, for the tests that score given candidates.
+fn three_step_config() -> MpcConfig {
+    MpcConfig {
+        icem: IcemConfig {
+            horizon: 3,
+            population: 40,
+            elites: 4,
+            iterations: 2,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
 #[test]
 fn the_sigma_cap_makes_going_further_worth_no_more() {
     let score = |cap: Option<f64>| {
         let config = MpcConfig {
-            icem: IcemConfig {
-                horizon: 3,
-                population: 40,
-                elites: 4,
-                iterations: 2,
-                ..Default::default()
-            },
             sigma_cap: cap,
-            ..Default::default()
+            ..three_step_config()
         };
         let mut mpc = Mpc::new(Strategy::Mean, config, 1, Bounds::symmetric_unit(1), 4).unwrap();
         // Full actions reach states 0, 1, 2; half actions 0, 0.5, 1.
@@ -711,15 +718,8 @@ fn the_action_cost_charges_exploration_for_effort_in_the_bounds_units() {
     let bounds = || Bounds::new(vec![0.0], vec![4.0]).unwrap();
     let score = |cost: f64, objective: Objective<'_>| {
         let config = MpcConfig {
-            icem: IcemConfig {
-                horizon: 3,
-                population: 40,
-                elites: 4,
-                iterations: 2,
-                ..Default::default()
-            },
             action_cost: cost,
-            ..Default::default()
+            ..three_step_config()
         };
         let mut mpc = Mpc::new(Strategy::Mean, config, 1, bounds(), 4).unwrap();
         mpc.evaluate(

@@ -101,9 +101,6 @@ fn check_weighted_gradient(head: VarianceHead, beta: f32) {
     let y64: Vec<f64> = y.iter().map(|&v| v as f64).collect();
     let mut p64: Vec<f64> = net.params().iter().map(|&v| v as f64).collect();
     let reference = loss_f64(&net, &p64, &x64, &y64, rows, pen as f64);
-    let loss_f64 = |net: &Mlp, p: &[f64], x: &[f64], y: &[f64], rows: usize, pen: f64| {
-        weighted_loss_f64(net, p, x, y, rows, pen, &weights)
-    };
     // The f32 forward agrees with the f64 loops to f32 rounding.
     assert!(
         (loss as f64 - reference).abs() < 1e-5 * (1.0 + reference.abs()),
@@ -118,9 +115,9 @@ fn check_weighted_gradient(head: VarianceHead, beta: f32) {
     for i in 0..p64.len() {
         let keep = p64[i];
         p64[i] = keep + h;
-        let up = loss_f64(&net, &p64, &x64, &y64, rows, pen as f64);
+        let up = weighted_loss_f64(&net, &p64, &x64, &y64, rows, pen as f64, &weights);
         p64[i] = keep - h;
-        let down = loss_f64(&net, &p64, &x64, &y64, rows, pen as f64);
+        let down = weighted_loss_f64(&net, &p64, &x64, &y64, rows, pen as f64, &weights);
         p64[i] = keep;
         let numeric = (up - down) / (2.0 * h);
         let analytic = ws.grads[i] as f64;
