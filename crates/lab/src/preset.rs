@@ -66,14 +66,21 @@ impl Preset {
             }
         }
         if self == Preset::Default {
-            config.mpc.reward = ExplorationReward::Variance;
-            config.holdout_every = 0;
-            config.calibration_data = CalibrationData::Forecast;
-            config.model.ensemble.init = WeightInit::LecunNormal;
-            config.model.ensemble.epochs = 100;
+            save_episodes(&mut config);
         }
         config
     }
+}
+
+/// What [`Preset::Default`] changes from [`Preset::Fast`] to learn more from each episode:
+/// every transition trains (α is fitted on forecasts instead of a held-out fifth), twice the
+/// epochs per fit, and the reference implementation's reward and initial weights.
+fn save_episodes(config: &mut ExplorerConfig) {
+    config.mpc.reward = ExplorationReward::Variance;
+    config.holdout_every = 0;
+    config.calibration_data = CalibrationData::Forecast;
+    config.model.ensemble.init = WeightInit::LecunNormal;
+    config.model.ensemble.epochs = 100;
 }
 
 /// The settings of a run on `env`: the preset the layers name (a top-level `preset` key;
@@ -115,13 +122,15 @@ pub fn preset(
 }
 
 /// Settings for a system rfx knows nothing about (a Gymnasium environment, say): the
-/// pendulum's [fast](Preset::Fast) planner and model, with the exploration horizon covering the same 0.75 s
-/// at the system's `dt` (5 to 50 steps), episodes of `episode_steps` when the environment
-/// has a step limit (200 otherwise). Its zero-shot tasks (the caller's: a foreign system
+/// pendulum's [default](Preset::Default) settings (its planner, model and episode-saving
+/// choices), with the exploration horizon covering the same 0.75 s at the system's `dt` (5
+/// to 50 steps), episodes of `episode_steps` when the environment has a step limit (200
+/// otherwise). Its zero-shot tasks (the caller's: a foreign system
 /// ships none of its own) run whole episodes, and after every 5th exploration episode and the
 /// last, since on a 1 000-step system each costs as much planning as an exploration episode.
 pub fn foreign(dt: f64, episode_steps: Option<usize>, seed: u64) -> ExplorerConfig {
     let mut config = common(Strategy::Opax, ModelKind::Ensemble, 10, seed);
+    save_episodes(&mut config);
     if dt.is_finite() && dt > 0.0 {
         config.mpc.icem.horizon = ((LOOK_AHEAD_SECONDS / dt).round() as usize).clamp(5, 50);
     }
@@ -178,8 +187,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_foreign_system_looks_as_far_ahead_in_seconds() {
-        let pendulum = Preset::Fast.config(
+    fn a_foreign_system_starts_from_the_default_preset_and_looks_as_far_ahead_in_seconds() {
+        let pendulum = Preset::Default.config(
             EnvKind::Pendulum,
             Strategy::Opax,
             ModelKind::Ensemble,
@@ -189,6 +198,8 @@ mod tests {
         let like_pendulum = foreign(0.05, Some(200), 0);
         assert_eq!(like_pendulum.mpc, pendulum.mpc);
         assert_eq!(like_pendulum.model, pendulum.model);
+        assert_eq!(like_pendulum.holdout_every, 0);
+        assert_eq!(like_pendulum.calibration_data, pendulum.calibration_data);
         assert_eq!(like_pendulum.zero_shot_every, FOREIGN_ZERO_SHOT_EVERY);
         assert_eq!(like_pendulum.zero_shot_steps, 200);
         assert_eq!(foreign(0.05, Some(1000), 0).zero_shot_steps, 1000);

@@ -154,7 +154,8 @@ def test_gymnasium_pendulum_through_the_adapter(tmp_path):
     r = rfx.explore(env="Pendulum-v1", strategy="opax", log=log, **QUICK)
     assert r.env == "Pendulum-v1"
     assert r.set_names() == ["eval"] and np.all(r.max_sigma("eval") > 0)
-    assert list(r.train_size()) == [32, 64, 96]
+    # Episodes of 40 steps, every transition trains (the foreign preset holds none out).
+    assert list(r.train_size()) == [40, 80, 120]
     run = rfx.logs.load(log)
     assert len(run.messages("/trajectory")) == 3 * 40
     assert run.header["system"]["name"] == "Pendulum-v1"
@@ -164,10 +165,14 @@ def test_gymnasium_pendulum_through_the_adapter(tmp_path):
 
 
 def test_a_gymnasium_environment_gets_the_foreign_preset():
-    pendulum = rfx.explorer_config("pendulum", preset="fast")
-    # Pendulum-v1 steps at 0.05 s for at most 200 steps: the fast pendulum's look-ahead.
+    pendulum = rfx.explorer_config("pendulum")
+    # Pendulum-v1 steps at 0.05 s for at most 200 steps: the default pendulum's look-ahead,
+    # model and episode-saving choices (every transition trains, α fitted on forecasts).
     gym_pendulum = rfx.explorer_config("Pendulum-v1")
     assert gym_pendulum["mpc"] == pendulum["mpc"] and gym_pendulum["model"] == pendulum["model"]
+    for key in ("holdout_every", "calibration_data", "forecast_episodes"):
+        assert gym_pendulum[key] == pendulum[key]
+    assert gym_pendulum["holdout_every"] == 0
     # Its tasks run whole episodes, after every 5th exploration episode and the last.
     assert gym_pendulum["zero_shot_every"] == 5 and pendulum["zero_shot_every"] == 1
     assert gym_pendulum["zero_shot_steps"] == 200
