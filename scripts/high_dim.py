@@ -59,6 +59,8 @@ def run(args) -> None:
 
     config = nested(args.set)
     cell = args.cell or f"{args.env}"
+    # Read before the run: the tree may change while it runs, the loaded code does not.
+    commit = _commit()
     started = time.time()
     comparison = rfx.compare(env=args.env, strategies=args.strategies.split(","),
                              seeds=seeds(args.seeds), processes=args.processes,
@@ -84,7 +86,7 @@ def run(args) -> None:
         "cell": cell,
         "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
         "overrides": config,
-        "commit": _commit(),
+        "commit": commit,
         "episodes": args.episodes,
         "wall_seconds": time.time() - started,
         "threads": os.environ.get("RAYON_NUM_THREADS"),
