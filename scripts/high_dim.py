@@ -195,9 +195,21 @@ def reacher_limit(r, seed: int) -> None:
           f"{qd2[at].mean():.2f}, elsewhere {qd2[~at].mean():.2f}; "
           f"{near(r.data[0]).mean():.0%} of the training data")
 
+    def slow(obs):
+        # Where a reach settles: both joints under SLOW rad/s, away from the stop.
+        return (np.abs(obs[:, 6]) < SLOW) & (np.abs(obs[:, 7]) < SLOW) & ~near(obs)
+
+    total, still = error.sum(1), slow(x)
+    print(f"  both |q̇| < {SLOW} rad/s away from the stop: {still.mean():.0%} of the evaluation "
+          f"set, error there {total[still].mean():.3f}, at the stop {total[at].mean():.3f}, "
+          f"elsewhere {total[~still & ~at].mean():.3f}; {slow(r.data[0]).mean():.0%} of the "
+          f"training data")
+
 
 #: Reacher's second joint stops at ±3 rad; within 0.2 rad of it a step can hit the stop.
 LIMIT_BAND = 2.8
+#: Joint speeds (rad/s) below which the arm is nearly still, as at the end of a reach.
+SLOW = 2.0
 
 
 def cost(args) -> None:
