@@ -147,21 +147,21 @@ def test_cross_evaluation_measures_each_model_on_the_other_strategies_data():
                     processes=1, **QUICK)
     for r in c.results:
         x, y = r.data
-        # The training transitions: every 5th step of 2 × 30 is held out for calibration.
-        assert x.shape == (48, 4) and y.shape == (48, 3)
+        # The training transitions: all 2 × 30 (the foreign preset holds none out).
+        assert x.shape == (60, 4) and y.shape == (60, 3)
         # Each target is the next step's observation minus this one's (steps 0 to 3 are
         # rows 0 to 3).
         np.testing.assert_allclose(x[1:4, :3] - x[:3, :3], y[:3], atol=1e-6)
     df = c.cross_evaluation()
     assert sorted(set(df["on"])) == ["opax", "pooled", "random"]
-    # Each run has 48, fewer than the 1000 drawn: every one is in the pools.
+    # Each run has 60, fewer than the 1000 drawn: every one is in the pools.
     opax = c.by_strategy()["opax"][0]
     randoms = c.by_strategy()["random"]
     x = np.concatenate([r.data[0] for r in randoms])
     y = np.concatenate([r.data[1] for r in randoms])
     expected = np.abs(opax.model.predict(x).mean - y).sum(axis=1).mean()
     row = df[(df.strategy == "opax") & (df.seed == opax.seed) & (df.on == "random")]
-    assert int(row.points.iloc[0]) == 96
+    assert int(row.points.iloc[0]) == 120
     np.testing.assert_allclose(row.mean_error.iloc[0], expected, rtol=1e-12)
     # With two strategies the pool of the others is the one other strategy.
     pooled = df[(df.strategy == "opax") & (df.seed == opax.seed) & (df.on == "pooled")]

@@ -76,19 +76,20 @@ def long_spec():
 
 
 def killing_once(out, name):
-    """A started thread that SIGKILLs the worker running ``name`` under ``out`` once, a fifth
-    of a second into its run; join it, then read its list of the pid killed. It kills only a
-    run that has not finished (no ``metrics.json`` yet), so an empty list means the run was
+    """A started thread that SIGKILLs the worker running ``name`` under ``out`` once, as soon
+    as its run has begun its log; join it, then read its list of the pid killed. It kills only
+    a run that has not finished (no ``metrics.json`` yet), so an empty list means the run was
     too quick for the test, not that it survived a kill."""
     killed = []
 
     def kill_once():
         point = out / "runs" / name
-        pid_file = point / "worker.pid"
+        pid_file, log = point / "worker.pid", point / "run.mcap.part"
+        # Not a fixed delay: on a loaded machine a worker can take longer than any delay to
+        # import and open its log, and a kill before that leaves no log to keep.
         deadline = time.monotonic() + 120
-        while not pid_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.2)
+        while not (pid_file.exists() and log.exists()) and time.monotonic() < deadline:
+            time.sleep(0.01)
         pid = int(pid_file.read_text())
         if (point / "metrics.json").exists():
             return
