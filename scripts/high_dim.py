@@ -4,8 +4,8 @@ returns on the shipped tasks.
 
     .venv/bin/python scripts/high_dim.py run Reacher-v5 --strategies opax,random --seeds 0-4 \\
         --episodes 15 [--cell NAME] [--set KEY=VALUE ...]
-    .venv/bin/python scripts/high_dim.py table            # every cell run so far
-    .venv/bin/python scripts/high_dim.py diagnose Reacher-v5 --seed 0   # where each explored
+    .venv/bin/python scripts/high_dim.py table [CELL ...]  # every cell run so far, or these
+    .venv/bin/python scripts/high_dim.py diagnose Reacher-v5 --seed 0 [--set ...]  # where each explored
     .venv/bin/python scripts/high_dim.py cost             # seconds per episode, both cores
 
 ``run`` explores with ``rfx.compare`` (two worker processes, one engine thread each) on the
@@ -154,7 +154,7 @@ def diagnose(args) -> None:
     np.set_printoptions(precision=3, suppress=True, linewidth=120)
     for strategy in args.strategies.split(","):
         r = rfx.explore(env=args.env, strategy=strategy, seed=args.seed, episodes=args.episodes,
-                        progress=False, tasks=[])
+                        progress=False, tasks=[], config=nested(args.set) or None)
         x, y = r.data
         p = r.model.predict(x)
         d = y.shape[1]
@@ -233,8 +233,13 @@ def cost(args) -> None:
 
 
 def table(args) -> None:
-    for path in sorted(RESULTS.glob("*.json")):
-        table_of(json.loads(path.read_text()))
+    paths = ([RESULTS / f"{c}.json" for c in args.cells] if args.cells
+             else sorted(RESULTS.glob("*.json")))
+    for path in paths:
+        out = json.loads(path.read_text())
+        # cost.json holds timings, not a cell of runs.
+        if "cell" in out:
+            table_of(out)
 
 
 def main() -> None:
@@ -248,7 +253,8 @@ def main() -> None:
     r.add_argument("--processes", type=int, default=2)
     r.add_argument("--cell")
     r.add_argument("--set", action="append", default=[])
-    sub.add_parser("table")
+    t = sub.add_parser("table")
+    t.add_argument("cells", nargs="*", help="cells to print (default: all)")
     c = sub.add_parser("cost")
     c.add_argument("--envs", default="Reacher-v5,Swimmer-v5,HalfCheetah-v5")
     g = sub.add_parser("diagnose")
@@ -256,6 +262,7 @@ def main() -> None:
     g.add_argument("--strategies", default="opax,random")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--episodes", type=int, default=10)
+    g.add_argument("--set", action="append", default=[])
     args = parser.parse_args()
     if args.command != "cost":
         os.environ.setdefault("RAYON_NUM_THREADS", "1")
