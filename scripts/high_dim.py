@@ -235,6 +235,9 @@ def cost(args) -> None:
 def table(args) -> None:
     paths = ([RESULTS / f"{c}.json" for c in args.cells] if args.cells
              else sorted(RESULTS.glob("*.json")))
+    missing = [p.stem for p in paths if not p.exists()]
+    if missing:
+        sys.exit(f"no such cell under {RESULTS}: {', '.join(missing)}")
     for path in paths:
         out = json.loads(path.read_text())
         # cost.json holds timings, not a cell of runs.
