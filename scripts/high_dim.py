@@ -15,7 +15,9 @@ per-episode metrics on the default evaluation set (``eval``: held-out transition
 separate instance under uniform, bang-bang and random-walk actions, drawn from the run's
 seed), the final zero-shot returns, the episode timings, and the cross-evaluation of every
 final model on the other strategies' transitions (1000 per run, pooled over seeds). ``table``
-prints, per cell and strategy, the medians over seeds. It needs the release build of the
+prints, per cell and strategy, the medians over seeds (with ``last 5``, the mean error of
+the last five episodes, and ``largest jump``, the largest change between two consecutive
+episodes among the last ten in any seed). It needs the release build of the
 module (``maturin develop --release``).
 """
 
@@ -124,15 +126,22 @@ def table_of(out: dict) -> None:
           f"overrides {json.dumps(out['overrides'])})")
     strategies = list(dict.fromkeys(r["strategy"] for r in out["runs"]))
     tasks = list(dict.fromkeys(t for r in out["runs"] for t in r["final_returns"]))
-    head = ["strategy", "seeds", "eval error", "eval max σ", "coverage", "cross (pooled)"]
+    head = ["strategy", "seeds", "eval error", "last 5", "largest jump", "eval max σ",
+            "coverage", "cross (pooled)"]
     head += [f"{t}" for t in tasks] + ["s/episode"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for s in strategies:
         rs = [r for r in out["runs"] if r["strategy"] == s]
         cross = [c["mean_error"] for c in out["cross"] if c["strategy"] == s and c["on"] == "pooled"]
+        # A model that swings between episodes is judged by its last few, not its last one.
+        last = [sum(r["mean_error"][-5:]) / len(r["mean_error"][-5:]) for r in rs]
+        jump = max((abs(a - b) for r in rs
+                    for a, b in zip(r["mean_error"][-10:], r["mean_error"][-9:])),
+                   default=float("nan"))
         cells = [s, str(len(rs)),
                  f"{median([r['mean_error'][-1] for r in rs]):.3f}",
+                 f"{median(last):.3f}", f"{jump:.2f}",
                  f"{median([r['max_sigma'][-1] for r in rs]):.3f}",
                  f"{median([r['coverage'][-1] for r in rs]):.2f}",
                  f"{median(cross):.3f}"]
