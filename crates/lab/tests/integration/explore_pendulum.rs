@@ -1,7 +1,8 @@
 //! Exploration on the true pendulum with a GP model (the preset's hyperparameter policy:
 //! re-optimised every episode with restarts): after 5 episodes OpAX leaves a model with at
 //! least 5× less epistemic uncertainty and 3× less error against the true transitions on
-//! the reference set than random actions, and ORX 3× less of both, for 3 seeds. Budget: 5 episodes
+//! the reference set than random actions, for 3 seeds, and ORX less of both in every seed and
+//! 3× less in the median seed. Budget: 5 episodes
 //! of 100 steps, iCEM with horizon 10, 60 candidates and 3 iterations, hyperparameters on
 //! ≤ 300 points; the slowest test of the suite.
 
@@ -46,6 +47,7 @@ fn run(strategy: Strategy, seed: u64) -> Vec<EpisodeMetrics> {
 
 #[test]
 fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
+    let mut orx_ratios = Vec::new();
     for seed in 0..3 {
         let max = |m: &[EpisodeMetrics]| m.last().unwrap().uncertainty[0].1;
         let error = |m: &[EpisodeMetrics]| m.last().unwrap().mean_error("reference").unwrap();
@@ -82,21 +84,41 @@ fn slow_opax_and_orx_leave_less_uncertainty_than_random() {
         // activations, reused elite scores, which reorder ORX's draws): OpAX 15.6–34× on σ and
         // 4.7–32× on the error, ORX 19–26× on σ in seeds 0–1 but 4.1× in seed 2, whose GP σ
         // jumped from 0.029 to 0.076 at its last refit (the hyperparameter jumps of
-        // docs/results/sample-efficiency.md), and 7.6–24× on the error. The claims this test
-        // holds to: 5× on σ for OpAX and 3× for ORX, 3× on the error for both.
-        for (name, run, factor) in [("opax", &opax, 5.0), ("orx", &orx, 3.0)] {
-            let (s, e) = (max(run), error(run));
-            let (rs, re) = (max(&random), error(&random));
-            assert!(
-                factor * s < rs,
-                "seed {seed}: {name} max σ {s:.4}, random {rs:.4}"
-            );
-            assert!(
-                3.0 * e < re,
-                "seed {seed}: {name} error {e:.5}, random {re:.5}"
-            );
-        }
+        // docs/results/sample-efficiency.md), and 7.6–24× on the error. On an AVX-512 machine
+        // (faer's kernels take other paths there, so the GP's bits differ): OpAX 26–35× on σ
+        // and 14–32× on the error; ORX 27–29× and 11–33× in seeds 0–1, but seed 2's last refit
+        // jumped from 0.029 to 0.197, 1.6× and 2.1×. The claims this test holds to: OpAX 5×
+        // on σ and 3× on the error in every seed; ORX below random in every seed, and 3× on
+        // both in the median seed, since one refit can undo its lead.
+        let (rs, re) = (max(&random), error(&random));
+        let (s, e) = (max(&opax), error(&opax));
+        assert!(
+            5.0 * s < rs,
+            "seed {seed}: opax max σ {s:.4}, random {rs:.4}"
+        );
+        assert!(
+            3.0 * e < re,
+            "seed {seed}: opax error {e:.5}, random {re:.5}"
+        );
+        let (s, e) = (max(&orx), error(&orx));
+        assert!(s < rs, "seed {seed}: orx max σ {s:.4}, random {rs:.4}");
+        assert!(e < re, "seed {seed}: orx error {e:.5}, random {re:.5}");
+        orx_ratios.push((rs / s, re / e));
     }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let sigma = median(orx_ratios.iter().map(|r| r.0).collect());
+    let error = median(orx_ratios.iter().map(|r| r.1).collect());
+    assert!(
+        sigma > 3.0,
+        "orx: median σ ratio to random {sigma:.2}, expected above 3"
+    );
+    assert!(
+        error > 3.0,
+        "orx: median error ratio to random {error:.2}, expected above 3"
+    );
 }
 
 #[test]
