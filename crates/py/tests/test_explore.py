@@ -290,6 +290,18 @@ def test_compare_runs_strategies_and_seeds_in_processes():
     assert len(c.to_pandas()) == 4 * 3 * 2
 
 
+@pytest.mark.parametrize("processes", [1, 2])
+def test_compare_keeps_the_finished_runs_when_one_fails(processes):
+    # PETS needs an ensemble: its runs fail at their start, after random's have finished.
+    with pytest.raises(rfx.ConfigError, match="pets") as failed:
+        rfx.compare(env="pendulum", strategies=["random", "pets"], seeds=2,
+                    processes=processes, model="gp", **QUICK)
+    kept = failed.value.comparison
+    assert [(r.strategy, r.seed) for r in kept.results] == [("random", 0), ("random", 1)]
+    alone = rfx.explore(env="pendulum", strategy="random", seed=1, model="gp", **QUICK)
+    np.testing.assert_array_equal(kept.results[1].max_sigma(), alone.max_sigma())
+
+
 class ExplodingLater(Exploding):
     """Raises on the 95th step: in the third episode of 40 steps, after two finished ones."""
 

@@ -517,6 +517,8 @@ def compare(
     scheduling; each run is deterministic, the same bits on either backend. An
     ``exploration_task`` (a keyword or in ``config``) is given to the strategies that plan a
     task (``hucrl``) only, so that one comparison can hold both kinds, as ``rfx compare``.
+    On the local backend every run is tried; if any fails, the first failure is raised with
+    the runs that finished as its ``comparison``.
     """
     if not isinstance(env, str):
         raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
@@ -563,10 +565,29 @@ def compare(
         return Comparison(_compare_on_ray(jobs, address, processes))
     workers = processes or os.cpu_count() or 1
     if workers <= 1 or len(jobs) <= 1:
-        return Comparison([explore(**job) for job in jobs])
+        return _gathered([_settled(_explore_job, job) for job in jobs])
     # Spawned, not forked: the engine's thread pool must not be copied mid-flight.
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        return Comparison(list(pool.map(_explore_job, jobs)))
+        futures = [pool.submit(_explore_job, job) for job in jobs]
+        return _gathered([_settled(lambda f: f.result(), f) for f in futures])
+
+
+def _settled(call, arg):
+    try:
+        return call(arg)
+    except Exception as e:  # _gathered raises the first, with the runs that finished
+        return e
+
+
+def _gathered(outcomes: list) -> Comparison:
+    """The comparison of every run, or, when some failed, the first failure raised with the
+    runs that finished as ``comparison`` (in job order): one bad run loses no other."""
+    failures = [o for o in outcomes if isinstance(o, Exception)]
+    if not failures:
+        return Comparison(outcomes)
+    first = failures[0]
+    first.comparison = Comparison([o for o in outcomes if not isinstance(o, Exception)])
+    raise first
 
 
 def _explore_job(job: dict) -> ExploreResult:
