@@ -135,7 +135,7 @@ def table_of(out: dict) -> None:
         rs = [r for r in out["runs"] if r["strategy"] == s]
         cross = [c["mean_error"] for c in out["cross"] if c["strategy"] == s and c["on"] == "pooled"]
         # A model that swings between episodes is judged by its last few, not its last one.
-        last = [sum(r["mean_error"][-5:]) / len(r["mean_error"][-5:]) for r in rs]
+        last = [statistics.fmean(r["mean_error"][-5:]) for r in rs]
         jump = max((abs(a - b) for r in rs
                     for a, b in zip(r["mean_error"][-10:], r["mean_error"][-9:])),
                    default=float("nan"))

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import rfx
@@ -120,11 +121,14 @@ def test_compare_on_ray_gives_the_local_results(tmp_path):
     seconds = [c for c in a.columns if "seconds" in c]
     assert a.drop(columns=seconds).equals(b.drop(columns=seconds))
     assert len(list((tmp_path / "logs").glob("*.mcap"))) == 4
-    # A run's own error arrives as itself, not wrapped in Ray's.
-    with pytest.raises(rfx.ConfigError, match="epochs"):
-        rfx.compare(env="pendulum", strategies=["random"], seeds=1, backend="ray",
-                    address="local", episodes=1, steps=5, progress=False,
-                    config={"model": {"ensemble": {"epochs": 0}}})
+    # A run's own error arrives as itself, not wrapped in Ray's, with the runs that finished.
+    with pytest.raises(rfx.ConfigError, match="pets") as failed:
+        rfx.compare(env="pendulum", strategies=["random", "pets"], seeds=1, backend="ray",
+                    address="local", model="gp", **settings)
+    kept = failed.value.comparison.results
+    assert [(r.strategy, r.seed) for r in kept] == [("random", 0)]
+    alone = rfx.explore(env="pendulum", strategy="random", seed=0, model="gp", **settings)
+    np.testing.assert_array_equal(kept[0].max_sigma(), alone.max_sigma())
 
 
 def test_ray_options_are_checked_and_a_missing_ray_is_named(tmp_path, monkeypatch):

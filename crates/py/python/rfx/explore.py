@@ -517,8 +517,8 @@ def compare(
     scheduling; each run is deterministic, the same bits on either backend. An
     ``exploration_task`` (a keyword or in ``config``) is given to the strategies that plan a
     task (``hucrl``) only, so that one comparison can hold both kinds, as ``rfx compare``.
-    On the local backend every run is tried; if any fails, the first failure is raised with
-    the runs that finished as its ``comparison``.
+    Every run is tried; if any fails, the first failure is raised with the runs that
+    finished as its ``comparison``.
     """
     if not isinstance(env, str):
         raise TypeError("compare: env must be a name (built-in or Gymnasium id) for the workers")
@@ -562,20 +562,21 @@ def compare(
                 job["log"] = str(Path(log_dir).absolute() / f"{env}_{strategy}_s{seed}.mcap")
             jobs.append(job)
     if backend == "ray":
-        return Comparison(_compare_on_ray(jobs, address, processes))
+        return _gathered(_compare_on_ray(jobs, address, processes))
     workers = processes or os.cpu_count() or 1
     if workers <= 1 or len(jobs) <= 1:
-        return _gathered([_settled(_explore_job, job) for job in jobs])
+        return _gathered([_settled(lambda: _explore_job(job)) for job in jobs])
     # Spawned, not forked: the engine's thread pool must not be copied mid-flight.
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(_explore_job, job) for job in jobs]
-        return _gathered([_settled(lambda f: f.result(), f) for f in futures])
+        return _gathered([_settled(f.result) for f in futures])
 
 
-def _settled(call, arg):
+def _settled(call):
+    """``call()``'s result, or the exception it raised, which :func:`_gathered` raises."""
     try:
-        return call(arg)
-    except Exception as e:  # _gathered raises the first, with the runs that finished
+        return call()
+    except Exception as e:
         return e
 
 
@@ -603,24 +604,29 @@ def _compare_on_ray(jobs: list[dict], address: str | None, cap: int | None):
         task = ray.remote(_explore_job).options(
             num_cpus=1, max_retries=2, retry_exceptions=False,
             runtime_env={"env_vars": {"RAYON_NUM_THREADS": "1"}})
-        results: list = [None] * len(jobs)
+        outcomes: list = [None] * len(jobs)
         pending: dict = {}
         for i, job in enumerate(jobs):
             while cap is not None and len(pending) >= cap:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
-                    results[pending.pop(ref)] = ray.get(ref)
+                    outcomes[pending.pop(ref)] = _settled(lambda: _ray_result(ray, ref))
             pending[task.remote(job)] = i
         for ref, i in pending.items():
-            results[i] = ray.get(ref)
-        return results
+            outcomes[i] = _settled(lambda: _ray_result(ray, ref))
+        return outcomes
+    finally:
+        disconnect()
+
+
+def _ray_result(ray, ref):
+    try:
+        return ray.get(ref)
     except ray.exceptions.RayTaskError as e:
         # A run's own error (a bad setting, say) as the same exception as on one machine.
         if isinstance(e.cause, Exception):
             raise e.cause from None
         raise
-    finally:
-        disconnect()
 
 
 def _layers(config: Any, *dicts: dict) -> list[tuple[str, str, str]]:
