@@ -7,6 +7,7 @@ returns on the shipped tasks.
     .venv/bin/python scripts/high_dim.py table [CELL ...]  # every cell run so far, or these
     .venv/bin/python scripts/high_dim.py diagnose Reacher-v5 --seed 0 [--set ...]  # where each explored
     .venv/bin/python scripts/high_dim.py cost             # seconds per episode, both cores
+    .venv/bin/python scripts/high_dim.py ceiling Reacher-v5 --seeds 5-9 --episodes 20  # the best data
 
 ``run`` explores with ``rfx.compare`` (two worker processes, one engine thread each) on the
 foreign-system preset with the ``--set`` overrides (dotted keys, TOML values:
@@ -17,8 +18,11 @@ seed), the final zero-shot returns, the episode timings, and the cross-evaluatio
 final model on the other strategies' transitions (1000 per run, pooled over seeds). ``table``
 prints, per cell and strategy, the medians over seeds (with ``last 5``, the mean error of
 the last five episodes, and ``largest jump``, the largest change between two consecutive
-episodes among the last ten in any seed). It needs the release build of the
-module (``maturin develop --release``).
+episodes among the last ten in any seed). ``ceiling`` asks how far the data alone can
+take the model: it refits, with one long fit each, the preset's model on OpAX's and random's
+transitions and on as many transitions drawn from the evaluation set's own mix of behaviours
+(fresh instances, other seeds: the ideal data for that set), and measures each on the run's
+evaluation set. It needs the release build of the module (``maturin develop --release``).
 """
 
 from __future__ import annotations
@@ -241,6 +245,80 @@ def cost(args) -> None:
          "runs": out}, indent=1))
 
 
+#: Seeds of the ideal data's instances: far from any run's seed, so never its evaluation set.
+IDEAL_SEEDS = 1_000_000
+
+
+def ceiling(args) -> None:
+    """Per seed, the held-out error of the preset's model refitted from scratch with a long
+    fit (``--epochs``, ``--max-steps``) on: OpAX's and random's transitions, and ``n`` and
+    ``2n`` transitions of the evaluation mix from other instances (``n``: random's count).
+    The same fit for every data set, so only the data differ; results/high_dim/ceiling_<env>.json."""
+    import numpy as np
+
+    import gymnasium as gym
+    import rfx
+    from rfx.explore import _episode_steps, _visited_transitions
+    from rfx.models import Ensemble
+
+    commit = _commit()
+    chosen = seeds(args.seeds)
+    comparison = rfx.compare(env=args.env, strategies=["opax", "random"], seeds=chosen,
+                             processes=args.processes, episodes=args.episodes)
+    preset = rfx.explorer_config(args.env)["model"]["ensemble"]
+    env = gym.make(args.env)
+    low, high = env.action_space.low.astype(float), env.action_space.high.astype(float)
+    steps = _episode_steps(env) or 200
+
+    def mix(seed: int, first: int, n: int):
+        # Whole evaluation-style sets from instances seeded apart, then a seeded subset of n.
+        xs, ys, k = [], [], 0
+        while sum(len(x) for x in xs) < n:
+            x, y = _visited_transitions(env, IDEAL_SEEDS + 1000 * seed + first + k, low,
+                                        high, steps)
+            xs.append(x)
+            ys.append(y)
+            k += 1
+        x, y = np.vstack(xs), np.vstack(ys)
+        keep = np.random.default_rng([IDEAL_SEEDS, seed, first]).choice(len(x), n, replace=False)
+        return x[keep], y[keep]
+
+    rows = []
+    for seed in chosen:
+        runs = {r.strategy: r for r in comparison.results if r.seed == seed}
+        ex, ey = _visited_transitions(env, seed, low, high, steps)
+        n = len(runs["random"].data[0])
+        sets = {"opax": runs["opax"].data, "random": runs["random"].data,
+                "ideal n": mix(seed, 0, n), "ideal 2n": mix(seed, 500, 2 * n)}
+        row = {"seed": seed, "n": n,
+               "as run": {s: float(r.model_error("eval")[-1]) for s, r in runs.items()}}
+        for name, (x, y) in sets.items():
+            config = dict(preset, epochs=args.epochs, max_steps=args.max_steps, seed=seed)
+            model = Ensemble(**config).fit(x, y)
+            row[name] = float(np.abs(model.predict(ex).mean - ey).sum(1).mean())
+        rows.append(row)
+        print(seed, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()},
+              flush=True)
+    env.close()
+    names = ["opax", "random", "ideal n", "ideal 2n"]
+    print(f"\n## {args.env}, {args.episodes} episodes, seeds {args.seeds}: medians, one long "
+          f"fit ({args.epochs} epochs, at most {args.max_steps} steps)\n")
+    print("| | " + " | ".join(names) + " | random ÷ ideal n | random ÷ opax |")
+    print("|---" * (len(names) + 3) + "|")
+    med = {k: median([r[k] for r in rows]) for k in names}
+    print("| refitted | " + " | ".join(f"{med[k]:.2f}" for k in names) + " | "
+          f"{median([r['random'] / r['ideal n'] for r in rows]):.2f}× | "
+          f"{median([r['random'] / r['opax'] for r in rows]):.2f}× |")
+    run = {k: median([r["as run"][k] for r in rows]) for k in ("opax", "random")}
+    print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
+          f"{median([r['as run']['random'] / r['as run']['opax'] for r in rows]):.2f}× |")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"ceiling_{args.env}.json").write_text(json.dumps(
+        {"env": args.env, "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
+         "commit": commit, "episodes": args.episodes, "epochs": args.epochs,
+         "max_steps": args.max_steps, "rows": rows}, indent=1))
+
+
 def table(args) -> None:
     paths = ([RESULTS / f"{c}.json" for c in args.cells] if args.cells
              else sorted(RESULTS.glob("*.json")))
@@ -275,10 +353,18 @@ def main() -> None:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--episodes", type=int, default=10)
     g.add_argument("--set", action="append", default=[])
+    e = sub.add_parser("ceiling")
+    e.add_argument("env")
+    e.add_argument("--seeds", default="5-9")
+    e.add_argument("--episodes", type=int, default=20)
+    e.add_argument("--processes", type=int, default=2)
+    e.add_argument("--epochs", type=int, default=2000)
+    e.add_argument("--max-steps", type=int, default=100_000)
     args = parser.parse_args()
     if args.command != "cost":
         os.environ.setdefault("RAYON_NUM_THREADS", "1")
-    {"run": run, "table": table, "diagnose": diagnose, "cost": cost}[args.command](args)
+    {"run": run, "table": table, "diagnose": diagnose, "cost": cost,
+     "ceiling": ceiling}[args.command](args)
 
 
 if __name__ == "__main__":
