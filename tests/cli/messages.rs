@@ -170,3 +170,29 @@ fn bad_settings_name_the_setting_the_value_and_the_range() {
         }
     }
 }
+
+#[test]
+fn compare_refuses_pets_with_a_gp_before_any_run() {
+    // It failed when PETS's first run planned, after the runs before it had been spent.
+    let dir = cli_dir("compare_pets_gp");
+    let out = dir.join("c.csv");
+    let e = fails(&[
+        "compare",
+        "--env",
+        "pendulum",
+        "--strategies",
+        "random,pets",
+        "--model",
+        "gp",
+        "--seeds",
+        "1",
+        "--out",
+        out.to_str().unwrap_or_default(),
+    ]);
+    assert!(
+        e.contains("strategy = pets") && e.contains("'gp' has 1"),
+        "{e}"
+    );
+    // No run started: none printed its summary line.
+    assert!(!e.contains("random seed 0"), "{e}");
+}

@@ -290,16 +290,38 @@ def test_compare_runs_strategies_and_seeds_in_processes():
     assert len(c.to_pandas()) == 4 * 3 * 2
 
 
+def _failing_reward(obs, action):
+    # Passes the check on two rows a run makes before it starts; fails when planned on.
+    if len(obs) > 2:
+        raise ZeroDivisionError("the exploration task's reward fails")
+    return -np.abs(obs[:, 0])
+
+
 @pytest.mark.parametrize("processes", [1, 2])
 def test_compare_keeps_the_finished_runs_when_one_fails(processes):
-    # PETS needs an ensemble: its runs fail at their start, after random's have finished.
-    with pytest.raises(rfx.ConfigError, match="pets") as failed:
-        rfx.compare(env="pendulum", strategies=["random", "pets"], seeds=2,
-                    processes=processes, model="gp", **QUICK)
+    # H-UCRL plans the task's reward from its second episode, and its runs fail there;
+    # random's never call it (no zero-shot solves), and finish.
+    settings = quick(episodes=2, steps=20)
+    failing = rfx.Task("fails", _failing_reward)
+    with pytest.raises(rfx.TaskError, match="task .fails.*reward fails") as failed:
+        rfx.compare(env="Pendulum-v1", strategies=["random", "hucrl"], seeds=2,
+                    processes=processes, tasks=[failing], exploration_task="fails", **settings)
     kept = failed.value.comparison
     assert [(r.strategy, r.seed) for r in kept.results] == [("random", 0), ("random", 1)]
-    alone = rfx.explore(env="pendulum", strategy="random", seed=1, model="gp", **QUICK)
-    np.testing.assert_array_equal(kept.results[1].max_sigma(), alone.max_sigma())
+    alone = rfx.explore(env="Pendulum-v1", strategy="random", seed=1, tasks=[failing],
+                        **settings)
+    np.testing.assert_array_equal(kept.results[1].max_sigma("eval"), alone.max_sigma("eval"))
+
+
+def test_compare_refuses_settings_no_run_can_use_before_any_run(tmp_path):
+    # PETS samples the members of an ensemble; a GP has one. It was found only when PETS's
+    # first run planned, after random's runs had been spent.
+    with pytest.raises(rfx.ConfigError, match="strategy = pets.*'gp' has 1"):
+        rfx.compare(env="pendulum", strategies=["random", "pets"], seeds=2, model="gp",
+                    log_dir=tmp_path, **QUICK)
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(rfx.ConfigError, match="strategy = pets.*'sparse-gp' has 1"):
+        rfx.explorer_config("Reacher-v5", strategy="pets", model={"kind": "sparse-gp"})
 
 
 class ExplodingLater(Exploding):

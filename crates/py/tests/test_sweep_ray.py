@@ -122,13 +122,23 @@ def test_compare_on_ray_gives_the_local_results(tmp_path):
     assert a.drop(columns=seconds).equals(b.drop(columns=seconds))
     assert len(list((tmp_path / "logs").glob("*.mcap"))) == 4
     # A run's own error arrives as itself, not wrapped in Ray's, with the runs that finished.
-    with pytest.raises(rfx.ConfigError, match="pets") as failed:
-        rfx.compare(env="pendulum", strategies=["random", "pets"], seeds=1, backend="ray",
-                    address="local", model="gp", **settings)
+    def failing_reward(obs, action):
+        # Local, so that Ray ships it by value. Passes the check on two rows a run makes
+        # before it starts; fails when H-UCRL plans on it.
+        if len(obs) > 2:
+            raise ZeroDivisionError("the exploration task's reward fails")
+        return -np.abs(obs[:, 0])
+
+    failing = rfx.Task("fails", failing_reward)
+    with pytest.raises(rfx.TaskError, match="task .fails.*reward fails") as failed:
+        rfx.compare(env="Pendulum-v1", strategies=["random", "hucrl"], seeds=1, backend="ray",
+                    address="local", tasks=[failing], exploration_task="fails", **settings)
     kept = failed.value.comparison.results
     assert [(r.strategy, r.seed) for r in kept] == [("random", 0)]
-    alone = rfx.explore(env="pendulum", strategy="random", seed=0, model="gp", **settings)
-    np.testing.assert_array_equal(kept[0].max_sigma(), alone.max_sigma())
+    alone = rfx.explore(env="Pendulum-v1", strategy="random", seed=0, tasks=[failing],
+                        **settings)
+    np.testing.assert_array_equal(kept[0].max_sigma("eval"), alone.max_sigma("eval"))
+
 
 
 def test_ray_options_are_checked_and_a_missing_ray_is_named(tmp_path, monkeypatch):

@@ -180,6 +180,20 @@ impl ExplorerConfig {
             }
             _ => {}
         }
+        // Found here, not when the first episode plans: a comparison's other runs must not
+        // be spent before it fails.
+        if self.strategy.samples_members() && self.model.members() < 2 {
+            return Err(Error::invalid(
+                "strategy",
+                self.strategy,
+                format!(
+                    "a model with members (an ensemble of at least 2) to sample; model.kind = \
+                     '{}' has {}",
+                    self.model.kind,
+                    self.model.members()
+                ),
+            ));
+        }
         // 1 would hold out every transition and leave the model nothing to train on.
         if self.holdout_every == 1 {
             return Err(Error::invalid(

@@ -122,7 +122,7 @@ impl Mpc {
                 "a task objective (H-UCRL optimises a task's reward)",
             ));
         }
-        if self.strategy == Strategy::Pets && model.members() < 2 {
+        if self.strategy.samples_members() && model.members() < 2 {
             return Err(Error::invalid(
                 "strategy",
                 "pets",

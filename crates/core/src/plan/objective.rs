@@ -32,6 +32,12 @@ impl Strategy {
         matches!(self, Strategy::Opax | Strategy::Hucrl)
     }
 
+    /// `true` when each candidate follows the model's members (PETS), which needs a model with
+    /// at least two.
+    pub fn samples_members(self) -> bool {
+        self == Strategy::Pets
+    }
+
     /// `true` when the strategy plans a task's reward rather than a reward-free objective.
     pub fn plans_task(self) -> bool {
         self == Strategy::Hucrl

@@ -126,3 +126,29 @@ fn a_learning_rate_too_large_for_the_weight_decay_names_both() {
     let e = c.validate().unwrap_err().to_string();
     assert!(e.starts_with("invalid weight_decay = NaN:"), "{e}");
 }
+
+#[test]
+fn pets_without_members_is_refused_with_the_settings() {
+    // It failed only when the first episode planned, after a comparison's other runs.
+    use rfx_core::plan::Strategy;
+    for kind in [ModelKind::Gp, ModelKind::SparseGp] {
+        let c = with(|c| {
+            c.strategy = Strategy::Pets;
+            c.model.kind = kind;
+        });
+        let (name, value, expected) = invalid(&c);
+        assert_eq!((name.as_str(), value.as_str()), ("strategy", "pets"));
+        assert!(
+            expected.contains("ensemble") && expected.contains(&format!("'{kind}' has 1")),
+            "{expected}"
+        );
+    }
+    let one = with(|c| {
+        c.strategy = Strategy::Pets;
+        c.model.ensemble.members = 1;
+    });
+    assert!(invalid(&one).2.contains("'ensemble' has 1"));
+    assert!(with(|c| c.strategy = Strategy::Pets).validate().is_ok());
+    // The other strategies take any model.
+    assert!(with(|c| c.model.kind = ModelKind::Gp).validate().is_ok());
+}

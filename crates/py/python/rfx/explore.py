@@ -362,18 +362,8 @@ def explore(
     Reacher, Swimmer, HalfCheetah, InvertedPendulum), ``[]`` for none. A built-in system has
     its own tasks and takes none.
     """
-    # Arguments left at None keep the config's value, else the preset's (opax, ensemble,
-    # 10 episodes of 200 steps, seed 0).
-    arguments: dict = {
-        k: v
-        for k, v in (("strategy", strategy), ("episodes", episodes), ("steps", steps),
-                     ("seed", seed))
-        if v is not None
-    }
-    if model is not None:
-        arguments["model"] = {"kind": model}
     log_path = _log_path(log)
-    layers = _layers(config, options, arguments)
+    layers = _run_layers(config, options, strategy, model, episodes, steps, seed)
 
     native_env = _builtin(env)
     if native_env is not None:
@@ -420,6 +410,44 @@ def explore(
                 task_list,
             )
     return _result(run)
+
+
+def _run_layers(config, options, strategy, model, episodes, steps, seed) -> list:
+    """:func:`explore`'s settings layers: ``config``, then ``options``, then the arguments
+    given. Arguments left at None keep the config's value, else the preset's (opax,
+    ensemble, 10 episodes of 200 steps, seed 0)."""
+    arguments: dict = {
+        k: v
+        for k, v in (("strategy", strategy), ("episodes", episodes), ("steps", steps),
+                     ("seed", seed))
+        if v is not None
+    }
+    if model is not None:
+        arguments["model"] = {"kind": model}
+    return _layers(config, options, arguments)
+
+
+#: :func:`explore`'s keywords that are not settings.
+_RUN_KEYWORDS = ("env", "log", "progress", "eval_inputs", "eval_targets", "tasks")
+
+
+def _check_settings(job: dict) -> None:
+    """Raises the :class:`rfx.ConfigError` the run of ``job`` (:func:`explore`'s keywords)
+    would raise when it starts, without running it."""
+    settings = {k: v for k, v in job.items() if k not in _RUN_KEYWORDS}
+    named = {k: settings.pop(k, None) for k in ("strategy", "model", "episodes", "steps",
+                                                "seed")}
+    layers = _run_layers(settings.pop("config", None), settings, **named)
+    env = job["env"]
+    native_env = _builtin(env)
+    if native_env is not None:
+        _rfx.explorer_config(native_env.kind, layers)
+    else:
+        gym_env = _gym(env)
+        try:
+            _rfx.explorer_config(None, layers, _dt(gym_env), _episode_steps(gym_env))
+        finally:
+            gym_env.close()
 
 
 def _task_specs(env, tasks):
@@ -517,7 +545,8 @@ def compare(
     scheduling; each run is deterministic, the same bits on either backend. An
     ``exploration_task`` (a keyword or in ``config``) is given to the strategies that plan a
     task (``hucrl``) only, so that one comparison can hold both kinds, as ``rfx compare``.
-    Every run is tried; if any fails, the first failure is raised with the runs that
+    Every strategy's settings are checked before any run starts (:class:`rfx.ConfigError`).
+    Every run is then tried; if any fails, the first failure is raised with the runs that
     finished as its ``comparison``.
     """
     if not isinstance(env, str):
@@ -561,6 +590,9 @@ def compare(
             if log_dir is not None:
                 job["log"] = str(Path(log_dir).absolute() / f"{env}_{strategy}_s{seed}.mcap")
             jobs.append(job)
+    # A strategy whose settings cannot run fails now, before the other runs are spent.
+    for strategy in strategies:
+        _check_settings(next(j for j in jobs if j["strategy"] == strategy))
     if backend == "ray":
         return _gathered(_compare_on_ray(jobs, address, processes))
     workers = processes or os.cpu_count() or 1
