@@ -250,22 +250,24 @@ IDEAL_SEEDS = 1_000_000
 
 
 def ceiling(args) -> None:
-    """Per seed, the held-out error of the preset's model refitted from scratch with a long
-    fit (``--epochs``, ``--max-steps``) on: OpAX's and random's transitions, and ``n`` and
-    ``2n`` transitions of the evaluation mix from other instances (``n``: random's count).
-    The same fit for every data set, so only the data differ; results/high_dim/ceiling_<env>.json."""
+    """Per seed, the held-out error of a model refitted from scratch on: OpAX's and random's
+    transitions (runs with the preset), and ``n`` and ``2n`` transitions of the evaluation
+    mix from other instances (``n``: random's count). The model is the preset's ensemble
+    with a long fit (``--epochs``, ``--max-steps``) or a sparse GP (``--model sparse-gp``),
+    the same fit for every data set, so only the data differ:
+    results/high_dim/ceiling_<env>[_sparse-gp].json."""
     import numpy as np
 
     import gymnasium as gym
     import rfx
     from rfx.explore import _episode_steps, _visited_transitions
-    from rfx.models import Ensemble
+    from rfx.models import Ensemble, SparseGaussianProcess
 
     commit = _commit()
     chosen = seeds(args.seeds)
     comparison = rfx.compare(env=args.env, strategies=["opax", "random"], seeds=chosen,
                              processes=args.processes, episodes=args.episodes)
-    preset = rfx.explorer_config(args.env)["model"]["ensemble"]
+    model_settings = rfx.explorer_config(args.env)["model"]
     env = gym.make(args.env)
     low, high = env.action_space.low.astype(float), env.action_space.high.astype(float)
     steps = _episode_steps(env) or 200
@@ -293,16 +295,22 @@ def ceiling(args) -> None:
         row = {"seed": seed, "n": n,
                "as run": {s: float(r.model_error("eval")[-1]) for s, r in runs.items()}}
         for name, (x, y) in sets.items():
-            config = dict(preset, epochs=args.epochs, max_steps=args.max_steps, seed=seed)
-            model = Ensemble(**config).fit(x, y)
+            if args.model == "ensemble":
+                model = Ensemble(**dict(model_settings["ensemble"], epochs=args.epochs,
+                                        max_steps=args.max_steps, seed=seed))
+            else:
+                model = SparseGaussianProcess(**dict(model_settings["sparse_gp"],
+                                                     inducing_points=args.inducing))
+            model.fit(x, y)
             row[name] = float(np.abs(model.predict(ex).mean - ey).sum(1).mean())
         rows.append(row)
         print(seed, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()},
               flush=True)
     env.close()
     names = ["opax", "random", "ideal n", "ideal 2n"]
-    print(f"\n## {args.env}, {args.episodes} episodes, seeds {args.seeds}: medians, one long "
-          f"fit ({args.epochs} epochs, at most {args.max_steps} steps)\n")
+    fit = (f"the ensemble, one long fit ({args.epochs} epochs, at most {args.max_steps} steps)"
+           if args.model == "ensemble" else f"a sparse GP, {args.inducing} inducing points")
+    print(f"\n## {args.env}, {args.episodes} episodes, seeds {args.seeds}: medians, {fit}\n")
     print("| | " + " | ".join(names) + " | random ÷ ideal n | random ÷ opax |")
     print("|---" * (len(names) + 3) + "|")
     med = {k: median([r[k] for r in rows]) for k in names}
@@ -313,10 +321,12 @@ def ceiling(args) -> None:
     print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
           f"{median([r['as run']['random'] / r['as run']['opax'] for r in rows]):.2f}× |")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"ceiling_{args.env}.json").write_text(json.dumps(
+    suffix = "" if args.model == "ensemble" else f"_{args.model}"
+    (RESULTS / f"ceiling_{args.env}{suffix}.json").write_text(json.dumps(
         {"env": args.env, "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
-         "commit": commit, "episodes": args.episodes, "epochs": args.epochs,
-         "max_steps": args.max_steps, "rows": rows}, indent=1))
+         "commit": commit, "episodes": args.episodes, "model": args.model,
+         "epochs": args.epochs, "max_steps": args.max_steps, "inducing": args.inducing,
+         "rows": rows}, indent=1))
 
 
 def table(args) -> None:
@@ -360,6 +370,9 @@ def main() -> None:
     e.add_argument("--processes", type=int, default=2)
     e.add_argument("--epochs", type=int, default=2000)
     e.add_argument("--max-steps", type=int, default=100_000)
+    e.add_argument("--model", choices=["ensemble", "sparse-gp"], default="ensemble",
+                   help="the model refitted (the runs explore with the preset's ensemble)")
+    e.add_argument("--inducing", type=int, default=150, help="the sparse GP's, per output")
     args = parser.parse_args()
     if args.command != "cost":
         os.environ.setdefault("RAYON_NUM_THREADS", "1")
