@@ -307,19 +307,6 @@ def ceiling(args) -> None:
         print(seed, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()},
               flush=True)
     env.close()
-    names = ["opax", "random", "ideal n", "ideal 2n"]
-    fit = (f"the ensemble, one long fit ({args.epochs} epochs, at most {args.max_steps} steps)"
-           if args.model == "ensemble" else f"a sparse GP, {args.inducing} inducing points")
-    print(f"\n## {args.env}, {args.episodes} episodes, seeds {args.seeds}: medians, {fit}\n")
-    print("| | " + " | ".join(names) + " | random ÷ ideal n | random ÷ opax |")
-    print("|---" * (len(names) + 3) + "|")
-    med = {k: median([r[k] for r in rows]) for k in names}
-    print("| refitted | " + " | ".join(f"{med[k]:.2f}" for k in names) + " | "
-          f"{median([r['random'] / r['ideal n'] for r in rows]):.2f}× | "
-          f"{median([r['random'] / r['opax'] for r in rows]):.2f}× |")
-    run = {k: median([r["as run"][k] for r in rows]) for k in ("opax", "random")}
-    print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
-          f"{median([r['as run']['random'] / r['as run']['opax'] for r in rows]):.2f}× |")
     RESULTS.mkdir(parents=True, exist_ok=True)
     suffix = "" if args.model == "ensemble" else f"_{args.model}"
     (RESULTS / f"ceiling_{args.env}{suffix}.json").write_text(json.dumps(
@@ -327,6 +314,28 @@ def ceiling(args) -> None:
          "commit": commit, "episodes": args.episodes, "model": args.model,
          "epochs": args.epochs, "max_steps": args.max_steps, "inducing": args.inducing,
          "rows": rows}, indent=1))
+    ceiling_table(json.loads((RESULTS / f"ceiling_{args.env}{suffix}.json").read_text()))
+
+
+def ceiling_table(out: dict) -> None:
+    """The medians over seeds of a ``ceiling`` record, and the ratios of those medians (as
+    the goal's table takes them)."""
+    names = ["opax", "random", "ideal n", "ideal 2n"]
+    rows = out["rows"]
+    fit = (f"the ensemble, one long fit ({out['epochs']} epochs, at most {out['max_steps']} "
+           "steps)" if out.get("model", "ensemble") == "ensemble"
+           else f"a sparse GP, {out['inducing']} inducing points")
+    print(f"## ceiling: {out['env']}, {out['episodes']} episodes, seeds "
+          f"{','.join(str(r['seed']) for r in rows)}, refitted: {fit}\n")
+    print("| | " + " | ".join(names) + " | random ÷ ideal n | random ÷ opax |")
+    print("|---" * (len(names) + 3) + "|")
+    med = {k: median([r[k] for r in rows]) for k in names}
+    print("| refitted | " + " | ".join(f"{med[k]:.2f}" for k in names)
+          + f" | {med['random'] / med['ideal n']:.2f}× | {med['random'] / med['opax']:.2f}× |")
+    run = {k: median([r["as run"][k] for r in rows]) for k in ("opax", "random")}
+    print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
+          f"{run['random'] / run['opax']:.2f}× |")
+    print()
 
 
 def table(args) -> None:
@@ -340,6 +349,8 @@ def table(args) -> None:
         # cost.json holds timings, not a cell of runs.
         if "cell" in out:
             table_of(out)
+        elif "rows" in out:
+            ceiling_table(out)
 
 
 def main() -> None:
