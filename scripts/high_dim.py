@@ -194,11 +194,8 @@ def reacher_limit(r, seed: int) -> None:
     x, y = _visited_transitions(env, seed, low, high, _episode_steps(env) or 200)
     env.close()
     error = np.abs(r.model.predict(x).mean - y)
-    def near(obs):
-        # Observation: cos q₁, cos q₂, sin q₁, sin q₂, target, q̇₁, q̇₂, fingertip − target.
-        return np.abs(np.arctan2(obs[:, 3], obs[:, 1])) > LIMIT_BAND
-
-    at = near(x)
+    parts, trained = reacher_parts(x), reacher_parts(r.data[0])
+    at = parts["stop"]
     qd2 = error[:, 7]
     top = np.sort(qd2)[-len(qd2) // 20:].sum() / qd2.sum()
     print(f"  eval error {error.sum(1).mean():.3f} (the run's: {r.model_error('eval')[-1]:.3f})")
@@ -206,17 +203,12 @@ def reacher_limit(r, seed: int) -> None:
           f"the worst 5 % of points carry {top:.0%} of it")
     print(f"  |q₂| > {LIMIT_BAND} rad: {at.mean():.0%} of the evaluation set, q̇₂ error there "
           f"{qd2[at].mean():.2f}, elsewhere {qd2[~at].mean():.2f}; "
-          f"{near(r.data[0]).mean():.0%} of the training data")
-
-    def slow(obs):
-        # Where a reach settles: both joints under SLOW rad/s, away from the stop.
-        return (np.abs(obs[:, 6]) < SLOW) & (np.abs(obs[:, 7]) < SLOW) & ~near(obs)
-
-    total, still = error.sum(1), slow(x)
+          f"{trained['stop'].mean():.0%} of the training data")
+    total, still = error.sum(1), parts["slow"]
     print(f"  both |q̇| < {SLOW} rad/s away from the stop: {still.mean():.0%} of the evaluation "
           f"set, error there {total[still].mean():.3f}, at the stop {total[at].mean():.3f}, "
-          f"elsewhere {total[~still & ~at].mean():.3f}; {slow(r.data[0]).mean():.0%} of the "
-          f"training data")
+          f"elsewhere {total[parts['elsewhere']].mean():.3f}; {trained['slow'].mean():.0%} of "
+          "the training data")
 
 
 #: Reacher's second joint stops at ±3 rad; within 0.2 rad of it a step can hit the stop.
@@ -302,7 +294,17 @@ def ceiling(args) -> None:
                 model = SparseGaussianProcess(**dict(model_settings["sparse_gp"],
                                                      inducing_points=args.inducing))
             model.fit(x, y)
-            row[name] = float(np.abs(model.predict(ex).mean - ey).sum(1).mean())
+            error = np.abs(model.predict(ex).mean - ey).sum(1)
+            row[name] = float(error.mean())
+            if args.env.startswith("Reacher"):
+                # Where a reach is decided (slow), the impacts (stop), and the rest; and how
+                # much of the data set lies in the first two.
+                parts = reacher_parts(ex)
+                row.setdefault("parts", {})[name] = {
+                    "error": {k: float(error[m].mean()) for k, m in parts.items()},
+                    "data": {k: float(m.mean()) for k, m in reacher_parts(x).items()
+                             if k != "elsewhere"},
+                }
         rows.append(row)
         print(seed, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()},
               flush=True)
@@ -335,7 +337,25 @@ def ceiling_table(out: dict) -> None:
     run = {k: median([r["as run"][k] for r in rows]) for k in ("opax", "random")}
     print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
           f"{run['random'] / run['opax']:.2f}× |")
+    if all("parts" in r for r in rows):
+        for part in ("slow", "stop", "elsewhere"):
+            cells = [median([r["parts"][k]["error"][part] for r in rows]) for k in names]
+            print(f"| error, {part} | " + " | ".join(f"{c:.3f}" for c in cells) + " | | |")
+        for part in ("slow", "stop"):
+            cells = [median([r["parts"][k]["data"][part] for r in rows]) for k in names]
+            print(f"| data {part} | " + " | ".join(f"{c:.0%}" for c in cells) + " | | |")
     print()
+
+
+def reacher_parts(x):
+    """Masks of Reacher rows: both joints slow away from the stop, near the second joint's
+    stop, and the rest (as ``diagnose`` splits them)."""
+    import numpy as np
+
+    # Observation: cos q₁, cos q₂, sin q₁, sin q₂, target, q̇₁, q̇₂, fingertip − target.
+    stop = np.abs(np.arctan2(x[:, 3], x[:, 1])) > LIMIT_BAND
+    slow = (np.abs(x[:, 6]) < SLOW) & (np.abs(x[:, 7]) < SLOW) & ~stop
+    return {"slow": slow, "stop": stop, "elsewhere": ~slow & ~stop}
 
 
 def table(args) -> None:
