@@ -8,6 +8,7 @@ returns on the shipped tasks.
     .venv/bin/python scripts/high_dim.py diagnose Reacher-v5 --seed 0 [--set ...]  # where each explored
     .venv/bin/python scripts/high_dim.py cost             # seconds per episode, both cores
     .venv/bin/python scripts/high_dim.py ceiling Reacher-v5 --seeds 5-9 --episodes 20  # the best data
+    .venv/bin/python scripts/high_dim.py same ceiling_Reacher-v5 Reacher_default  # same runs?
 
 ``run`` explores with ``rfx.compare`` (two worker processes, one engine thread each) on the
 foreign-system preset with the ``--set`` overrides (dotted keys, TOML values:
@@ -132,7 +133,7 @@ def table_of(out: dict) -> None:
     tasks = list(dict.fromkeys(t for r in out["runs"] for t in r["final_returns"]))
     head = ["strategy", "seeds", "eval error", "last 5", "largest jump", "eval max σ",
             "coverage", "cross (pooled)"]
-    head += [f"{t}" for t in tasks] + ["s/episode"]
+    head += [f"{t}" for t in tasks] + ["s/episode", "last fit s"]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for s in strategies:
@@ -153,6 +154,7 @@ def table_of(out: dict) -> None:
                   for t in tasks]
         per_episode = [x for r in rs for x in r["timings"]["seconds"][1:]]
         cells.append(f"{median(per_episode):.1f}")
+        cells.append(f"{median([r['timings']['fit_seconds'][-1] for r in rs]):.1f}")
         print("| " + " | ".join(cells) + " |")
     print()
 
@@ -286,6 +288,8 @@ def ceiling(args) -> None:
                 "ideal n": mix(seed, 0, n), "ideal 2n": mix(seed, 500, 2 * n)}
         row = {"seed": seed, "n": n,
                "as run": {s: float(r.model_error("eval")[-1]) for s, r in runs.items()}}
+        # Where a reach is decided (slow), the impacts (stop), and the rest.
+        parts = reacher_parts(ex) if args.env.startswith("Reacher") else None
         for name, (x, y) in sets.items():
             if args.model == "ensemble":
                 model = Ensemble(**dict(model_settings["ensemble"], epochs=args.epochs,
@@ -296,10 +300,7 @@ def ceiling(args) -> None:
             model.fit(x, y)
             error = np.abs(model.predict(ex).mean - ey).sum(1)
             row[name] = float(error.mean())
-            if args.env.startswith("Reacher"):
-                # Where a reach is decided (slow), the impacts (stop), and the rest; and how
-                # much of the data set lies in the first two.
-                parts = reacher_parts(ex)
+            if parts is not None:
                 row.setdefault("parts", {})[name] = {
                     "error": {k: float(error[m].mean()) for k, m in parts.items()},
                     "data": {k: float(m.mean()) for k, m in reacher_parts(x).items()
@@ -311,12 +312,26 @@ def ceiling(args) -> None:
     env.close()
     RESULTS.mkdir(parents=True, exist_ok=True)
     suffix = "" if args.model == "ensemble" else f"_{args.model}"
-    (RESULTS / f"ceiling_{args.env}{suffix}.json").write_text(json.dumps(
-        {"env": args.env, "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
-         "commit": commit, "episodes": args.episodes, "model": args.model,
-         "epochs": args.epochs, "max_steps": args.max_steps, "inducing": args.inducing,
-         "rows": rows}, indent=1))
-    ceiling_table(json.loads((RESULTS / f"ceiling_{args.env}{suffix}.json").read_text()))
+    out = {"env": args.env, "command": " ".join(["scripts/high_dim.py"] + sys.argv[1:]),
+           "commit": commit, "episodes": args.episodes, "model": args.model,
+           "epochs": args.epochs, "max_steps": args.max_steps, "inducing": args.inducing,
+           "rows": rows}
+    (RESULTS / f"ceiling_{args.env}{suffix}.json").write_text(json.dumps(out, indent=1))
+    ceiling_table(out)
+
+
+def same(args) -> None:
+    """Whether a ceiling record's runs ended where a cell's runs of the same strategies and
+    seeds did, bit for bit (their final held-out errors)."""
+    ceiling = json.loads((RESULTS / f"{args.ceiling}.json").read_text())
+    cell = json.loads((RESULTS / f"{args.cell}.json").read_text())
+    final = {(r["strategy"], r["seed"]): r["mean_error"][-1] for r in cell["runs"]}
+    pairs = [(final.get((s, r["seed"])), e) for r in ceiling["rows"]
+             for s, e in r["as run"].items()]
+    equal = sum(a == b for a, b in pairs)
+    print(f"{args.ceiling} against {args.cell}: {equal} of {len(pairs)} final errors equal")
+    if equal != len(pairs):
+        sys.exit(1)
 
 
 def ceiling_table(out: dict) -> None:
@@ -329,21 +344,23 @@ def ceiling_table(out: dict) -> None:
            else f"a sparse GP, {out['inducing']} inducing points")
     print(f"## ceiling: {out['env']}, {out['episodes']} episodes, seeds "
           f"{','.join(str(r['seed']) for r in rows)}, refitted: {fit}\n")
-    print("| | " + " | ".join(names) + " | random ÷ ideal n | random ÷ opax |")
-    print("|---" * (len(names) + 3) + "|")
+    ratios = ["ideal n", "ideal 2n", "opax"]
+    print("| | " + " | ".join(names) + " | "
+          + " | ".join(f"random ÷ {k}" for k in ratios) + " |")
+    print("|---" * (len(names) + len(ratios) + 1) + "|")
     med = {k: median([r[k] for r in rows]) for k in names}
-    print("| refitted | " + " | ".join(f"{med[k]:.2f}" for k in names)
-          + f" | {med['random'] / med['ideal n']:.2f}× | {med['random'] / med['opax']:.2f}× |")
+    print("| refitted | " + " | ".join(f"{med[k]:.2f}" for k in names) + " | "
+          + " | ".join(f"{med['random'] / med[k]:.2f}×" for k in ratios) + " |")
     run = {k: median([r["as run"][k] for r in rows]) for k in ("opax", "random")}
-    print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | "
+    print(f"| as run | {run['opax']:.2f} | {run['random']:.2f} | | | | | "
           f"{run['random'] / run['opax']:.2f}× |")
     if all("parts" in r for r in rows):
         for part in ("slow", "stop", "elsewhere"):
             cells = [median([r["parts"][k]["error"][part] for r in rows]) for k in names]
-            print(f"| error, {part} | " + " | ".join(f"{c:.3f}" for c in cells) + " | | |")
+            print(f"| error, {part} | " + " | ".join(f"{c:.3f}" for c in cells) + " | | | |")
         for part in ("slow", "stop"):
             cells = [median([r["parts"][k]["data"][part] for r in rows]) for k in names]
-            print(f"| data {part} | " + " | ".join(f"{c:.0%}" for c in cells) + " | | |")
+            print(f"| data {part} | " + " | ".join(f"{c:.0%}" for c in cells) + " | | | |")
     print()
 
 
@@ -404,11 +421,14 @@ def main() -> None:
     e.add_argument("--model", choices=["ensemble", "sparse-gp"], default="ensemble",
                    help="the model refitted (the runs explore with the preset's ensemble)")
     e.add_argument("--inducing", type=int, default=150, help="the sparse GP's, per output")
+    m = sub.add_parser("same", help="a ceiling record's runs against a cell's")
+    m.add_argument("ceiling")
+    m.add_argument("cell")
     args = parser.parse_args()
     if args.command != "cost":
         os.environ.setdefault("RAYON_NUM_THREADS", "1")
     {"run": run, "table": table, "diagnose": diagnose, "cost": cost,
-     "ceiling": ceiling}[args.command](args)
+     "ceiling": ceiling, "same": same}[args.command](args)
 
 
 if __name__ == "__main__":

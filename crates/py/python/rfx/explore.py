@@ -20,6 +20,7 @@ and model, the look-ahead scaled to its time step, episodes as long as its step 
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -291,14 +292,21 @@ def explorer_config(env: Any = "pendulum", **options: Any) -> dict:
     """The settings a run on ``env`` would use: its preset with ``options`` merged over it
     (``config=`` a dict or TOML file first, as in :func:`explore`). For a Gymnasium
     environment (an id or an instance) that is the foreign-system preset at its time step."""
-    layers = _layers(options.pop("config", None), options)
+    return json.loads(_settings_json(env, _layers(options.pop("config", None), options)))
+
+
+def _settings_json(env: Any, layers: list) -> str:
+    """The checked settings of a run on ``env`` with ``layers``, as JSON; an environment
+    made here from its id is closed again."""
     native_env = _builtin(env)
     if native_env is not None:
-        return json.loads(_rfx.explorer_config(native_env.kind, layers))
+        return _rfx.explorer_config(native_env.kind, layers)
     gym_env = _gym(env)
-    return json.loads(
-        _rfx.explorer_config(None, layers, _dt(gym_env), _episode_steps(gym_env))
-    )
+    try:
+        return _rfx.explorer_config(None, layers, _dt(gym_env), _episode_steps(gym_env))
+    finally:
+        if gym_env is not env:
+            gym_env.close()
 
 
 def explore(
@@ -427,27 +435,13 @@ def _run_layers(config, options, strategy, model, episodes, steps, seed) -> list
     return _layers(config, options, arguments)
 
 
-#: :func:`explore`'s keywords that are not settings.
-_RUN_KEYWORDS = ("env", "log", "progress", "eval_inputs", "eval_targets", "tasks")
-
-
 def _check_settings(job: dict) -> None:
     """Raises the :class:`rfx.ConfigError` the run of ``job`` (:func:`explore`'s keywords)
     would raise when it starts, without running it."""
-    settings = {k: v for k, v in job.items() if k not in _RUN_KEYWORDS}
-    named = {k: settings.pop(k, None) for k in ("strategy", "model", "episodes", "steps",
-                                                "seed")}
-    layers = _run_layers(settings.pop("config", None), settings, **named)
-    env = job["env"]
-    native_env = _builtin(env)
-    if native_env is not None:
-        _rfx.explorer_config(native_env.kind, layers)
-    else:
-        gym_env = _gym(env)
-        try:
-            _rfx.explorer_config(None, layers, _dt(gym_env), _episode_steps(gym_env))
-        finally:
-            gym_env.close()
+    given = inspect.signature(explore).bind(**job).arguments
+    named = (given.get(k) for k in ("strategy", "model", "episodes", "steps", "seed"))
+    _settings_json(job["env"], _run_layers(given.get("config"), given.get("options", {}),
+                                           *named))
 
 
 def _task_specs(env, tasks):
